@@ -1,0 +1,71 @@
+"""The typer application and the single place that maps errors to exit codes."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+import typer
+
+from seeprobe.cli.common import Interrupted, RuntimeFault, UserError, emit_json, stderr_console
+
+app = typer.Typer(
+    name="seeprobe",
+    help="Declared measurement experiments on robots and motion platforms.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+# One module per room of commands; each adds its commands to ``app`` on import.
+COMMAND_MODULES = (
+    "seeprobe.cli.experiments",  # validate, run, runs, export
+    "seeprobe.cli.camera",  # calibrate-camera, track
+    "seeprobe.cli.pose",  # pose
+    "seeprobe.cli.analyze",  # analyze
+    "seeprobe.cli.platform",  # calibrate-platform, predict-pose
+    "seeprobe.cli.report",  # report
+    "seeprobe.cli.reproduce",  # reproduce
+    "seeprobe.cli.devices",  # devices
+)
+
+
+def _load_commands() -> None:
+    for name in COMMAND_MODULES:
+        importlib.import_module(name)
+
+
+def _fail(message: str, code: int, as_json: bool) -> int:
+    if as_json:
+        emit_json({"error": message, "exit_code": code})
+    stderr_console.print(f"[red]seeprobe: error:[/red] {message}", highlight=False, soft_wrap=True)
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``seeprobe`` console script; returns the exit code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    as_json = "--json" in args
+    _load_commands()
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=args, prog_name="seeprobe", standalone_mode=False)
+    except click.exceptions.UsageError as exc:
+        hint = f" (see 'seeprobe {exc.ctx.info_name if exc.ctx else ''} --help')"
+        code = _fail(exc.format_message() + hint.replace("seeprobe seeprobe", "seeprobe"), 2, as_json)
+    except click.exceptions.Exit as exc:
+        code = exc.exit_code
+    except click.exceptions.Abort:
+        code = _fail("interrupted", 130, as_json)
+    except (UserError, RuntimeFault, Interrupted) as exc:
+        code = _fail(str(exc), exc.exit_code, as_json)
+    except KeyboardInterrupt:
+        code = _fail("interrupted", 130, as_json)
+    except BrokenPipeError:
+        code = 0
+    else:
+        code = result if isinstance(result, int) else 0
+    if argv is None:
+        sys.exit(code)
+    return code

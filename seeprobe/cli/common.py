@@ -1,0 +1,99 @@
+"""Shared pieces of the command line: errors with exit codes, JSON output, stderr console.
+
+Every command raises :class:`UserError` (exit 2: bad input) or :class:`RuntimeFault`
+(exit 1: device, serial line, disk) instead of printing and exiting itself, so that the
+one place in :func:`seeprobe.cli.app.main` turns them into a one-line message, or into the
+``{"error": ..., "exit_code": N}`` document under ``--json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+#: Progress, logs and warnings go here; stdout carries only results.
+stderr_console = Console(stderr=True)
+
+
+class UserError(Exception):
+    """Bad input: usage, an invalid protocol, a missing or unreadable path. Exit 2."""
+
+    exit_code = 2
+
+
+class RuntimeFault(Exception):
+    """A fault while running: device, serial line, a disk that fills up. Exit 1."""
+
+    exit_code = 1
+
+
+class Interrupted(Exception):
+    """Ctrl-C during a run; the run is left resumable. Exit 130."""
+
+    exit_code = 130
+
+
+def _clean(obj: Any) -> Any:
+    """Make ``obj`` JSON-safe: numpy scalars/arrays to Python, NaN/inf to ``None``."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if hasattr(obj, "to_dict") and not isinstance(obj, type):
+        return _clean(obj.to_dict())
+    if hasattr(obj, "tolist"):  # numpy array or scalar
+        return _clean(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def to_json(obj: Any) -> str:
+    """Serialise a result (anything with ``to_dict``, dicts, lists, numpy) to JSON text."""
+    return json.dumps(_clean(obj), indent=2, allow_nan=False)
+
+
+def emit_json(obj: Any) -> None:
+    """Print exactly one JSON document on stdout."""
+    sys.stdout.write(to_json(obj) + "\n")
+    sys.stdout.flush()
+
+
+def warn(message: str) -> None:
+    """A warning on stderr (never on stdout, which may carry JSON)."""
+    stderr_console.print(f"[yellow]warning:[/yellow] {message}", highlight=False)
+
+
+def require_file(path: Path, what: str = "file") -> Path:
+    """Return ``path`` if it names a readable file, else raise :class:`UserError`."""
+    if not path.exists():
+        raise UserError(f"{path}: no such {what}")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory, expected a {what}")
+    try:
+        with path.open("rb"):
+            pass
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be read ({exc.strerror})") from None
+    return path
+
+
+def check_writable(path: Path) -> Path:
+    """Raise :class:`UserError` unless ``path`` can be created or overwritten."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory, expected a file to write")
+    if not parent.is_dir():
+        raise UserError(f"{path}: cannot be written (folder {parent} does not exist)")
+    import os
+
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UserError(f"{path}: cannot be written (permission denied)")
+    return path
