@@ -5,8 +5,12 @@ from __future__ import annotations
 import importlib
 import sys
 
-import click
 import typer
+
+try:  # typer >= 0.2x vendors click as typer._click
+    from typer import _click as click
+except ImportError:  # pragma: no cover - older typer depends on click
+    import click  # type: ignore[no-redef]
 
 from seeprobe.cli.common import Interrupted, RuntimeFault, UserError, emit_json, stderr_console
 
@@ -51,12 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     command = typer.main.get_command(app)
     try:
         result = command.main(args=args, prog_name="seeprobe", standalone_mode=False)
-    except click.exceptions.UsageError as exc:
+    except click.exceptions.UsageError as exc:  # bad flags, missing arguments
         hint = f" (see 'seeprobe {exc.ctx.info_name if exc.ctx else ''} --help')"
         code = _fail(exc.format_message() + hint.replace("seeprobe seeprobe", "seeprobe"), 2, as_json)
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         code = exc.exit_code
-    except click.exceptions.Abort:
+    except typer.Abort:
         code = _fail("interrupted", 130, as_json)
     except (UserError, RuntimeFault, Interrupted) as exc:
         code = _fail(str(exc), exc.exit_code, as_json)
