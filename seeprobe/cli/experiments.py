@@ -1,3 +1,296 @@
-"""Commands of this room are added here by the issue that builds them."""
+"""``validate``, ``run``, ``runs``, ``export``: protocols in, stored runs out."""
 
-from seeprobe.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+from pathlib import Path
+from typing import Annotated
+
+import pandas as pd
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from seeprobe.cli.app import app
+from seeprobe.cli.common import (
+    Interrupted,
+    RuntimeFault,
+    UserError,
+    check_writable,
+    emit_json,
+    stderr_console,
+)
+from seeprobe.protocol import LoadedProtocol, ProtocolError, load_protocol
+from seeprobe.store import (
+    RunNotFound,
+    Store,
+    StoreError,
+    default_store_path,
+    frames_table,
+    samples_table,
+)
+
+StoreOpt = Annotated[
+    Path | None,
+    typer.Option("--store", help="run store (default $SEEPROBE_STORE or ./seeprobe-runs.sqlite)"),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
+
+
+def open_store(path: Path | None) -> Store:
+    """The store named by ``--store``, ``$SEEPROBE_STORE`` or the default file."""
+    try:
+        return Store(path or default_store_path())
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+
+
+def open_existing_store(path: Path | None) -> Store:
+    """Like :func:`open_store`, but a store that does not exist yet is an error."""
+    resolved = path or default_store_path()
+    if not Path(resolved).exists():
+        raise UserError(f"{resolved}: no such store (run a protocol first, or pass --store)")
+    return open_store(resolved)
+
+
+def _protocol_errors(exc: ProtocolError) -> UserError:
+    for line in exc.problems[:-1]:
+        stderr_console.print(line, highlight=False, soft_wrap=True)
+    return UserError(exc.problems[-1] if len(exc.problems) == 1 else
+                     f"{exc.problems[-1]}  ({len(exc.problems)} problems)")
+
+
+@app.command("validate")
+def validate_cmd(
+    protocols: Annotated[list[Path], typer.Argument(help="protocol YAML files")],
+    set_: Annotated[list[str] | None, typer.Option("--set", help="KEY=VALUE override")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Check protocol files; every problem is printed as FILE:LINE: field.path: message."""
+    problems: list[str] = []
+    checked = []
+    for path in protocols:
+        try:
+            loaded = load_protocol(path, set_ or [])
+            checked.append({"protocol": str(path), "ok": True, "kind": loaded.kind,
+                            "hash": loaded.hash, "steps": _count_steps(loaded)})
+        except ProtocolError as exc:
+            problems.extend(exc.problems)
+            checked.append({"protocol": str(path), "ok": False, "problems": exc.problems})
+    if json_:
+        if problems:
+            emit_json({"error": "; ".join(problems), "exit_code": 2, "protocols": checked})
+            raise typer.Exit(2)
+        emit_json(checked)
+        return
+    if problems:
+        out = Console(stderr=True, highlight=False, soft_wrap=True)
+        for line in problems:
+            out.print(line)
+        raise typer.Exit(2)
+    for item in checked:
+        typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
+
+
+def _count_steps(loaded: LoadedProtocol) -> int:
+    """Samples the plan holds (planning checks what can be checked before any motion)."""
+    from seeprobe.run import experiment_class
+
+    experiment = experiment_class(loaded.kind)(loaded.model, loaded.base_dir)
+    return len(experiment.plan())
+
+
+def _operator(loaded: LoadedProtocol, yes: bool):
+    if loaded.model.device.driver != "manual":  # type: ignore[attr-defined]
+        return None
+    try:
+        from seeprobe.devices.operator import make_operator
+    except ImportError as exc:
+        raise UserError(f"device.driver manual is not available here ({exc})") from None
+    return make_operator(yes=yes)
+
+
+@app.command("run")
+def run_cmd(
+    protocol: Annotated[Path, typer.Argument(help="protocol YAML file")],
+    store: StoreOpt = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="override the protocol's seed")] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="KEY=VALUE override")] = None,
+    resume: Annotated[str | None, typer.Option("--resume", help="continue this run")] = None,
+    yes: Annotated[bool, typer.Option("--yes", help="read operator answers from stdin")] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """Run a protocol (simulated by default) and store every sample."""
+    from seeprobe.run import ResumeMismatch, Runner
+
+    overrides = list(set_ or [])
+    if seed is not None:
+        if seed < 0:
+            raise UserError(f"--seed: must be an integer >= 0, got {seed}")
+        overrides.append(f"seed={seed}")
+    try:
+        loaded = load_protocol(protocol, overrides)
+    except ProtocolError as exc:
+        raise _protocol_errors(exc) from None
+    db = open_store(store)
+    if resume is not None:
+        try:
+            run = db.get_run(resume)
+        except RunNotFound as exc:
+            raise UserError(str(exc)) from None
+        if run.status == "completed":
+            raise UserError(f"run {resume} is already completed ({run.samples} samples)")
+    with _progress(enabled=True) as (bar, hook):
+        try:
+            runner = Runner(loaded, db, operator=_operator(loaded, yes), progress=hook)
+        except ProtocolError as exc:
+            raise _protocol_errors(exc) from None
+        bar.update(bar.task_ids[0], total=len(runner.steps), description=loaded.name)
+        with _sigterm_as_interrupt():
+            try:
+                outcome = runner.resume(resume) if resume else runner.start()
+            except ResumeMismatch as exc:
+                raise UserError(str(exc)) from None
+    if outcome.status == "interrupted":
+        raise Interrupted(
+            f"run {outcome.run_id} interrupted after {outcome.samples}/{outcome.planned} samples;"
+            f" continue with: seeprobe run {protocol} --resume {outcome.run_id}"
+        )
+    if outcome.status == "failed":
+        raise RuntimeFault(
+            f"run {outcome.run_id} failed: {outcome.message} ({outcome.samples}/{outcome.planned}"
+            f" samples kept; continue with --resume {outcome.run_id})"
+        )
+    if json_:
+        emit_json(outcome.to_dict())
+        return
+    _print_summary(db, outcome.run_id)
+
+
+@contextlib.contextmanager
+def _progress(enabled: bool):
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[step]}"),
+        TimeRemainingColumn(),
+        console=stderr_console,
+        disable=not enabled,
+        transient=False,
+    )
+    task = progress.add_task("run", total=None, step="")
+
+    def hook(step, done: int, total: int) -> None:
+        progress.update(task, completed=done, total=total, step=step.label)
+
+    with progress:
+        yield progress, hook
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM ends a run like Ctrl-C: the run is marked interrupted and stays resumable."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not in the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _fmt(value: float, digits: int = 2) -> str:
+    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _print_summary(db: Store, run_id: str) -> None:
+    """Per group: n, failed, mean and std of each value column."""
+    run = db.get_run(run_id)
+    table = samples_table(db, run_id)
+    console = Console(width=None if Console().is_terminal else 120)
+    console.print(
+        f"run [bold]{run_id}[/bold]: {run.status}, {run.samples} samples "
+        f"({run.failed} failed), protocol {run.protocol_name} (seed {run.seed})"
+    )
+    value_cols = [c for c in table.columns[5:] if not c.startswith(("nominal_", "true_", "u_"))]
+    if table.empty or not value_cols:
+        return
+    multi = table.groupby("condition")["sample"].nunique().max() > 1
+    grid = Table(title="Summary (mean ± std of the samples; no outlier removal)")
+    grid.add_column("group", no_wrap=True)
+    grid.add_column("n", justify="right")
+    grid.add_column("failed", justify="right")
+    for col in value_cols:
+        grid.add_column(col, justify="right", no_wrap=True)
+    for (cond, sample), rows in table.groupby(["condition", "sample"], sort=False):
+        ok = rows[rows["status"] == "ok"]
+        cells = []
+        for col in value_cols:
+            if col.endswith("_deg"):
+                from scipy.stats import circmean, circstd
+
+                vals = ok[col].dropna()
+                mean = circmean(vals, high=180, low=-180) if len(vals) else math.nan
+                std = circstd(vals, high=180, low=-180) if len(vals) > 1 else math.nan
+            else:
+                mean, std = ok[col].mean(), ok[col].std(ddof=1)
+            cells.append(f"{_fmt(mean)} ± {_fmt(std)}")
+        group = f"{cond}/{sample}" if multi else str(cond)
+        grid.add_row(group, str(len(ok)), str(len(rows) - len(ok)), *cells)
+    console.print(grid)
+    console.print(f"next: seeprobe analyze {run_id}   ·   seeprobe report {run_id} -o report.pdf")
+
+
+@app.command("runs")
+def runs_cmd(store: StoreOpt = None, json_: JsonOpt = False) -> None:
+    """List the runs in the store."""
+    path = store or default_store_path()
+    runs = [] if not Path(path).exists() else open_store(path).list_runs()
+    if json_:
+        emit_json(
+            [{"run_id": r.run_id, "protocol": r.protocol_name, "status": r.status,
+              "samples": r.samples, "started": r.started, "kind": r.kind,
+              "failed": r.failed, "planned_samples": r.planned_samples} for r in runs]
+        )
+        return
+    grid = Table(title=f"Runs in {path}")
+    for col in ("run id", "protocol", "kind", "status", "samples", "started"):
+        grid.add_column(col)
+    for r in runs:
+        grid.add_row(r.run_id, r.protocol_name, r.kind, r.status,
+                     f"{r.samples}/{r.planned_samples}", r.started[:19])
+    Console().print(grid)
+
+
+@app.command("export")
+def export_cmd(
+    run_id: Annotated[str, typer.Argument(help="run id")],
+    store: StoreOpt = None,
+    frames: Annotated[bool, typer.Option("--frames", help="one row per frame")] = False,
+    truth: Annotated[bool, typer.Option("--truth", help="add the simulated ground truth")] = False,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="CSV file (default stdout)")] = None,
+) -> None:
+    """Write a run's long measurement table as CSV."""
+    db = open_existing_store(store)
+    try:
+        table: pd.DataFrame = frames_table(db, run_id) if frames else samples_table(db, run_id, truth=truth)
+    except RunNotFound as exc:
+        raise UserError(str(exc)) from None
+    if output is None:
+        typer.echo(table.to_csv(index=False), nl=False)
+        return
+    check_writable(output)
+    tmp = output.with_name(f".{output.name}.tmp")
+    table.to_csv(tmp, index=False)
+    tmp.replace(output)
+    stderr_console.print(f"wrote {len(table)} rows to {output}", highlight=False)

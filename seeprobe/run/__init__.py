@@ -1,1 +1,16 @@
+"""The runner: executes a plan against devices, one stored transaction per sample."""
 
+from seeprobe.run.experiment import Experiment, experiment_class, frame_mean, register
+from seeprobe.run.runner import ResumeMismatch, Runner, RunOutcome, new_run_id, package_versions
+
+__all__ = [
+    "Experiment",
+    "ResumeMismatch",
+    "RunOutcome",
+    "Runner",
+    "experiment_class",
+    "frame_mean",
+    "new_run_id",
+    "package_versions",
+    "register",
+]

@@ -1,0 +1,47 @@
+"""Differential-drive kinematics: the end pose of constant wheel speeds (ICC arcs)."""
+
+from __future__ import annotations
+
+import math
+
+
+def icc_radius_mm(v_left_mm_s: float, v_right_mm_s: float, wheel_base_mm: float) -> float:
+    """Signed distance from the axle midpoint to the instantaneous centre of curvature.
+
+    Positive when the centre is on the robot's left (``v_right > v_left``); infinite for a
+    straight run. ``R = l/2 · (v_l + v_r) / (v_r − v_l)`` (the NXT study, §2.4.1).
+    """
+    if v_right_mm_s == v_left_mm_s:
+        return math.inf
+    return wheel_base_mm / 2 * (v_left_mm_s + v_right_mm_s) / (v_right_mm_s - v_left_mm_s)
+
+
+def drive_end_pose(
+    start: tuple[float, float, float],
+    v_left_mm_s: float,
+    v_right_mm_s: float,
+    wheel_base_mm: float,
+    duration_s: float,
+) -> tuple[float, float, float]:
+    """Pose ``(x_mm, y_mm, theta_deg)`` after ``duration_s`` at constant wheel speeds.
+
+    Poses are in the map frame (x right, y up, heading counter-clockwise from +x); the
+    robot's origin is the axle midpoint.
+    """
+    x, y, theta_deg = start
+    theta = math.radians(theta_deg)
+    v = (v_left_mm_s + v_right_mm_s) / 2
+    omega = (v_right_mm_s - v_left_mm_s) / wheel_base_mm
+    dtheta = omega * duration_s
+    if abs(dtheta) < 1e-12:
+        return (x + v * duration_s * math.cos(theta), y + v * duration_s * math.sin(theta), theta_deg)
+    radius = v / omega
+    x_end = x + radius * (math.sin(theta + dtheta) - math.sin(theta))
+    y_end = y - radius * (math.cos(theta + dtheta) - math.cos(theta))
+    return (x_end, y_end, _wrap_deg(theta_deg + math.degrees(dtheta)))
+
+
+def _wrap_deg(angle: float) -> float:
+    """An angle in degrees wrapped to (−180, 180]."""
+    wrapped = (angle + 180.0) % 360.0 - 180.0
+    return 180.0 if wrapped == -180.0 else wrapped

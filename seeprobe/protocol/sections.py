@@ -1,0 +1,120 @@
+"""Sections shared by every protocol kind: device, camera, analysis, and the base model."""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, field_validator
+
+#: Device fields that describe the connection, not the experiment: left out of the protocol
+#: hash, so a run can be resumed when a restarted controller comes back on another port.
+CONNECTION_FIELDS = ("port", "baud", "timeout_s")
+
+METRIC_NAMES = ("seed", "iso9283", "iso5725", "uncertainty", "pca", "hotelling", "iso230-2")
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Repeats = Annotated[StrictInt, Field(ge=1, description="number of trials, an integer >= 1")]
+
+
+class StrictModel(BaseModel):
+    """Unknown keys, NaN and infinities are errors; models are immutable."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class DeviceBase(StrictModel):
+    """How the protocol's motion is produced: a simulated model, GRBL over serial, an operator."""
+
+    driver: Literal["simulated", "grbl", "manual"] = "simulated"
+    port: str | None = Field(None, description="serial port of a grbl controller")
+    baud: Annotated[StrictInt, Field(gt=0)] = 115200
+    timeout_s: PositiveFloat = 10.0
+    homing: StrictBool = False
+    feed_mm_min: PositiveFloat = 600.0
+    streaming: Literal["send-response", "character-counting"] = "send-response"
+
+
+class CameraSection(StrictModel):
+    """Where the frames come from and the camera model that measures them."""
+
+    driver: Literal["synthetic", "opencv", "folder", "video"] = "synthetic"
+    calibration: str | None = Field(None, description="CAMERA.yaml, relative to the protocol")
+    image_size: tuple[Annotated[StrictInt, Field(gt=0)], Annotated[StrictInt, Field(gt=0)]] = (
+        1920,
+        1080,
+    )
+    focal_px: PositiveFloat = 1500.0
+    dist_coeffs: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    distance_mm: PositiveFloat = 1100.0
+    noise_sigma: NonNegativeFloat = 2.0
+    blur_sigma_px: NonNegativeFloat = 0.0
+    map: str | None = Field(None, description="MAP.yaml, relative to the protocol")
+    source: str | int | None = Field(None, description="capture index/path/URL, image folder, video")
+    exposure: float | None = None
+    autofocus: StrictBool = False
+
+
+_POLICY = re.compile(
+    r"^(none|chebyshev(-unimodal)?:(0?\.\d+|1(\.0*)?),(0?\.\d+|1(\.0*)?)|mahalanobis:(0?\.\d+))$"
+)
+
+
+class AnalysisSection(StrictModel):
+    """How runs of this protocol are analysed (the CLI's flags override it)."""
+
+    outliers: str = "chebyshev:0.1,0.01"
+    alpha: Annotated[float, Field(gt=0, lt=1)] = 0.05
+    metrics: list[Literal[METRIC_NAMES]] = Field(default_factory=list)  # type: ignore[valid-type]
+
+    @field_validator("outliers")
+    @classmethod
+    def _policy(cls, value: str) -> str:
+        if not _POLICY.match(value.strip()):
+            raise ValueError(
+                "expected none, chebyshev:P1,P2, chebyshev-unimodal:P1,P2 or mahalanobis:ALPHA "
+                f"(probabilities in (0, 1)), got {value!r}"
+            )
+        return value.strip()
+
+
+class ConditionBase(StrictModel):
+    """One commanded situation; ``repeats`` overrides the protocol's."""
+
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.@+-]+$")]
+    repeats: Repeats | None = None
+    nominal: dict[str, float] = Field(default_factory=dict)
+
+    @field_validator("nominal")
+    @classmethod
+    def _units(cls, value: dict[str, float]) -> dict[str, float]:
+        for key in value:
+            if not re.search(r"_(mm|um|deg|px|s|g|kg|pct)$", key):
+                raise ValueError(f"nominal key {key!r} must end in its unit (_mm, _deg, ...)")
+        return value
+
+
+class ProtocolBase(StrictModel):
+    """Fields every protocol kind has."""
+
+    title: Annotated[str, Field(min_length=1)]
+    description: str = ""
+    seed: Annotated[StrictInt, Field(ge=0, description="an integer >= 0")] = 0
+    measurement: Literal["ideal", "camera", "corners"] = "ideal"
+    repeats: Repeats = 1
+    frames: Annotated[StrictInt, Field(ge=1)] = 1
+    camera: CameraSection = Field(default_factory=CameraSection)
+    analysis: AnalysisSection = Field(default_factory=AnalysisSection)
+
+    def repeats_of(self, condition: ConditionBase) -> int:
+        return condition.repeats if condition.repeats is not None else self.repeats
+
+    @staticmethod
+    def _unique_names(conditions: list[ConditionBase]) -> list[ConditionBase]:
+        seen: set[str] = set()
+        for cond in conditions:
+            if cond.name in seen:
+                raise ValueError(f"duplicate condition name {cond.name!r}")
+            seen.add(cond.name)
+        return conditions

@@ -1,0 +1,153 @@
+"""What the runner executes: one :class:`Experiment` per protocol kind.
+
+An experiment owns its devices and turns a plan step into a :class:`SampleRecord`. The
+runner knows nothing of robots or cameras; it loops, stores and resumes.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel
+
+from seeprobe.protocol import Step, expand
+from seeprobe.store import SampleRecord
+
+_REGISTRY: dict[str, type[Experiment]] = {}
+
+#: modules that register experiments on import (kind -> module)
+_KIND_MODULES = {
+    "diffdrive-runs": "seeprobe.run.diffdrive",
+    "arm-pick-place": "seeprobe.run.arm",
+    "five-axis-calibration": "seeprobe.run.five_axis",
+    "five-axis-repeats": "seeprobe.run.five_axis",
+    "single-axis-distance": "seeprobe.run.five_axis",
+}
+
+
+def register(*kinds: str):
+    """Class decorator: this experiment runs protocols of these kinds."""
+
+    def wrap(cls: type[Experiment]) -> type[Experiment]:
+        for kind in kinds:
+            _REGISTRY[kind] = cls
+        cls.kinds = tuple(kinds)
+        return cls
+
+    return wrap
+
+
+def experiment_class(kind: str) -> type[Experiment]:
+    """The experiment class registered for ``kind`` (importing its module on demand)."""
+    if kind not in _REGISTRY and kind in _KIND_MODULES:
+        importlib.import_module(_KIND_MODULES[kind])
+    try:
+        return _REGISTRY[kind]
+    except KeyError:
+        raise LookupError(f"no experiment is registered for kind {kind!r}") from None
+
+
+class Experiment(ABC):
+    """Base of every experiment kind.
+
+    Parameters
+    ----------
+    protocol : the validated pydantic protocol model.
+    base_dir : folder that relative paths in the protocol are resolved from.
+    operator : answers operator prompts of manual trials (``None`` for simulated devices).
+    """
+
+    kinds: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, protocol: BaseModel, base_dir: Path, operator: Any | None = None):
+        self.protocol = protocol
+        self.base_dir = Path(base_dir)
+        self.operator = operator
+
+    def plan(self) -> list[Step]:
+        """The steps to run; raise ``ProtocolError`` here for anything found before motion."""
+        return expand(self.protocol)
+
+    def open(self) -> dict[str, Any]:
+        """Connect the devices; return provenance (device and camera configuration)."""
+        return {}
+
+    @abstractmethod
+    def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
+        """Command the device for ``step``, capture and measure its frames."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook, most experiments hold nothing
+        """Release the devices (called however the run ends)."""
+
+    # -- helpers for subclasses ----------------------------------------------------------
+    @staticmethod
+    def sample_record(
+        step: Step,
+        frames: Sequence[dict[str, Any]],
+        *,
+        truth: dict[str, float] | None = None,
+        extra: dict[str, Any] | None = None,
+        nominal: dict[str, float] | None = None,
+    ) -> SampleRecord:
+        """A sample whose values are the mean of its ok frames (circular for ``_deg``).
+
+        All frames failed → the sample is ``failed`` with the first frame's reason.
+        """
+        ok = [f for f in frames if f.get("status", "ok") == "ok"]
+        extra = dict(extra or {})
+        if len(ok) < len(frames):
+            extra["frames_failed"] = len(frames) - len(ok)
+        if not ok:
+            reason = next((f.get("reason") for f in frames if f.get("reason")), "no frame measured")
+            return SampleRecord(
+                condition=step.condition,
+                condition_index=step.condition_index,
+                trial=step.trial,
+                sample=step.sample,
+                sample_index=step.sample_index,
+                status="failed",
+                reason=reason,
+                values={},
+                nominal=dict(nominal if nominal is not None else step.nominal),
+                truth=truth,
+                extra=extra or None,
+                frames=list(frames),
+            )
+        return SampleRecord(
+            condition=step.condition,
+            condition_index=step.condition_index,
+            trial=step.trial,
+            sample=step.sample,
+            sample_index=step.sample_index,
+            status="ok",
+            values=frame_mean(ok),
+            nominal=dict(nominal if nominal is not None else step.nominal),
+            truth=truth,
+            extra=extra or None,
+            frames=list(frames),
+        )
+
+
+def frame_mean(frames: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Mean of each numeric value over frames; circular mean for angles (``_deg``)."""
+    keys = [k for k in frames[0] if k not in ("status", "reason")]
+    out: dict[str, float] = {}
+    for key in keys:
+        vals = np.array([f[key] for f in frames if f.get(key) is not None], dtype=float)
+        if vals.size == 0:
+            continue
+        if key.endswith("_deg") and not key.startswith("u_"):
+            rad = np.radians(vals)
+            out[key] = math.degrees(math.atan2(np.sin(rad).mean(), np.cos(rad).mean()))
+        elif key.startswith("u_"):
+            # the instrument's uncertainty of a mean of n frames of independent noise
+            out[key] = float(np.sqrt(np.mean(vals**2) / vals.size))
+        else:
+            out[key] = float(vals.mean())
+    return out

@@ -1,0 +1,202 @@
+"""The engine: executes a plan, one committed transaction per sample, resumable anywhere."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import platform
+import secrets
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+from seeprobe.devices.base import DeviceFault
+from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
+from seeprobe.run.experiment import Experiment, experiment_class
+from seeprobe.store import RunNotFound, Store, StoreError
+
+_VERSIONED = (
+    "seeprobe",
+    "numpy",
+    "scipy",
+    "pandas",
+    "opencv-contrib-python-headless",
+    "statsmodels",
+    "pydantic",
+    "pyserial",
+)
+
+
+class ResumeMismatch(Exception):
+    """``--resume`` with a protocol whose effective content differs from the stored run's."""
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a run (or a resumed run) ended with."""
+
+    run_id: str
+    status: str  # completed | interrupted | failed
+    samples: int  # samples stored in the run, all sessions together
+    failed: int  # of which failed measurements
+    planned: int
+    recorded_now: int  # samples this session added
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "run_id": self.run_id,
+            "status": self.status,
+            "samples": self.samples,
+            "failed": self.failed,
+            "planned": self.planned,
+            "recorded_now": self.recorded_now,
+        }
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for name in _VERSIONED:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def new_run_id(protocol_name: str) -> str:
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
+    return f"{protocol_name}-{stamp}-{secrets.token_hex(2)}"
+
+
+ProgressHook = Callable[[Step, int, int], None]
+
+
+class Runner:
+    """Runs a loaded protocol against a store.
+
+    Parameters
+    ----------
+    loaded : the validated effective protocol.
+    store : where samples are committed.
+    operator : answers prompts of manual trials.
+    progress : ``progress(step, done, total)`` called after each stored sample, or ``None``.
+    """
+
+    def __init__(
+        self,
+        loaded: LoadedProtocol,
+        store: Store,
+        *,
+        operator: Any | None = None,
+        progress: Callable[..., Any] | None = None,
+    ):
+        self.loaded = loaded
+        self.store = store
+        self.operator = operator
+        self.progress = progress
+        try:
+            cls = experiment_class(loaded.kind)
+        except LookupError as exc:
+            raise ProtocolError([f"{loaded.path or '<protocol>'}:1: kind: {exc}"]) from None
+        self.experiment: Experiment = cls(loaded.model, loaded.base_dir, operator=operator)
+        self.steps = self.experiment.plan()  # validation before any motion happens here
+
+    @property
+    def seed(self) -> int:
+        return int(self.loaded.model.seed)  # type: ignore[attr-defined]
+
+    def start(self, run_id: str | None = None) -> RunOutcome:
+        """A new run: create it, then execute every step."""
+        run_id = run_id or new_run_id(self.loaded.name)
+        analysis = self.loaded.model.analysis  # type: ignore[attr-defined]
+        provenance = {
+            "protocol_path": str(self.loaded.path) if self.loaded.path else None,
+            "overrides": list(self.loaded.overrides),
+            "seed": self.seed,
+            "versions": package_versions(),
+            "host": platform.node(),
+            "platform": platform.platform(),
+            "user": os.environ.get("USER") or os.environ.get("USERNAME"),
+            "measurement": self.loaded.model.measurement,  # type: ignore[attr-defined]
+            "outlier_policy": analysis.outliers,
+            "alpha": analysis.alpha,
+        }
+        self.store.create_run(
+            run_id,
+            protocol_name=self.loaded.name,
+            title=self.loaded.model.title,  # type: ignore[attr-defined]
+            kind=self.loaded.kind,
+            protocol_yaml=self.loaded.text,
+            protocol_hash=self.loaded.hash,
+            seed=self.seed,
+            planned_samples=len(self.steps),
+            provenance=provenance,
+        )
+        return self._execute(run_id, resumed=False)
+
+    def resume(self, run_id: str) -> RunOutcome:
+        """Continue a stored run at its first missing sample; the protocol must match."""
+        run = self.store.get_run(run_id)
+        if run.protocol_hash != self.loaded.hash:
+            raise ResumeMismatch(
+                f"run {run_id} was made with another effective protocol (hash "
+                f"{run.protocol_hash[:12]} != {self.loaded.hash[:12]}): resume with the same "
+                "protocol file and --set overrides"
+            )
+        return self._execute(run_id, resumed=True)
+
+    def _execute(self, run_id: str, *, resumed: bool) -> RunOutcome:
+        done = self.store.stored_keys(run_id)
+        todo = [s for s in self.steps if s.key not in done]
+        total = len(self.steps)
+        recorded = 0
+        status, message = "completed", ""
+        try:
+            device_info = self.experiment.open()
+            key = "resumes" if resumed else "devices"
+            if resumed:
+                prev = self.store.get_run(run_id).provenance.get("resumes", [])
+                self.store.update_provenance(
+                    run_id, {key: prev + [{"at": _now(), "devices": device_info}]}
+                )
+            else:
+                self.store.update_provenance(run_id, {key: device_info})
+            self.store.set_status(run_id, "running", "resumed" if resumed else "started")
+            for step in todo:
+                record = self.experiment.measure(step, step_seed(self.seed, step))
+                self.store.commit_sample(run_id, record)
+                recorded += 1
+                if self.progress:
+                    self.progress(step, total - len(todo) + recorded, total)
+        except KeyboardInterrupt:
+            status, message = "interrupted", "interrupted by the operator (Ctrl-C)"
+        except DeviceFault as exc:
+            status, message = "failed", str(exc)
+        except StoreError as exc:
+            status, message = "failed", str(exc)
+        finally:
+            try:
+                self.experiment.close()
+            except Exception as exc:  # noqa: BLE001 - closing must not hide the run's end
+                message = message or f"closing the devices failed: {exc}"
+        try:
+            self.store.set_status(run_id, status, message)
+            run = self.store.get_run(run_id)
+        except (StoreError, RunNotFound):
+            run = None
+        return RunOutcome(
+            run_id=run_id,
+            status=status,
+            samples=run.samples if run else len(done) + recorded,
+            failed=run.failed if run else 0,
+            planned=total,
+            recorded_now=recorded,
+            message=message,
+        )
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
