@@ -1,0 +1,686 @@
+"""GRBL 1.1 / grblHAL motion controller over a serial line (pyserial).
+
+What a rig expects from the driver, in order:
+
+1. open the port (``/dev/ttyUSB0``, ``COM3``, or any pyserial URL such as
+   ``socket://grblhal.local:23``); an Arduino resets when the port opens, so wait for the
+   start-up banner ``Grbl 1.1h ['$' for help]``; a board that does not reset (native USB,
+   telnet) gets a soft reset (Ctrl-X) and we wait again;
+2. read the build info (``$I``: version, receive-buffer size, grblHAL's axis letters) and the
+   settings (``$$``: report mask, inches, steps/mm) into the provenance;
+3. unlock with ``$X`` when the controller starts in Alarm, or home with ``$H`` when the
+   protocol asks for homing; ``G21 G90 G94`` (mm, absolute, feed per minute);
+4. per move stream ``G1 X.. Y.. F..`` and a ``G4 P0`` (its ``ok`` arrives only once the
+   planner is empty, so a later ``Idle`` cannot be the one before the move started), either
+   send-response or character-counting against the 128-byte receive buffer; poll ``?`` while
+   waiting, keep the status reports, and return the position of the first ``Idle`` report
+   after the last ``ok`` -- the motor values the experiments record;
+5. on ``error:N`` / ``ALARM:N`` / silence / a lost line stop safely (feed hold ``!`` then soft
+   reset Ctrl-X where motion may still be queued) and raise :class:`DeviceFault` whose one-line
+   message names the port, the meaning from GRBL's tables and the last command.
+
+Positions are work coordinates (what ``G1`` commands), keyed by lower-case axis letter, mm for
+X Y Z and degrees for A B C. With ``$10=0`` the controller reports ``WPos`` directly; otherwise
+``MPos`` minus the last ``WCO`` seen. Both are kept in every :class:`GrblStatus`.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import serial
+
+from seeprobe.devices.base import DeviceFault
+from seeprobe.devices.grbl_codes import alarm_message, error_message
+
+#: Grbl 1.1's serial receive ring buffer; it holds ``RX_BUFFER_BYTES - 1`` characters.
+RX_BUFFER_BYTES = 128
+#: Grbl's line buffer: longer lines are refused with ``error:11``.
+MAX_LINE_CHARS = 80
+
+STATUS_QUERY = b"?"
+FEED_HOLD = b"!"
+CYCLE_START = b"~"
+SOFT_RESET = b"\x18"
+
+Streaming = Literal["send-response", "character-counting"]
+
+_BANNER = re.compile(r"^(Grbl(?:HAL)?)\s+(\S+)\s*\[.*\]", re.IGNORECASE)
+_ALARM = re.compile(r"^ALARM:(\d+)", re.IGNORECASE)
+_ERROR = re.compile(r"^error:(\d+)", re.IGNORECASE)
+_SETTING = re.compile(r"^\$(\d+)=([-+0-9.eE]+)")
+_LINEAR_AXES = frozenset("xyzuvw")
+
+
+@dataclass(frozen=True)
+class GrblStatus:
+    """One realtime status report ``<State|MPos:...|...>``, parsed.
+
+    Positions are keyed by lower-case axis letter, in mm (linear) or degrees (rotary),
+    already converted from inches when the controller reports inches (``$13=1``).
+    """
+
+    state: str  #: ``Idle``, ``Run``, ``Hold``, ``Jog``, ``Alarm``, ``Door``, ``Check``, ``Home``, ``Sleep``
+    substate: int | None  #: the ``N`` of ``Hold:N`` / ``Door:N``
+    machine: dict[str, float] | None  #: MPos
+    work: dict[str, float] | None  #: WPos (reported, or MPos - WCO)
+    wco: dict[str, float] | None  #: work coordinate offset in this report, if any
+    feed_mm_min: float | None
+    planner_blocks_free: int | None
+    rx_bytes_free: int | None
+    t_s: float  #: time.monotonic() when the report was read
+    raw: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def parse_status(
+    report: str,
+    axes: Sequence[str],
+    *,
+    wco: Mapping[str, float] | None = None,
+    inches: bool = False,
+    t_s: float | None = None,
+) -> GrblStatus:
+    """Parse a Grbl 1.1 status report.
+
+    Parameters
+    ----------
+    report : str
+        The line, e.g. ``"<Run|MPos:1.000,2.000,0.000|Bf:14,120|FS:600,0|WCO:0,0,0>"``.
+    axes : sequence of str
+        The controller's axis letters in report order (``"xyz"``, grblHAL ``"xyzabc"``).
+    wco : mapping, optional
+        The last work coordinate offset seen, used when this report carries none.
+    inches : bool
+        The controller reports inches (``$13=1``); linear axes are converted to mm.
+    t_s : float, optional
+        Time stamp; default ``time.monotonic()``.
+
+    Returns
+    -------
+    GrblStatus
+
+    Raises
+    ------
+    ValueError
+        If the text is not a status report or its axis count differs from ``axes``.
+    """
+    text = report.strip()
+    if not (text.startswith("<") and text.endswith(">")):
+        raise ValueError(f"not a status report: {report!r}")
+    fields = text[1:-1].split("|")
+    state, _, sub = fields[0].partition(":")
+    axes = [a.lower() for a in axes]
+
+    def vector(values: str) -> dict[str, float]:
+        numbers = [float(v) for v in values.split(",")]
+        if len(numbers) != len(axes):
+            raise ValueError(
+                f"status report has {len(numbers)} axis values, the controller's axes are "
+                f"{''.join(axes).upper()}: {report!r}"
+            )
+        scale = {a: (25.4 if inches and a in _LINEAR_AXES else 1.0) for a in axes}
+        return {a: n * scale[a] for a, n in zip(axes, numbers, strict=True)}
+
+    machine = work = this_wco = None
+    feed = blocks = rx = None
+    for item in fields[1:]:
+        key, _, value = item.partition(":")
+        if key == "MPos":
+            machine = vector(value)
+        elif key == "WPos":
+            work = vector(value)
+        elif key == "WCO":
+            this_wco = vector(value)
+        elif key in ("FS", "F"):
+            feed = float(value.split(",")[0]) * (25.4 if inches else 1.0)
+        elif key == "Bf":
+            blocks_text, _, rx_text = value.partition(",")
+            blocks, rx = int(blocks_text), int(rx_text) if rx_text else None
+    offset = this_wco if this_wco is not None else (dict(wco) if wco is not None else None)
+    if offset is not None:
+        if machine is not None and work is None:
+            work = {a: machine[a] - offset.get(a, 0.0) for a in axes}
+        elif work is not None and machine is None:
+            machine = {a: work[a] + offset.get(a, 0.0) for a in axes}
+    return GrblStatus(
+        state=state,
+        substate=int(sub) if sub.isdigit() else None,
+        machine=machine,
+        work=work,
+        wco=this_wco,
+        feed_mm_min=feed,
+        planner_blocks_free=blocks,
+        rx_bytes_free=rx,
+        t_s=time.monotonic() if t_s is None else t_s,
+        raw=text,
+    )
+
+
+def format_move(target: Mapping[str, float], feed_mm_min: float) -> str:
+    """The G-code line of a feed move, e.g. ``G1 X10.0000 A-5.0000 F600``."""
+    words = " ".join(f"{axis.upper()}{float(value):.4f}" for axis, value in target.items())
+    return f"G1 {words} F{feed_mm_min:g}"
+
+
+@dataclass
+class _Pending:
+    line: str
+    n_bytes: int
+
+
+@dataclass
+class _Exchange:
+    """Book-keeping of one streaming exchange."""
+
+    to_send: deque[str]
+    pending: deque[_Pending] = field(default_factory=deque)
+    replies: list[str] = field(default_factory=list)
+
+
+class GrblController:
+    """A GRBL 1.1 / grblHAL controller on a serial port; implements ``MotionController``.
+
+    Parameters
+    ----------
+    port : str
+        Device path (``/dev/ttyUSB0``, ``COM3``) or pyserial URL (``socket://host:23``).
+    baud : int
+        Line speed; Grbl 1.1 ships at 115200.
+    timeout_s : float
+        Longest silence tolerated from the controller while it should answer, and longest
+        stay in ``Hold``/``Door`` during a move.
+    homing : bool
+        Run the homing cycle ``$H`` on connect (needs ``$22=1`` on the controller).
+    feed_mm_min : float
+        Feed rate of every ``G1``.
+    streaming : {"send-response", "character-counting"}
+        Wait for each ``ok`` before the next line, or keep the 128-byte receive buffer full.
+    axes : str, optional
+        The controller's axis letters in report order; default from grblHAL's ``[AXS:..]``
+        build info, else ``"xyz"`` (Grbl 1.1).
+    boot_wait_s : float
+        How long to wait for the banner after opening before sending a soft reset.
+    poll_interval_s : float
+        Period of the ``?`` status polls while waiting.
+    rx_buffer_bytes : int, optional
+        Receive-buffer size; default from ``$I``'s ``[OPT:..]``, else 128.
+    """
+
+    driver = "grbl"
+
+    def __init__(
+        self,
+        port: str,
+        *,
+        baud: int = 115200,
+        timeout_s: float = 10.0,
+        homing: bool = False,
+        feed_mm_min: float = 600.0,
+        streaming: Streaming = "send-response",
+        axes: str | Sequence[str] | None = None,
+        boot_wait_s: float = 2.5,
+        poll_interval_s: float = 0.02,
+        rx_buffer_bytes: int | None = None,
+    ) -> None:
+        if streaming not in ("send-response", "character-counting"):
+            raise ValueError(f"streaming must be 'send-response' or 'character-counting', not {streaming!r}")
+        if feed_mm_min <= 0:
+            raise ValueError(f"feed_mm_min must be > 0, not {feed_mm_min}")
+        self.port = str(port)
+        self.baud = int(baud)
+        self.timeout_s = float(timeout_s)
+        self.homing = bool(homing)
+        self.feed_mm_min = float(feed_mm_min)
+        self.streaming: Streaming = streaming
+        self.boot_wait_s = float(boot_wait_s)
+        self.poll_interval_s = float(poll_interval_s)
+        self._axes_given = tuple(a.lower() for a in axes) if axes else None
+        self.axes: tuple[str, ...] = self._axes_given or ("x", "y", "z")
+        self._rx_given = rx_buffer_bytes
+        self.rx_buffer_bytes = rx_buffer_bytes or RX_BUFFER_BYTES
+        self._serial: serial.SerialBase | None = None
+        self._rxbuf = bytearray()
+        self._wco: dict[str, float] | None = None
+        self._inches = False
+        self._in_motion = False
+        self.banner: str | None = None
+        self.build_info: dict[str, str] = {}
+        self.settings: dict[int, float] = {}
+        self.messages: list[str] = []
+        self.unlocked_alarm = False
+        self.homed = False
+        self.last_command: str | None = None
+        self.last_status: GrblStatus | None = None
+        #: Status reports read during the last move (``move_to``/``move_path``/``home``).
+        self.status_trace: list[GrblStatus] = []
+        #: Called with every status report (progress display, logging).
+        self.on_status: Callable[[GrblStatus], None] | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_config(cls, device_section: Mapping[str, Any]) -> GrblController:
+        """Build from a protocol's ``device`` section (``port, baud, timeout_s, homing,
+        feed_mm_min, streaming``; other keys, such as simulated-model parameters, are ignored).
+
+        Raises
+        ------
+        ValueError
+            If ``port`` is missing or a value is out of range (bad input, exit 2).
+        """
+        section = dict(device_section)
+        port = section.get("port")
+        if not port:
+            raise ValueError(
+                "device.port: required for driver 'grbl' (e.g. --set device.port=/dev/ttyUSB0; "
+                "'seeprobe devices' lists the serial ports)"
+            )
+        optional = {
+            key: section[key]
+            for key in ("baud", "timeout_s", "homing", "feed_mm_min", "streaming", "axes",
+                        "boot_wait_s", "poll_interval_s", "rx_buffer_bytes")
+            if section.get(key) is not None
+        }
+        return cls(str(port), **optional)
+
+    # ------------------------------------------------------------------ MotionController
+    def connect(self) -> None:
+        """Open the port, wait for the banner (soft-reset if none), read ``$I`` and ``$$``,
+        unlock or home, and set ``G21 G90 G94``."""
+        try:
+            self._serial = serial.serial_for_url(
+                self.port, baudrate=self.baud, timeout=0.005, write_timeout=self.timeout_s
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceFault(f"GRBL on {self.port}: cannot open the port ({_reason(exc)})") from None
+        self._rxbuf.clear()
+        banner = self._await_banner(self.boot_wait_s)
+        if banner is None:  # no reset on open (native USB, telnet): reset it ourselves
+            self.last_command = "Ctrl-X (soft reset)"
+            self._write(SOFT_RESET)
+            banner = self._await_banner(self.timeout_s)
+        if banner is None:
+            raise DeviceFault(
+                f"GRBL on {self.port}: no start-up banner within {self.timeout_s:g} s after opening "
+                f"and a soft reset (Ctrl-X); is a GRBL controller on this port at {self.baud} baud?"
+            )
+        self.banner = banner
+        self._read_build_info()
+        self._read_settings()
+        status = self._query_status()
+        if status.state == "Alarm":
+            if self.homing:
+                self.home()
+            else:
+                self._stream(["$X"])
+                self.unlocked_alarm = True
+        elif self.homing:
+            self.home()
+        self._stream(["G21 G90 G94"])
+        self._prime_wco()
+
+    def home(self) -> None:
+        """Run the homing cycle ``$H`` (blocks until the controller answers ``ok``)."""
+        self.status_trace = []
+        self._stream(["$H"], poll=True, motion=True)
+        self.homed = True
+        self._query_status()
+
+    def move_to(self, target: Mapping[str, float]) -> dict[str, float]:
+        """Feed-move to ``target`` (axis letter -> mm or deg), wait until Idle, return the
+        position the controller reports (all its axes)."""
+        return self.move_path([target])
+
+    def move_path(self, targets: Sequence[Mapping[str, float]]) -> dict[str, float]:
+        """Stream several feed moves (e.g. a collision-free approach: lift Z, turn A/C, lower Z)
+        and wait once until Idle at the last one; return the reported position."""
+        if not targets:
+            return self.position()
+        lines = []
+        final: dict[str, float] = {}
+        for target in targets:
+            move = {str(k).lower(): float(v) for k, v in target.items()}
+            unknown = sorted(set(move) - set(self.axes))
+            if unknown:
+                raise DeviceFault(
+                    f"GRBL on {self.port}: the controller has axes {''.join(self.axes).upper()}, "
+                    f"cannot move {', '.join(a.upper() for a in unknown)}"
+                )
+            if move:
+                lines.append(format_move(move, self.feed_mm_min))
+                final.update(move)
+        self.status_trace = []
+        self._stream([*lines, "G4 P0"], poll=True, motion=True)
+        status = self._wait_idle()
+        position = self._position_of(status)
+        tolerance = self._tolerances()
+        off = {a: position[a] - v for a, v in final.items() if abs(position[a] - v) > tolerance[a]}
+        if off:
+            worst = ", ".join(f"{a.upper()}{position[a]:.4f} (commanded {final[a]:.4f})" for a in off)
+            raise DeviceFault(
+                f"GRBL on {self.port}: stopped Idle away from the target: {worst} "
+                f"(last command '{self.last_command}')"
+            )
+        return position
+
+    def position(self) -> dict[str, float]:
+        """The current work position from a status report."""
+        return self._position_of(self._query_status())
+
+    def abort(self) -> None:
+        """Stop safely: feed hold ``!`` (decelerates, keeps position), then soft reset Ctrl-X
+        (flushes the queued moves). Best effort; never raises."""
+        if self._serial is None:
+            return
+        try:
+            self._write(FEED_HOLD)
+            deadline = time.monotonic() + min(self.timeout_s, 2.0)
+            while time.monotonic() < deadline:
+                self._write(STATUS_QUERY)
+                line = self._readline(self.poll_interval_s * 2)
+                if line and line.startswith("<"):
+                    state = line[1:].split("|")[0]
+                    if state in ("Hold:0", "Idle", "Alarm") or state.startswith("Door"):
+                        break
+            self._write(SOFT_RESET)
+            self._await_banner(min(self.timeout_s, 2.0))
+        except Exception:  # noqa: BLE001 - abort is the last resort; the original fault matters
+            pass
+        finally:
+            self._in_motion = False
+
+    def close(self) -> None:
+        """Stop any motion still under way and close the port."""
+        if self._serial is None:
+            return
+        if self._in_motion:
+            self.abort()
+        try:
+            self._serial.close()
+        except Exception:  # noqa: BLE001
+            pass
+        self._serial = None
+
+    def describe(self) -> dict[str, Any]:
+        """Provenance: port, banner, build info, settings read back, streaming mode."""
+        return {
+            "driver": self.driver,
+            "port": self.port,
+            "baud": self.baud,
+            "firmware": self.banner,
+            "build_info": dict(self.build_info),
+            "axes": list(self.axes),
+            "rx_buffer_bytes": self.rx_buffer_bytes,
+            "streaming": self.streaming,
+            "feed_mm_min": self.feed_mm_min,
+            "timeout_s": self.timeout_s,
+            "homing": self.homing,
+            "homed": self.homed,
+            "unlocked_alarm": self.unlocked_alarm,
+            "reports_inches": self._inches,
+            "position_report": _report_kind(self.settings),
+            "wco": dict(self._wco) if self._wco is not None else None,
+            "settings": {f"${k}": v for k, v in sorted(self.settings.items())},
+            "messages": list(self.messages),
+        }
+
+    def __enter__(self) -> GrblController:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ serial primitives
+    def _fault(self, what: str) -> DeviceFault:
+        last = f" (last command '{self.last_command}')" if self.last_command else ""
+        return DeviceFault(f"GRBL on {self.port}: {what}{last}")
+
+    def _write(self, data: bytes) -> None:
+        if self._serial is None:
+            raise self._fault("port is not open")
+        try:
+            self._serial.write(data)
+        except serial.SerialTimeoutException:
+            raise self._fault(f"write timed out after {self.timeout_s:g} s") from None
+        except (serial.SerialException, OSError) as exc:
+            self._in_motion = False
+            raise self._fault(f"serial line lost ({_reason(exc)})") from None
+
+    def _readline(self, wait_s: float) -> str | None:
+        """One complete line (without CR/LF) or ``None`` after ``wait_s``."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            newline = self._rxbuf.find(b"\n")
+            if newline >= 0:
+                raw = bytes(self._rxbuf[:newline])
+                del self._rxbuf[: newline + 1]
+                line = raw.decode("ascii", "replace").strip()
+                if line:
+                    return line
+                continue
+            if time.monotonic() >= deadline:
+                return None
+            try:
+                assert self._serial is not None
+                chunk = self._serial.read(max(1, self._serial.in_waiting))
+            except (serial.SerialException, OSError, TypeError) as exc:
+                # pyserial reports a vanished device as "readiness to read but no data"
+                self._in_motion = False
+                raise self._fault(f"serial line lost ({_reason(exc)})") from None
+            if chunk:
+                self._rxbuf.extend(chunk)
+
+    def _await_banner(self, wait_s: float) -> str | None:
+        deadline = time.monotonic() + wait_s
+        while (left := deadline - time.monotonic()) > 0:
+            line = self._readline(left)
+            if line is None:
+                return None
+            match = _BANNER.match(line)
+            if match:
+                self._collect_startup_messages()
+                return line
+        return None
+
+    def _collect_startup_messages(self) -> None:
+        """Lines right after the banner: ``[MSG:'$H'|'$X' to unlock]``, ``ALARM:N``, startup
+        blocks ``>G54:ok``."""
+        while (line := self._readline(0.05)) is not None:
+            self.messages.append(line)
+
+    # ------------------------------------------------------------------ exchanges
+    def _may_send(self, ex: _Exchange, n_bytes: int) -> bool:
+        if not ex.pending:
+            return True
+        if self.streaming == "send-response":
+            return False
+        in_buffer = sum(p.n_bytes for p in ex.pending)
+        return in_buffer + n_bytes <= self.rx_buffer_bytes - 1
+
+    def _stream(self, lines: Sequence[str], *, poll: bool = False, motion: bool = False) -> list[str]:
+        """Send ``lines``, wait for every ``ok``; return the informational replies.
+
+        While waiting, poll ``?`` when ``poll``; raise :class:`DeviceFault` on ``error:N``,
+        ``ALARM:N``, an unexpected reset, silence longer than ``timeout_s``, or a lost line.
+        """
+        for line in lines:
+            if len(line) > MAX_LINE_CHARS:
+                raise self._fault(f"line longer than {MAX_LINE_CHARS} characters: '{line}'")
+        ex = _Exchange(to_send=deque(lines))
+        self._in_motion = motion
+        last_heard = time.monotonic()
+        next_poll = last_heard
+        try:
+            while ex.to_send or ex.pending:
+                while ex.to_send and self._may_send(ex, len(ex.to_send[0]) + 1):
+                    line = ex.to_send.popleft()
+                    self._write(line.encode("ascii") + b"\n")
+                    ex.pending.append(_Pending(line, len(line) + 1))
+                    self.last_command = line
+                now = time.monotonic()
+                if poll and now >= next_poll:
+                    self._write(STATUS_QUERY)
+                    next_poll = now + self.poll_interval_s
+                reply = self._readline(self.poll_interval_s if poll else 0.05)
+                now = time.monotonic()
+                if reply is None:
+                    if now - last_heard > self.timeout_s:
+                        self._stop_after_fault()
+                        raise self._fault(f"no answer within {self.timeout_s:g} s")
+                    continue
+                last_heard = now
+                if reply == "ok":
+                    ex.pending.popleft() if ex.pending else None
+                elif match := _ERROR.match(reply):
+                    failed = ex.pending.popleft().line if ex.pending else self.last_command
+                    queued = bool(ex.pending or ex.to_send)
+                    self.last_command = failed
+                    if queued or motion:
+                        self._stop_after_fault()
+                    raise self._fault(f"{error_message(int(match.group(1)))} in reply to '{failed}'")
+                else:
+                    self._dispatch(reply, ex)
+        except KeyboardInterrupt:
+            self.abort()
+            raise
+        return ex.replies
+
+    def _dispatch(self, reply: str, ex: _Exchange | None) -> GrblStatus | None:
+        """Handle a line that is not ``ok``/``error``: alarms, status, messages, banner."""
+        if match := _ALARM.match(reply):
+            self._in_motion = False  # Grbl has already halted
+            raise self._fault(alarm_message(int(match.group(1))))
+        if reply.startswith("<"):
+            try:
+                status = parse_status(reply, self.axes, wco=self._wco, inches=self._inches)
+            except ValueError as exc:
+                raise self._fault(str(exc)) from None
+            if status.wco is not None:
+                self._wco = status.wco
+            self.last_status = status
+            self.status_trace.append(status)
+            if self.on_status is not None:
+                self.on_status(status)
+            return status
+        if _BANNER.match(reply):
+            self._in_motion = False
+            raise self._fault(f"the controller reset unexpectedly ('{reply}'); position may be lost")
+        if reply.startswith("[MSG:"):
+            self.messages.append(reply)
+        elif ex is not None:
+            ex.replies.append(reply)
+        return None
+
+    def _stop_after_fault(self) -> None:
+        """Feed hold + soft reset when motion may still be queued; keeps the original fault."""
+        if self._in_motion:
+            self.abort()
+
+    def _query_status(self) -> GrblStatus:
+        """Ask ``?`` until a status report arrives."""
+        deadline = time.monotonic() + self.timeout_s
+        while time.monotonic() < deadline:
+            self._write(STATUS_QUERY)
+            inner = time.monotonic() + max(self.poll_interval_s * 5, 0.1)
+            while time.monotonic() < inner:
+                line = self._readline(inner - time.monotonic())
+                if line is None:
+                    break
+                if line == "ok" or _ERROR.match(line):
+                    continue  # a stray reply to a line from before (ignored, not ours)
+                status = self._dispatch(line, None)
+                if status is not None:
+                    return status
+        raise self._fault(f"no status report within {self.timeout_s:g} s")
+
+    def _wait_idle(self) -> GrblStatus:
+        """Poll until Idle; fault on Alarm, or when held (``Hold``/``Door``) beyond timeout_s."""
+        held_since: float | None = None
+        self._in_motion = True
+        try:
+            while True:
+                status = self._query_status()
+                if status.state == "Idle":
+                    self._in_motion = False
+                    return status
+                if status.state == "Alarm":
+                    self._in_motion = False
+                    raise self._fault("controller in Alarm state")
+                if status.state in ("Hold", "Door", "Sleep"):
+                    held_since = held_since or status.t_s
+                    if status.t_s - held_since > self.timeout_s:
+                        self._stop_after_fault()
+                        raise self._fault(
+                            f"held in state {status.raw[1:].split('|')[0]} for more than "
+                            f"{self.timeout_s:g} s"
+                        )
+                else:
+                    held_since = None
+                time.sleep(self.poll_interval_s)
+        except KeyboardInterrupt:
+            self.abort()
+            raise
+
+    def _position_of(self, status: GrblStatus) -> dict[str, float]:
+        if status.work is not None:
+            return dict(status.work)
+        if status.machine is not None:  # MPos and no WCO seen yet: offsets are zero after reset
+            return dict(status.machine)
+        raise self._fault(f"status report without a position: '{status.raw}'")
+
+    def _prime_wco(self) -> None:
+        """Grbl sends WCO in the first report after reset, then every 10th while idle."""
+        for _ in range(12):
+            if self._wco is not None or _report_kind(self.settings) == "WPos":
+                return
+            self._query_status()
+        self._wco = {a: 0.0 for a in self.axes}
+
+    def _read_build_info(self) -> None:
+        for reply in self._stream(["$I"]):
+            key, _, value = reply.strip("[]").partition(":")
+            if key:
+                self.build_info[key] = value
+        if "OPT" in self.build_info and self._rx_given is None:
+            parts = self.build_info["OPT"].split(",")
+            if len(parts) >= 3 and parts[2].strip().isdigit():
+                self.rx_buffer_bytes = int(parts[2])
+        if "AXS" in self.build_info and self._axes_given is None:
+            letters = self.build_info["AXS"].split(":")[-1]
+            if letters.isalpha():
+                self.axes = tuple(letters.lower())
+
+    def _read_settings(self) -> None:
+        for reply in self._stream(["$$"]):
+            match = _SETTING.match(reply)
+            if match:
+                self.settings[int(match.group(1))] = float(match.group(2))
+        self._inches = self.settings.get(13, 0.0) == 1.0
+
+    def _tolerances(self) -> dict[str, float]:
+        """Half a step plus the report's 3-decimal rounding, per axis ($100.. steps/unit)."""
+        out = {}
+        for i, axis in enumerate(self.axes):
+            steps = self.settings.get(100 + i)
+            out[axis] = (0.5 / steps if steps else 0.005) + 0.0015
+        return out
+
+
+def _report_kind(settings: Mapping[int, float]) -> str:
+    mask = settings.get(10)
+    if mask is None:
+        return "MPos"
+    return "MPos" if int(mask) & 1 else "WPos"
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
