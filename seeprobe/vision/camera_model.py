@@ -1,0 +1,309 @@
+"""Pinhole camera with OpenCV's 5-coefficient distortion: the model, its file formats.
+
+A :class:`CameraModel` is what calibration produces and what the synthetic renderer, the
+target-pose estimator and the ArUco map tracker consume. Frames follow DESIGN.md:
+``T_cam_obj`` is the 4x4 pose of an object frame in the camera frame (maps object
+coordinates into camera coordinates); the camera frame is OpenCV's (x right, y down,
+z forward along the optical axis). Pixel centres sit at integer coordinates.
+
+Two file formats load:
+
+- CAMERA.yaml (written by :func:`save_camera`)::
+
+      image_size: [w, h]
+      camera_matrix: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]
+      dist_coeffs: [k1, k2, p1, p2, k3]
+      rms_px: 0.21          # optional
+      std: {fx: .., ...}    # optional
+
+- OpenCV FileStorage YAML (``%YAML:1.0``, ``!!opencv-matrix``) with ``camera_matrix`` and
+  ``dist_coeff`` or ``distortion_coefficients`` (``image_width``/``image_height`` when present).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+
+__all__ = [
+    "CameraModel",
+    "load_camera",
+    "save_camera",
+    "pose_matrix",
+    "rvec_tvec",
+    "STD_KEYS",
+]
+
+#: Order of the intrinsic standard deviations of ``cv2.calibrateCameraExtended``.
+STD_KEYS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+
+
+def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    """4x4 homogeneous pose from an OpenCV rotation vector (rad) and translation (mm)."""
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
+    T[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
+    return T
+
+
+def rvec_tvec(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV rotation vector (rad, shape (3, 1)) and translation (shape (3, 1)) of a 4x4 pose."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"pose must be a 4x4 matrix, got shape {T.shape}")
+    rvec = cv2.Rodrigues(T[:3, :3])[0]
+    return rvec.reshape(3, 1), T[:3, 3].reshape(3, 1).copy()
+
+
+@dataclass(frozen=True, eq=False)
+class CameraModel:
+    """Intrinsics of one camera.
+
+    Parameters
+    ----------
+    camera_matrix : ndarray, shape (3, 3)
+        ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` in pixels.
+    dist_coeffs : ndarray, shape (5,)
+        OpenCV ``k1, k2, p1, p2, k3``.
+    image_size : tuple of int or None
+        ``(width, height)`` in pixels; ``None`` when the file did not say (OpenCV files).
+    rms_px : float, optional
+        RMS reprojection error of the calibration that produced the model.
+    std : dict, optional
+        Standard deviations keyed ``fx, fy, cx, cy, k1, k2, p1, p2, k3``.
+    """
+
+    camera_matrix: np.ndarray
+    dist_coeffs: np.ndarray
+    image_size: tuple[int, int] | None
+    rms_px: float | None = None
+    std: dict | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        K = np.asarray(self.camera_matrix, dtype=np.float64)
+        d = np.asarray(self.dist_coeffs, dtype=np.float64).reshape(-1)
+        if K.shape != (3, 3):
+            raise ValueError(f"camera_matrix must be 3x3, got shape {K.shape}")
+        if d.size < 5:
+            d = np.concatenate([d, np.zeros(5 - d.size)])
+        if d.size != 5:
+            raise ValueError(f"dist_coeffs must have 5 values (k1 k2 p1 p2 k3), got {d.size}")
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(d))):
+            raise ValueError("camera_matrix and dist_coeffs must be finite")
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise ValueError("camera_matrix focal lengths fx, fy must be positive")
+        K.setflags(write=False)
+        d.setflags(write=False)
+        object.__setattr__(self, "camera_matrix", K)
+        object.__setattr__(self, "dist_coeffs", d)
+        if self.image_size is not None:
+            w, h = (int(v) for v in self.image_size)
+            if w <= 0 or h <= 0:
+                raise ValueError(f"image_size must be positive, got {self.image_size}")
+            object.__setattr__(self, "image_size", (w, h))
+
+    # -- convenience -----------------------------------------------------------------------
+    @classmethod
+    def from_focal(
+        cls,
+        focal_px: float,
+        image_size: tuple[int, int],
+        dist_coeffs: Any = (0, 0, 0, 0, 0),
+        principal_point: tuple[float, float] | None = None,
+    ) -> CameraModel:
+        """Square-pixel camera with the principal point at the image centre (or as given)."""
+        w, h = image_size
+        cx, cy = principal_point if principal_point is not None else ((w - 1) / 2, (h - 1) / 2)
+        K = np.array([[focal_px, 0, cx], [0, focal_px, cy], [0, 0, 1]], dtype=np.float64)
+        return cls(K, np.asarray(dist_coeffs, dtype=np.float64), (int(w), int(h)))
+
+    @property
+    def fx(self) -> float:
+        return float(self.camera_matrix[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.camera_matrix[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.camera_matrix[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.camera_matrix[1, 2])
+
+    @property
+    def has_distortion(self) -> bool:
+        return bool(np.any(self.dist_coeffs != 0))
+
+    def project(self, object_points: np.ndarray, T_cam_obj: np.ndarray) -> np.ndarray:
+        """Project object points (N, 3) in mm, given in the object frame, to pixels (N, 2).
+
+        Uses ``cv2.projectPoints`` (distortion included). Points behind the camera are
+        returned as NaN.
+        """
+        pts = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
+        rvec, tvec = rvec_tvec(T_cam_obj)
+        px = cv2.projectPoints(pts, rvec, tvec, self.camera_matrix, self.dist_coeffs)[0]
+        px = px.reshape(-1, 2)
+        z = (np.asarray(T_cam_obj)[:3, :3] @ pts.T).T[:, 2] + np.asarray(T_cam_obj)[2, 3]
+        px[z <= 0] = np.nan
+        return px
+
+    def undistort_points(self, pixels: np.ndarray) -> np.ndarray:
+        """Normalised image coordinates (N, 2) (``x/z, y/z``) of distorted pixels (N, 2)."""
+        px = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+        if not self.has_distortion:
+            K = self.camera_matrix
+            out = (px.reshape(-1, 2) - [K[0, 2], K[1, 2]]) / [K[0, 0], K[1, 1]]
+            return out
+        # Iterate to convergence (the default is 5 fixed iterations, visibly off in corners).
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-13)
+        out = cv2.undistortPoints(px, self.camera_matrix, self.dist_coeffs, criteria=crit)
+        return out.reshape(-1, 2)
+
+    def distort_normalized(self, normalized: np.ndarray) -> np.ndarray:
+        """Pixels (N, 2) of normalised image coordinates (N, 2) (inverse of undistort)."""
+        xy = np.asarray(normalized, dtype=np.float64).reshape(-1, 2)
+        pts = np.column_stack([xy, np.ones(len(xy))])
+        zero = np.zeros((3, 1))
+        px = cv2.projectPoints(pts, zero, zero, self.camera_matrix, self.dist_coeffs)[0]
+        return px.reshape(-1, 2)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The CAMERA.yaml / JSON document (plain lists and floats)."""
+        doc: dict[str, Any] = {
+            "image_size": list(self.image_size) if self.image_size is not None else None,
+            "camera_matrix": [[float(v) for v in row] for row in self.camera_matrix],
+            "dist_coeffs": [float(v) for v in self.dist_coeffs],
+        }
+        if self.rms_px is not None:
+            doc["rms_px"] = float(self.rms_px)
+        if self.std is not None:
+            doc["std"] = {k: float(v) for k, v in self.std.items()}
+        return doc
+
+
+# -- files --------------------------------------------------------------------------------
+
+
+def _matrix(value: Any, path: Path, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: {name}: not a numeric matrix") from None
+    if arr.size != int(np.prod(shape)):
+        raise ValueError(f"{path}: {name}: expected {'x'.join(map(str, shape))} values, "
+                         f"got {arr.size}")
+    return arr.reshape(shape)
+
+
+def _load_opencv_storage(path: Path) -> CameraModel:
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        if not fs.isOpened():
+            raise ValueError(f"{path}: cannot be read as OpenCV FileStorage YAML")
+        K_node = fs.getNode("camera_matrix")
+        if K_node.empty():
+            raise ValueError(f"{path}: camera_matrix: missing")
+        K = K_node.mat()
+        if K is None:
+            raise ValueError(f"{path}: camera_matrix: not an !!opencv-matrix")
+        dist = None
+        for name in ("dist_coeff", "distortion_coefficients", "dist_coeffs"):
+            node = fs.getNode(name)
+            if not node.empty():
+                dist = node.mat()
+                dist_name = name
+                break
+        if dist is None:
+            raise ValueError(f"{path}: dist_coeff (or distortion_coefficients): missing")
+        dist = dist.reshape(-1)
+        if dist.size > 5 and np.any(dist[5:] != 0):
+            raise ValueError(f"{path}: {dist_name}: only the 5-coefficient model "
+                             f"(k1 k2 p1 p2 k3) is supported, got {dist.size} values")
+        w_node, h_node = fs.getNode("image_width"), fs.getNode("image_height")
+        size = None
+        if not w_node.empty() and not h_node.empty():
+            size = (int(w_node.real()), int(h_node.real()))
+        return CameraModel(_matrix(K, path, "camera_matrix", (3, 3)), dist[:5], size)
+    finally:
+        fs.release()
+
+
+def load_camera(path: str | Path) -> CameraModel:
+    """Load a camera model from CAMERA.yaml or an OpenCV FileStorage YAML file.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing or cannot be read as a camera file; the message names the
+        file and the field.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such camera file")
+    text = path.read_text(errors="replace")
+    if text.lstrip().startswith("%YAML:1") or "!!opencv-matrix" in text:
+        return _load_opencv_storage(path)
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        raise ValueError(f"{path}{where}: not valid YAML") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: expected a mapping with camera_matrix, dist_coeffs, "
+                         f"image_size")
+    for key in ("camera_matrix", "dist_coeffs"):
+        if key not in doc:
+            raise ValueError(f"{path}: {key}: missing")
+    K = _matrix(doc["camera_matrix"], path, "camera_matrix", (3, 3))
+    d = np.asarray(doc["dist_coeffs"], dtype=object).reshape(-1)
+    if d.size not in (4, 5):
+        raise ValueError(f"{path}: dist_coeffs: expected 5 values [k1, k2, p1, p2, k3], "
+                         f"got {d.size}")
+    d = _matrix(list(d), path, "dist_coeffs", (d.size,))
+    size = doc.get("image_size")
+    if size is not None:
+        if not (isinstance(size, (list, tuple)) and len(size) == 2
+                and all(isinstance(v, int) and v > 0 for v in size)):
+            raise ValueError(f"{path}: image_size: expected [width, height] in pixels")
+        size = (int(size[0]), int(size[1]))
+    rms = doc.get("rms_px")
+    if rms is not None and not isinstance(rms, (int, float)):
+        raise ValueError(f"{path}: rms_px: expected a number")
+    std = doc.get("std")
+    if std is not None and not isinstance(std, dict):
+        raise ValueError(f"{path}: std: expected a mapping {{fx: .., fy: .., ...}}")
+    try:
+        return CameraModel(K, d, size, None if rms is None else float(rms), std)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def save_camera(model: CameraModel, path: str | Path, comment: str | None = None) -> Path:
+    """Write ``model`` as CAMERA.yaml (flow-style matrices, one row per line)."""
+    path = Path(path)
+    doc = model.to_dict()
+    lines = []
+    if comment:
+        lines += [f"# {line}" for line in comment.splitlines()]
+    if doc["image_size"] is not None:
+        lines.append(f"image_size: [{doc['image_size'][0]}, {doc['image_size'][1]}]")
+    rows = ", ".join("[" + ", ".join(repr(v) for v in row) + "]" for row in doc["camera_matrix"])
+    lines.append(f"camera_matrix: [{rows}]")
+    lines.append("dist_coeffs: [" + ", ".join(repr(v) for v in doc["dist_coeffs"]) + "]"
+                 + "  # k1, k2, p1, p2, k3")
+    if "rms_px" in doc:
+        lines.append(f"rms_px: {doc['rms_px']!r}")
+    if "std" in doc:
+        lines.append("std: {" + ", ".join(f"{k}: {v!r}" for k, v in doc["std"].items()) + "}")
+    path.write_text("\n".join(lines) + "\n")
+    return path

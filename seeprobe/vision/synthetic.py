@@ -1,0 +1,511 @@
+"""Synthetic camera: planar textured layers seen through a distorted pinhole camera.
+
+The renderer works by inverse mapping, vectorised over all (super)samples: every sample
+position of the image is undistorted once to a ray (cached per camera), each ray is
+intersected with each layer's plane, and the texture is looked up bilinearly
+(``cv2.remap``) at the hit point. Samples are box-averaged down to pixels (anti-aliasing);
+then come the shadow field, the thin-lens depth-of-field blur, a Gaussian blur and
+Gaussian sensor noise. Geometry is exact: a texture feature at plane point ``p`` appears
+at ``camera.project(p, layer.T_cam_plane)`` (``cv2.projectPoints``), to the texture
+resolution.
+
+Conventions
+-----------
+- Pixel centres are at integer coordinates (OpenCV); pixel ``u`` covers ``[u-0.5, u+0.5]``.
+- A :class:`Texture` lies in its plane's z = 0: texel ``(row r, col c)`` covers plane
+  ``x in origin_x + [c, c+1] * mm_per_texel``, ``y in origin_y + [r, r+1] * mm_per_texel``
+  (rows run along +y). Outside its extent a layer is transparent.
+- Layers are painted in list order (painter's algorithm: list them back to front).
+- Texture values are reflectances in [0, 1] (0 black ink, 1 white paper); the image maps
+  them to grey levels ``black_level .. white_level``.
+
+Typical use::
+
+    cam = CameraModel.from_focal(1500, (1920, 1080))
+    tex = checkerboard_texture(parse_board("checkerboard:7x7:25"), margin_mm=20)
+    img = render(cam, [PlanarLayer(tex, T_cam_board)], RenderEffects(noise_sigma=2),
+                 rng=np.random.default_rng(1))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+from scipy.interpolate import RectBivariateSpline
+
+from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, aruco_dictionary
+from seeprobe.vision.camera_model import CameraModel
+
+__all__ = [
+    "Texture",
+    "PlanarLayer",
+    "RenderEffects",
+    "Canvas",
+    "SyntheticCamera",
+    "synthetic_camera",
+    "render",
+    "checkerboard_texture",
+    "charuco_texture",
+    "aruco_marker_texture",
+    "uniform_texture",
+    "translate",
+    "look_at",
+]
+
+
+# -- scene description --------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """A planar texture: reflectance image plus its placement in its plane (mm).
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W)
+        Reflectance in [0, 1] (float) or 0..255 (uint8, scaled on construction).
+    mm_per_texel : float
+        Side of one texel in mm.
+    origin_mm : tuple of float
+        Plane coordinates (x, y) of the outer corner of texel (0, 0).
+    """
+
+    image: np.ndarray
+    mm_per_texel: float
+    origin_mm: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        img = np.asarray(self.image)
+        if img.ndim != 2 or min(img.shape) < 1:
+            raise ValueError(f"texture image must be 2-D, got shape {img.shape}")
+        img = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img.astype(np.float32)
+        img = np.ascontiguousarray(img)
+        img.setflags(write=False)
+        object.__setattr__(self, "image", img)
+        if not self.mm_per_texel > 0:
+            raise ValueError("mm_per_texel must be positive")
+        object.__setattr__(self, "origin_mm", (float(self.origin_mm[0]), float(self.origin_mm[1])))
+
+    @property
+    def size_mm(self) -> tuple[float, float]:
+        """Extent (width along x, height along y) in mm."""
+        h, w = self.image.shape
+        return (w * self.mm_per_texel, h * self.mm_per_texel)
+
+    def corners_mm(self) -> np.ndarray:
+        """The four corners of the extent in plane coordinates, shape (4, 3)."""
+        x0, y0 = self.origin_mm
+        w, h = self.size_mm
+        return np.array([[x0, y0, 0], [x0 + w, y0, 0], [x0 + w, y0 + h, 0], [x0, y0 + h, 0]],
+                        dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarLayer:
+    """A texture placed in 3-D: ``T_cam_plane`` is the plane frame's pose in the camera frame."""
+
+    texture: Texture
+    T_cam_plane: np.ndarray
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        T = np.asarray(self.T_cam_plane, dtype=np.float64)
+        if T.shape != (4, 4):
+            raise ValueError(f"T_cam_plane must be 4x4, got shape {T.shape}")
+        object.__setattr__(self, "T_cam_plane", T)
+
+
+@dataclass(frozen=True)
+class RenderEffects:
+    """Image effects, applied after the geometric rendering.
+
+    Parameters
+    ----------
+    supersample : int
+        Samples per pixel along each axis (anti-aliasing by box averaging).
+    noise_sigma : float
+        Gaussian sensor noise, grey levels (0..255 scale).
+    blur_sigma_px : float
+        Gaussian blur of the whole image (optics, motion), pixels.
+    shadow_strength : float
+        Depth of a smooth multiplicative shadow field, 0 (none) .. <1.
+    shadow_scale_px : float
+        Typical size of the shadow's light/dark patches, pixels.
+    focus_distance_mm : float or None
+        Thin-lens focus distance (along the optical axis); None disables depth of field.
+    aperture_mm : float
+        Entrance-pupil diameter: the DOF strength. The blur circle diameter is
+        ``aperture_mm * fx * |1/z - 1/focus_distance_mm|`` pixels (Gaussian sigma = 1/4 of it).
+    black_level, white_level : float
+        Grey levels of reflectance 0 and 1.
+    background : float
+        Reflectance where no layer is hit.
+    quantize : bool
+        Return uint8 (rounded, clipped) if True, else float32 grey levels.
+    """
+
+    supersample: int = 2
+    noise_sigma: float = 0.0
+    blur_sigma_px: float = 0.0
+    shadow_strength: float = 0.0
+    shadow_scale_px: float = 400.0
+    focus_distance_mm: float | None = None
+    aperture_mm: float = 0.0
+    black_level: float = 20.0
+    white_level: float = 235.0
+    background: float = 0.35
+    quantize: bool = True
+
+    def __post_init__(self) -> None:
+        if int(self.supersample) < 1:
+            raise ValueError("supersample must be >= 1")
+        if self.noise_sigma < 0 or self.blur_sigma_px < 0 or self.aperture_mm < 0:
+            raise ValueError("noise_sigma, blur_sigma_px and aperture_mm must be >= 0")
+        if not 0 <= self.shadow_strength < 1:
+            raise ValueError("shadow_strength must be in [0, 1)")
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass(eq=False)
+class Canvas:
+    """Supersampled reflectance and depth (z along the optical axis, mm; inf = background)."""
+
+    reflectance: np.ndarray
+    depth_mm: np.ndarray
+
+    def copy(self) -> Canvas:
+        return Canvas(self.reflectance.copy(), self.depth_mm.copy())
+
+
+# -- pose helpers -------------------------------------------------------------------------
+
+
+def translate(T: np.ndarray, offset_mm: Sequence[float]) -> np.ndarray:
+    """``T @ Trans(offset)``: the frame ``T`` moved by ``offset_mm`` along its own axes."""
+    out = np.array(T, dtype=np.float64)
+    out[:3, 3] = out[:3, :3] @ np.asarray(offset_mm, dtype=np.float64) + out[:3, 3]
+    return out
+
+
+def look_at(eye_mm: Sequence[float], target_mm: Sequence[float],
+            up: Sequence[float] = (0, 1, 0)) -> np.ndarray:
+    """``T_cam_world`` of a camera at ``eye_mm`` looking at ``target_mm`` (world frame).
+
+    The image's "up" (camera -y) is as close as possible to the world direction ``up``.
+    """
+    eye, target = np.asarray(eye_mm, float), np.asarray(target_mm, float)
+    z = target - eye
+    z /= np.linalg.norm(z)
+    y = -np.asarray(up, float)
+    y = y - z * (y @ z)
+    if np.linalg.norm(y) < 1e-9:
+        raise ValueError("look_at: 'up' is parallel to the viewing direction")
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    R_world_cam = np.column_stack([x, y, z])
+    T = np.eye(4)
+    T[:3, :3] = R_world_cam.T
+    T[:3, 3] = -R_world_cam.T @ eye
+    return T
+
+
+# -- renderer -----------------------------------------------------------------------------
+
+
+def _ray_grid(camera: CameraModel, supersample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised coordinates (x/z, y/z) of every sample position, float32 (H*s, W*s).
+
+    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline: the
+    undistortion map is smooth, so the spline error is far below 1e-4 px.
+    """
+    w, h = camera.image_size
+    s = supersample
+    us = (np.arange(w * s) + 0.5) / s - 0.5
+    vs = (np.arange(h * s) + 0.5) / s - 0.5
+    if not camera.has_distortion:
+        xn = ((us - camera.cx) / camera.fx).astype(np.float32)
+        yn = ((vs - camera.cy) / camera.fy).astype(np.float32)
+        return (np.broadcast_to(xn[None, :], (h * s, w * s)),
+                np.broadcast_to(yn[:, None], (h * s, w * s)))
+    step = 8.0
+    cu = np.linspace(-1.0, w, int(np.ceil((w + 1) / step)) + 1)
+    cv = np.linspace(-1.0, h, int(np.ceil((h + 1) / step)) + 1)
+    gu, gv = np.meshgrid(cu, cv)
+    norm = camera.undistort_points(np.column_stack([gu.ravel(), gv.ravel()]))
+    xs = RectBivariateSpline(cv, cu, norm[:, 0].reshape(gv.shape), kx=3, ky=3)
+    ys = RectBivariateSpline(cv, cu, norm[:, 1].reshape(gv.shape), kx=3, ky=3)
+    return xs(vs, us).astype(np.float32), ys(vs, us).astype(np.float32)
+
+
+def _roi(camera: CameraModel, layer: PlanarLayer, s: int) -> tuple[int, int, int, int] | None:
+    """Sample-grid bounding box (r0, r1, c0, c1) of the layer's extent; None if unseen."""
+    w, h = camera.image_size
+    corners = layer.texture.corners_mm()
+    t = np.linspace(0, 1, 17)[:, None]
+    edge = np.vstack([corners[i] + t * (corners[(i + 1) % 4] - corners[i]) for i in range(4)])
+    T = layer.T_cam_plane
+    z = (T[:3, :3] @ edge.T).T[:, 2] + T[2, 3]
+    if np.any(z <= 1e-6):
+        if np.all(z <= 1e-6):
+            return None
+        return (0, h * s, 0, w * s)  # plane crosses the camera plane: render everywhere
+    px = camera.project(edge, T)
+    # Distortion may bend edges outward between the sampled points: a few pixels of margin.
+    u0, v0 = np.floor(px.min(axis=0) - 3)
+    u1, v1 = np.ceil(px.max(axis=0) + 3)
+    c0, c1 = int(max(u0 + 0.5, 0) * s), int(min(u1 + 0.5, w) * s)
+    r0, r1 = int(max(v0 + 0.5, 0) * s), int(min(v1 + 0.5, h) * s)
+    if c1 <= c0 or r1 <= r0:
+        return None
+    return (r0, r1, c0, c1)
+
+
+class SyntheticCamera:
+    """A camera model ready to render: caches the undistorted ray of every sample.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        Intrinsics; ``image_size`` is required.
+    supersample : int
+        Samples per pixel along each axis.
+    """
+
+    def __init__(self, camera: CameraModel, supersample: int = 2) -> None:
+        if camera.image_size is None:
+            raise ValueError("the synthetic camera needs the camera's image_size")
+        self.camera = camera
+        self.supersample = int(supersample)
+        self._xn, self._yn = _ray_grid(camera, self.supersample)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Output image shape (h, w)."""
+        w, h = self.camera.image_size
+        return (h, w)
+
+    def blank_canvas(self, background: float = 0.35) -> Canvas:
+        h, w = self.shape
+        s = self.supersample
+        return Canvas(np.full((h * s, w * s), background, np.float32),
+                      np.full((h * s, w * s), np.inf, np.float32))
+
+    def paint(self, layers: Sequence[PlanarLayer], canvas: Canvas) -> Canvas:
+        """Paint ``layers`` (back to front) onto ``canvas`` in place and return it."""
+        for layer in layers:
+            roi = _roi(self.camera, layer, self.supersample)
+            if roi is None:
+                continue
+            r0, r1, c0, c1 = roi
+            xn, yn = self._xn[r0:r1, c0:c1], self._yn[r0:r1, c0:c1]
+            T = layer.T_cam_plane
+            R, t = T[:3, :3].astype(np.float32), T[:3, 3].astype(np.float32)
+            n = R[:, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam = np.float32(n @ t) / (n[0] * xn + n[1] * yn + n[2])
+            # Plane coordinates of the hit point X = lam * (xn, yn, 1): R^T (X - t).
+            a = lam * (R[0, 0] * xn + R[1, 0] * yn + R[2, 0]) - np.float32(R[:, 0] @ t)
+            b = lam * (R[0, 1] * xn + R[1, 1] * yn + R[2, 1]) - np.float32(R[:, 1] @ t)
+            tex = layer.texture
+            x0, y0 = tex.origin_mm
+            wmm, hmm = tex.size_mm
+            inv = np.float32(1.0 / tex.mm_per_texel)
+            col = (a - np.float32(x0)) * inv - np.float32(0.5)
+            row = (b - np.float32(y0)) * inv - np.float32(0.5)
+            hit = (lam > 0) & (a >= x0) & (a < x0 + wmm) & (b >= y0) & (b < y0 + hmm)
+            hit &= lam < canvas.depth_mm[r0:r1, c0:c1] + np.float32(1e9)  # finite, not NaN
+            if not hit.any():
+                continue
+            col = np.where(hit, col, np.float32(-10))
+            row = np.where(hit, row, np.float32(-10))
+            value = cv2.remap(tex.image, col, row, cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REPLICATE)
+            np.copyto(canvas.reflectance[r0:r1, c0:c1], value, where=hit)
+            np.copyto(canvas.depth_mm[r0:r1, c0:c1], lam, where=hit)
+        return canvas
+
+    def finish(self, canvas: Canvas, effects: RenderEffects,
+               rng: np.random.Generator | None = None) -> np.ndarray:
+        """Downsample the canvas to pixels and apply shadow, DOF, blur, noise."""
+        h, w = self.shape
+        s = self.supersample
+        refl = canvas.reflectance
+        if s > 1:
+            refl = cv2.resize(refl, (w, h), interpolation=cv2.INTER_AREA)
+        needs_rng = effects.noise_sigma > 0 or effects.shadow_strength > 0
+        if needs_rng and rng is None:
+            raise ValueError("noise or shadow needs a seeded numpy.random.Generator (rng)")
+        grey = np.float32(effects.black_level) + np.float32(
+            effects.white_level - effects.black_level) * refl
+        if effects.shadow_strength > 0:
+            grey *= _shadow_field((h, w), effects.shadow_strength, effects.shadow_scale_px, rng)
+        if effects.focus_distance_mm is not None and effects.aperture_mm > 0:
+            depth = canvas.depth_mm
+            if s > 1:
+                depth = cv2.resize(np.minimum(depth, np.float32(1e7)), (w, h),
+                                   interpolation=cv2.INTER_AREA)
+            grey = _depth_of_field(grey, depth, self.camera.fx, effects.focus_distance_mm,
+                                   effects.aperture_mm)
+        if effects.blur_sigma_px > 0:
+            grey = cv2.GaussianBlur(grey, (0, 0), effects.blur_sigma_px,
+                                    borderType=cv2.BORDER_REPLICATE)
+        if effects.noise_sigma > 0:
+            grey += rng.standard_normal((h, w), dtype=np.float32) * np.float32(effects.noise_sigma)
+        if not effects.quantize:
+            return grey
+        return np.clip(np.rint(grey), 0, 255).astype(np.uint8)
+
+    def render(self, layers: Sequence[PlanarLayer], effects: RenderEffects | None = None,
+               rng: np.random.Generator | None = None, base: Canvas | None = None) -> np.ndarray:
+        """Render ``layers`` (over a copy of ``base``, e.g. a cached static scene)."""
+        effects = effects or RenderEffects(supersample=self.supersample)
+        canvas = base.copy() if base is not None else self.blank_canvas(effects.background)
+        return self.finish(self.paint(layers, canvas), effects, rng)
+
+
+def _shadow_field(shape: tuple[int, int], strength: float, scale_px: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Smooth multiplicative field in [1 - strength, 1]."""
+    h, w = shape
+    gh, gw = max(2, int(np.ceil(h / scale_px)) + 1), max(2, int(np.ceil(w / scale_px)) + 1)
+    coarse = rng.random((gh, gw)).astype(np.float32)
+    field_ = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
+    return 1.0 - np.float32(strength) * np.clip(field_, 0.0, 1.0)
+
+
+def _depth_of_field(grey: np.ndarray, depth_mm: np.ndarray, fx: float, focus_mm: float,
+                    aperture_mm: float) -> np.ndarray:
+    """Thin-lens blur: Gaussian sigma = blur-circle diameter / 4, varying per pixel.
+
+    The image is blurred at a ladder of sigmas and each pixel interpolates linearly between
+    the two rungs that bracket its own sigma (vectorised; exact at the rungs).
+    """
+    with np.errstate(divide="ignore"):
+        coc_px = aperture_mm * fx * np.abs(1.0 / depth_mm - 1.0 / focus_mm)
+    sigma = np.minimum(coc_px / 4.0, 25.0).astype(np.float32)
+    top = float(sigma.max())
+    if top < 0.05:
+        return grey
+    step = 0.5
+    rungs = np.arange(0.0, top + step, step)
+    out = np.zeros_like(grey)
+    pos = sigma / step
+    for k, sig in enumerate(rungs):
+        weight = np.clip(1.0 - np.abs(pos - k), 0.0, 1.0)
+        if not weight.any():
+            continue
+        img = grey if sig == 0 else cv2.GaussianBlur(grey, (0, 0), sig,
+                                                     borderType=cv2.BORDER_REPLICATE)
+        out += weight * img
+    return out
+
+
+@lru_cache(maxsize=8)
+def _cached_camera(key: tuple, supersample: int) -> SyntheticCamera:
+    K, d, size = key
+    camera = CameraModel(np.array(K).reshape(3, 3), np.array(d), size)
+    return SyntheticCamera(camera, supersample)
+
+
+def synthetic_camera(camera: CameraModel, supersample: int = 2) -> SyntheticCamera:
+    """A (cached) :class:`SyntheticCamera` for these intrinsics and supersampling."""
+    key = (tuple(camera.camera_matrix.ravel()), tuple(camera.dist_coeffs), camera.image_size)
+    return _cached_camera(key, int(supersample))
+
+
+def render(camera: CameraModel, layers: Sequence[PlanarLayer],
+           effects: RenderEffects | None = None,
+           rng: np.random.Generator | None = None) -> np.ndarray:
+    """Render planar ``layers`` (back to front) through ``camera``; uint8 grey (h, w).
+
+    ``rng`` is required when the effects include noise or a shadow field.
+    """
+    effects = effects or RenderEffects()
+    return synthetic_camera(camera, effects.supersample).render(layers, effects, rng)
+
+
+# -- texture builders ---------------------------------------------------------------------
+
+
+def _texels_per(length_mm: float, target_mm: float) -> int:
+    return max(1, int(round(length_mm / target_mm)))
+
+
+def checkerboard_texture(board: CheckerboardSpec, margin_mm: float | None = None,
+                         texels_per_square: int = 32) -> Texture:
+    """Checkerboard in the target frame (inner corner (i, j) at (i, j) * pitch), white margin.
+
+    The square touching inner corner (0, 0) from below-left is black. ``margin_mm`` (default
+    one pitch) is rounded to whole texels.
+    """
+    p = board.pitch_mm
+    n = int(texels_per_square)
+    texel = p / n
+    margin = p if margin_mm is None else float(margin_mm)
+    m = int(round(margin / texel))
+    sx, sy = board.squares
+    r = np.arange(sy * n) // n
+    c = np.arange(sx * n) // n
+    squares = ((r[:, None] + c[None, :]) % 2).astype(np.float32)  # 0 = black at (0, 0)
+    img = np.pad(squares, m, constant_values=1.0)
+    return Texture(img, texel, (-p - m * texel, -p - m * texel))
+
+
+def charuco_texture(board: CharucoSpec, margin_mm: float | None = None,
+                    texels_per_square: int = 48) -> Texture:
+    """ChArUco board in the target frame of :class:`CharucoSpec` (corner id k at
+    ``object_points()[k]``), white margin (default one square)."""
+    sq = board.square_mm
+    n = int(texels_per_square)
+    texel = sq / n
+    cv_board = board.cv_board()
+    img = cv_board.generateImage((board.squares_x * n, board.squares_y * n), marginSize=0,
+                                 borderBits=1)
+    margin = sq if margin_mm is None else float(margin_mm)
+    m = int(round(margin / texel))
+    img = np.pad(img.astype(np.float32) / 255.0, m, constant_values=1.0)
+    # OpenCV's board frame has rows along +y already, origin at the outer corner.
+    return Texture(img, texel, (-sq - m * texel, -sq - m * texel))
+
+
+def aruco_marker_texture(dictionary: str, marker_id: int, length_mm: float,
+                         texels_per_bit: int = 12, margin_mm: float = 0.0,
+                         y_up: bool = True) -> Texture:
+    """One ArUco marker centred on its plane's origin, ``length_mm`` black-border to border.
+
+    ``y_up=True`` prints it upright in a y-up plane (map frame): the marker's top edge toward
+    +y, so its OpenCV corner 0 (top-left) sits at ``(-L/2, +L/2)``. With ``y_up=False``
+    (rows along +y, as in an image) corner 0 sits at ``(-L/2, -L/2)``.
+    """
+    d = aruco_dictionary(dictionary)
+    bits = d.markerSize + 2
+    n = int(texels_per_bit)
+    img = cv2.aruco.generateImageMarker(d, int(marker_id), bits * n, borderBits=1)
+    img = img.astype(np.float32) / 255.0
+    if y_up:
+        img = img[::-1]
+    texel = float(length_mm) / (bits * n)
+    m = int(round(margin_mm / texel))
+    if m:
+        img = np.pad(img, m, constant_values=1.0)
+    half = length_mm / 2 + m * texel
+    return Texture(img, texel, (-half, -half))
+
+
+def uniform_texture(size_mm: tuple[float, float], value: float = 1.0,
+                    origin_mm: tuple[float, float] = (0.0, 0.0),
+                    mm_per_texel: float | None = None) -> Texture:
+    """A uniform rectangle (paper, a robot's top plate) of ``size_mm`` = (width, height)."""
+    w, h = size_mm
+    texel = mm_per_texel or max(w, h) / 64
+    nx, ny = max(1, int(round(w / texel))), max(1, int(round(h / texel)))
+    # Stretch the texel to fit the size exactly (square texels: use the mean).
+    texel = 0.5 * (w / nx + h / ny)
+    return Texture(np.full((ny, nx), value, np.float32), texel, origin_mm)
+
