@@ -1,0 +1,829 @@
+"""Noise-robust checkerboard corner detection (Geiger et al. 2012, libcbdetect).
+
+The detector of the five-axis paper (seed 000, §3.1):
+
+1. **Corner likelihood** -- the grey image is correlated with corner prototypes: for each
+   radius r, two templates of four kernels each (axis-aligned quadrants and diagonal
+   wedges, 8 kernels per radius), cut from the Gaussian of Eq. 2 and normalised per
+   quadrant. A pixel is corner-like when both kernels of one opposite pair are brighter than
+   the mean of the four and both of the other pair darker (:func:`corner_likelihood`).
+2. **Non-maximum suppression** of the likelihood gives integer candidates.
+3. **Gradient-orientation check** -- the two dominant edge orientations around each
+   candidate (histogram of gradient angles), refined from the gradient scatter; the
+   candidate is scored by the correlation of its gradient magnitude with an ideal two-line
+   pattern times the intensity contrast of a prototype aligned with those edges. Weak
+   candidates are dropped (:func:`score_corners`).
+4. **Sub-pixel refinement from the gradient condition** (Eq. 3-5): the corner c is the point
+   that every edge gradient around it is orthogonal to, ``c = (sum g g^T)^-1 sum g g^T c_i``,
+   iterated with a point-symmetric window centred on the estimate (which makes the fixed
+   point unbiased for any point-symmetric blur and for additive noise).
+5. **Board growing** -- from every seed a 3x3 grid along the edge orientations, grown
+   row/column at a time while the structure energy ``E = -N + N max |c_i + c_k - 2 c_j| /
+   |c_i - c_k|`` (over all collinear triples) decreases; overlapping boards keep the lower
+   energy (:func:`grow_boards`). This orders the corners into a grid, never a coordinate sort.
+
+Everything is vectorised over pixels (``cv2.filter2D``/``sepFilter2D``, ``cv2.remap`` of
+all windows at once); loops run over kernels, iterations and board rows only. Large images
+are detected on a pyramid level (``downscale``) and refined at full resolution.
+
+Pixel centres sit at integer coordinates (OpenCV's convention) throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "CheckerboardDetection",
+    "CornerCandidates",
+    "corner_kernels",
+    "corner_likelihood",
+    "detect_checkerboard",
+    "estimate_noise_sigma",
+    "grow_boards",
+    "non_maximum_suppression",
+    "refine_corners_subpixel",
+    "score_corners",
+    "to_gray01",
+]
+
+#: Kernel radii (px, on the detection level) of the corner prototypes.
+DEFAULT_RADII = (4, 8, 12)
+#: Longest image side (px) the likelihood is computed at; larger images use a pyramid level.
+DETECTION_SIDE_PX = 1024
+
+
+# ----------------------------------------------------------------------------------------
+# image preparation
+# ----------------------------------------------------------------------------------------
+def to_gray01(image: np.ndarray) -> np.ndarray:
+    """Grey float32 image stretched to [0, 1] between its 0.5 and 99.5 percentiles.
+
+    Accepts grey or BGR/BGRA images of any integer or float dtype.
+    """
+    img = np.asarray(image)
+    if img.ndim == 3:
+        if img.shape[2] == 1:
+            img = img[:, :, 0]
+        else:
+            code = cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY
+            if img.dtype not in (np.uint8, np.uint16, np.float32):
+                img = img.astype(np.float32)
+            img = cv2.cvtColor(img, code)
+    if img.ndim != 2:
+        raise ValueError(f"image must be 2-D grey or 3-channel colour, got shape {img.shape}")
+    img = img.astype(np.float32, copy=False)
+    sub = img[:: max(1, img.shape[0] // 256), :: max(1, img.shape[1] // 256)]
+    lo, hi = np.percentile(sub, [0.5, 99.5])
+    if not np.isfinite(lo) or hi - lo <= 1e-12:
+        return np.zeros(img.shape, np.float32)
+    return np.clip((img - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+
+
+def estimate_noise_sigma(gray01: np.ndarray) -> float:
+    """Standard deviation of additive white noise (Immerkaer 1996), on the image's scale.
+
+    The Laplacian-difference mask cancels smooth structure; the median absolute response
+    (not the mean) keeps edges and corners from inflating the estimate.
+    """
+    mask = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = cv2.filter2D(gray01, cv2.CV_32F, mask)[1:-1, 1:-1]
+    # |N(0, 36 sigma^2)| has median 0.6745 * 6 sigma.
+    return float(np.median(np.abs(resp)) / (0.6745 * 6.0))
+
+
+def _smoothing_sigma(noise_sigma: float) -> float:
+    """Gaussian pre-smoothing (px) that keeps gradients meaningful at a given noise level."""
+    if noise_sigma < 0.01:
+        return 0.0
+    return float(min(3.0, 0.8 + 6.0 * noise_sigma))
+
+
+def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    if sigma <= 0:
+        return img
+    return cv2.GaussianBlur(img, (0, 0), sigma)
+
+
+def _gradients(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Central-difference gradients (per pixel) smoothed across by Sobel's [1 2 1] / 4."""
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+    return gx, gy
+
+
+# ----------------------------------------------------------------------------------------
+# 1. corner likelihood
+# ----------------------------------------------------------------------------------------
+def corner_kernels(radius: int, angle_1: float, angle_2: float) -> list[np.ndarray]:
+    """The four prototype kernels ``a1, a2, b1, b2`` of one template (Eq. 2).
+
+    The disc of radius ``radius`` is cut by two lines through its centre along the edge
+    directions ``angle_1`` and ``angle_2`` (rad, image x to the right, y down); each of the
+    four sectors carries the Gaussian weights ``exp(-(x^2 + y^2) / (2 sigma^2))`` of Eq. 2 (sigma = r/2, as libcbdetect)
+    normalised to sum 1. ``a1``/``a2`` and ``b1``/``b2`` are opposite sectors, so a corner
+    shows both ``a`` brighter and both ``b`` darker than their mean (or the reverse).
+    ``(0, pi/2)`` gives the quadrant kernels A1..D1 of the paper, ``(pi/4, -pi/4)`` the
+    diagonal kernels A2..D2.
+    """
+    r = int(radius)
+    ys, xs = np.mgrid[-r : r + 1, -r : r + 1].astype(np.float64)
+    n1 = np.array([-np.sin(angle_1), np.cos(angle_1)])
+    n2 = np.array([-np.sin(angle_2), np.cos(angle_2)])
+    s1 = xs * n1[0] + ys * n1[1]
+    s2 = xs * n2[0] + ys * n2[1]
+    inside = np.hypot(xs, ys) <= r
+    sigma = 0.5 * r  # libcbdetect's width: Eq. 2's bell, sharp enough to localise
+    gauss = np.exp(-(xs**2 + ys**2) / (2.0 * sigma**2)) / (2.0 * np.pi * sigma**2)
+    sectors = [
+        (s1 <= -0.1) & (s2 <= -0.1),
+        (s1 >= 0.1) & (s2 >= 0.1),
+        (s1 <= -0.1) & (s2 >= 0.1),
+        (s1 >= 0.1) & (s2 <= -0.1),
+    ]
+    kernels = []
+    for sector in sectors:
+        k = np.where(sector & inside, gauss, 0.0)
+        kernels.append((k / k.sum()).astype(np.float32))
+    return kernels
+
+
+def _template_response(img: np.ndarray, kernels: list[np.ndarray]) -> np.ndarray:
+    a1, a2, b1, b2 = (cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
+                      for k in kernels)
+    mu = 0.25 * (a1 + a2 + b1 + b2)
+    # case 1: a bright, b dark; case 2: the reverse.
+    case_1 = np.minimum(np.minimum(a1, a2) - mu, mu - np.maximum(b1, b2))
+    case_2 = np.minimum(mu - np.maximum(a1, a2), np.minimum(b1, b2) - mu)
+    return np.maximum(case_1, case_2)
+
+
+def corner_likelihood(gray01: np.ndarray, radii: tuple[int, ...] = DEFAULT_RADII) -> np.ndarray:
+    """Corner likelihood of every pixel: the best prototype response over templates and radii.
+
+    Parameters
+    ----------
+    gray01 : ndarray (H, W) float32
+        Grey image on [0, 1].
+    radii : tuple of int
+        Prototype radii in pixels.
+
+    Returns
+    -------
+    ndarray (H, W) float32
+        Non-negative likelihood (same scale as the image contrast).
+    """
+    img = np.asarray(gray01, np.float32)
+    out = np.zeros_like(img)
+    for r in radii:
+        for a_1, a_2 in ((0.0, np.pi / 2), (np.pi / 4, -np.pi / 4)):
+            np.maximum(out, _template_response(img, corner_kernels(r, a_1, a_2)), out=out)
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# 2. non-maximum suppression
+# ----------------------------------------------------------------------------------------
+def non_maximum_suppression(
+    likelihood: np.ndarray, n: int = 3, tau: float = 0.025, margin: int = 5
+) -> np.ndarray:
+    """Integer (x, y) positions of the local maxima above ``tau`` in a (2n+1)^2 window.
+
+    Maxima closer than ``margin`` px to the image border are dropped.
+    """
+    L = np.asarray(likelihood, np.float32)
+    dil = cv2.dilate(L, np.ones((2 * n + 1, 2 * n + 1), np.uint8))
+    peak = (L >= dil) & (L > tau)
+    peak[:margin] = False
+    peak[-margin:] = False
+    peak[:, :margin] = False
+    peak[:, -margin:] = False
+    ys, xs = np.nonzero(peak)
+    return np.stack([xs, ys], axis=1).astype(np.float64)
+
+
+# ----------------------------------------------------------------------------------------
+# window sampling helpers
+# ----------------------------------------------------------------------------------------
+def _offsets(radius: int) -> np.ndarray:
+    ys, xs = np.mgrid[-radius : radius + 1, -radius : radius + 1]
+    return np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64)
+
+
+def _sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``img`` at ``pts`` (..., 2) (x, y); outside the image reads 0."""
+    shape = pts.shape[:-1]
+    flat = pts.reshape(-1, 2).astype(np.float32)
+    # cv2.remap maps have at most 32767 columns: lay the samples out in rows.
+    n = flat.shape[0]
+    width = 4096
+    rows = -(-n // width)
+    pad = rows * width - n
+    mx = np.pad(flat[:, 0], (0, pad)).reshape(rows, width)
+    my = np.pad(flat[:, 1], (0, pad)).reshape(rows, width)
+    out = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return out.reshape(-1)[:n].reshape(shape)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+# ----------------------------------------------------------------------------------------
+# 3. gradient-orientation check and scoring
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class CornerCandidates:
+    """Candidate corners with their two edge directions and score (detection level).
+
+    Attributes
+    ----------
+    points_px : ndarray (K, 2)
+        (x, y) positions.
+    v1, v2 : ndarray (K, 2)
+        Unit edge directions of the two lines crossing at each corner.
+    score : ndarray (K,)
+        Gradient-pattern correlation times intensity contrast.
+    """
+
+    points_px: np.ndarray
+    v1: np.ndarray
+    v2: np.ndarray
+    score: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.points_px.shape[0])
+
+    def subset(self, keep: np.ndarray) -> CornerCandidates:
+        return CornerCandidates(self.points_px[keep], self.v1[keep], self.v2[keep],
+                                self.score[keep])
+
+
+def _edge_orientations(gx_w: np.ndarray, gy_w: np.ndarray, bins: int = 32):
+    """Two dominant edge directions per window from the magnitude-weighted angle histogram.
+
+    Returns unit edge directions (K, 2) twice and a validity mask.
+    """
+    K = gx_w.shape[0]
+    mag = np.hypot(gx_w, gy_w)
+    ang = np.mod(np.arctan2(gy_w, gx_w), np.pi)  # gradient (normal) angle in [0, pi)
+    b = np.minimum((ang / np.pi * bins).astype(np.int64), bins - 1)
+    flat = (np.arange(K)[:, None] * bins + b).ravel()
+    hist = np.bincount(flat, weights=mag.ravel(), minlength=K * bins).reshape(K, bins)
+    # circular smoothing (the mean-shift of libcbdetect, as a fixed kernel)
+    sm = 0.4 * hist + 0.2 * (np.roll(hist, 1, 1) + np.roll(hist, -1, 1)) \
+        + 0.1 * (np.roll(hist, 2, 1) + np.roll(hist, -2, 1))
+    is_peak = (sm >= np.roll(sm, 1, 1)) & (sm > np.roll(sm, -1, 1))
+    peaks = np.where(is_peak, sm, -1.0)
+    order = np.argsort(-peaks, axis=1)
+    i1, i2 = order[:, 0], order[:, 1]
+    rows = np.arange(K)
+    valid = (peaks[rows, i2] > 0.0) & (peaks[rows, i2] > 0.1 * peaks[rows, i1])
+
+    def refine(idx):
+        # sub-bin peak: circular weighted mean over the peak and its neighbours
+        offs = np.array([-1, 0, 1])
+        cols = (idx[:, None] + offs[None]) % bins
+        w = sm[rows[:, None], cols]
+        centre = (idx[:, None] + offs[None] + 0.5) * np.pi / bins
+        c = np.sum(w * np.cos(2 * centre), 1)
+        s = np.sum(w * np.sin(2 * centre), 1)
+        return 0.5 * np.arctan2(s, c)
+
+    n1, n2 = refine(i1), refine(i2)
+    sep = np.abs(np.angle(np.exp(2j * (n1 - n2)))) / 2  # in [0, pi/2]
+    valid &= sep > 0.3
+    # edge direction = normal + 90 deg
+    e1 = np.stack([-np.sin(n1), np.cos(n1)], 1)
+    e2 = np.stack([-np.sin(n2), np.cos(n2)], 1)
+    return e1, e2, valid
+
+
+def _scatter_direction(gx_w, gy_w, sel) -> np.ndarray:
+    """Edge direction = eigenvector of the smallest eigenvalue of the selected gradient scatter."""
+    w = sel.astype(np.float64)
+    A = np.empty((gx_w.shape[0], 2, 2))
+    A[:, 0, 0] = np.sum(w * gx_w * gx_w, 1)
+    A[:, 0, 1] = A[:, 1, 0] = np.sum(w * gx_w * gy_w, 1)
+    A[:, 1, 1] = np.sum(w * gy_w * gy_w, 1)
+    A += 1e-12 * np.eye(2)
+    _, vecs = np.linalg.eigh(A)
+    return vecs[:, :, 0]
+
+
+def _refine_candidates(
+    gx: np.ndarray, gy: np.ndarray, points: np.ndarray, radius: int = 10
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """libcbdetect's corner refinement: edge directions, then a gradient-condition step.
+
+    Only pixels lying on one of the two edges (within 3 px of the line and with the gradient
+    normal to it) enter Eq. 5, which is what makes the step robust to clutter and noise.
+    Returns refined points, v1, v2 and a validity mask.
+    """
+    offs = _offsets(radius)
+    pts = points[:, None, :] + offs[None]
+    gx_w = _sample(gx, pts)
+    gy_w = _sample(gy, pts)
+    v1, v2, valid = _edge_orientations(gx_w, gy_w)
+    mag = np.hypot(gx_w, gy_w)
+    strong = mag > 0.1 * np.maximum(np.percentile(mag, 95, axis=1, keepdims=True), 1e-9)
+    ox, oy = gx_w / np.maximum(mag, 1e-12), gy_w / np.maximum(mag, 1e-12)
+    for _ in range(2):
+        on1 = strong & (np.abs(ox * v1[:, :1] + oy * v1[:, 1:]) < 0.25)
+        on2 = strong & (np.abs(ox * v2[:, :1] + oy * v2[:, 1:]) < 0.25)
+        v1 = _scatter_direction(gx_w, gy_w, on1)
+        v2 = _scatter_direction(gx_w, gy_w, on2)
+    d1 = np.abs(offs[None, :, 0] * -v1[:, 1:] + offs[None, :, 1] * v1[:, :1])
+    d2 = np.abs(offs[None, :, 0] * -v2[:, 1:] + offs[None, :, 1] * v2[:, :1])
+    on1 = strong & (np.abs(ox * v1[:, :1] + oy * v1[:, 1:]) < 0.25) & (d1 < 3)
+    on2 = strong & (np.abs(ox * v2[:, :1] + oy * v2[:, 1:]) < 0.25) & (d2 < 3)
+    sel = (on1 | on2) & (np.abs(offs).sum(1) > 0)[None]
+    new, ok = _gradient_condition(gx_w, gy_w, pts, sel.astype(np.float64))
+    moved = np.linalg.norm(new - points, axis=1)
+    valid &= ok & (moved < 4.0)
+    sep = np.abs(np.sum(v1 * v2, 1))
+    valid &= sep < np.cos(0.3)
+    return np.where(valid[:, None], new, points), v1, v2, valid
+
+
+def _gradient_condition(gx_w, gy_w, pts, w) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 5: ``c = (sum w g g^T)^-1 sum w g g^T c_i`` for every window at once."""
+    gxx = np.sum(w * gx_w * gx_w, 1)
+    gxy = np.sum(w * gx_w * gy_w, 1)
+    gyy = np.sum(w * gy_w * gy_w, 1)
+    px, py = pts[..., 0], pts[..., 1]
+    bx = np.sum(w * (gx_w * gx_w * px + gx_w * gy_w * py), 1)
+    by = np.sum(w * (gx_w * gy_w * px + gy_w * gy_w * py), 1)
+    det = gxx * gyy - gxy**2
+    trace = gxx + gyy
+    ok = det > 1e-6 * np.maximum(trace, 1e-30) ** 2
+    det = np.where(ok, det, 1.0)
+    cx = (gyy * bx - gxy * by) / det
+    cy = (-gxy * bx + gxx * by) / det
+    return np.stack([cx, cy], 1), ok
+
+
+def score_corners(
+    gray01: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    points: np.ndarray,
+    v1: np.ndarray,
+    v2: np.ndarray,
+    radii: tuple[int, ...] = DEFAULT_RADII,
+) -> np.ndarray:
+    """libcbdetect's corner score: gradient-pattern correlation x intensity contrast.
+
+    The gradient score is the correlation of the gradient magnitude with an ideal pattern
+    (+1 within 1 px of the two edge lines, -1 elsewhere); the intensity score is the
+    prototype response of a template aligned with ``v1``/``v2``. The best radius counts.
+    """
+    K = len(points)
+    best = np.zeros(K)
+    if K == 0:
+        return best
+    n1 = np.stack([-v1[:, 1], v1[:, 0]], 1)
+    n2 = np.stack([-v2[:, 1], v2[:, 0]], 1)
+    mag_img = np.hypot(gx, gy)
+    for r in radii:
+        offs = _offsets(r)
+        pts = points[:, None, :] + offs[None]
+        img_w = _sample(gray01, pts)
+        mag_w = _sample(mag_img, pts)
+        ox, oy = offs[None, :, 0], offs[None, :, 1]
+        s1 = ox * n1[:, :1] + oy * n1[:, 1:]
+        s2 = ox * n2[:, :1] + oy * n2[:, 1:]
+        dist = np.hypot(ox, oy)
+        pattern = np.where((np.abs(s1) <= 1) | (np.abs(s2) <= 1), 1.0, -1.0)
+        pattern = pattern * np.ones((K, 1))
+        zf = (pattern - pattern.mean(1, keepdims=True)) / np.maximum(pattern.std(1, keepdims=True, ddof=1), 1e-12)
+        zw = (mag_w - mag_w.mean(1, keepdims=True)) / np.maximum(mag_w.std(1, keepdims=True, ddof=1), 1e-12)
+        score_grad = np.maximum(np.sum(zf * zw, 1) / (offs.shape[0] - 1), 0.0)
+        gauss = np.exp(-(dist**2) / (2.0 * (r / 2.0) ** 2)) * (dist <= r)
+        sums = []
+        for sector in ((s1 <= -0.1) & (s2 <= -0.1), (s1 >= 0.1) & (s2 >= 0.1),
+                       (s1 <= -0.1) & (s2 >= 0.1), (s1 >= 0.1) & (s2 <= -0.1)):
+            wk = sector * gauss
+            sums.append(np.sum(wk * img_w, 1) / np.maximum(wk.sum(1), 1e-12))
+        a1, a2, b1, b2 = sums
+        mu = 0.25 * (a1 + a2 + b1 + b2)
+        s_1 = np.minimum(np.minimum(a1, a2) - mu, mu - np.maximum(b1, b2))
+        s_2 = np.minimum(mu - np.maximum(a1, a2), np.minimum(b1, b2) - mu)
+        score_int = np.maximum(np.maximum(s_1, s_2), 0.0)
+        best = np.maximum(best, score_grad * score_int)
+    return best
+
+
+# ----------------------------------------------------------------------------------------
+# 4. sub-pixel refinement (Eq. 3-5), full resolution
+# ----------------------------------------------------------------------------------------
+def refine_corners_subpixel(
+    gx: np.ndarray,
+    gy: np.ndarray,
+    points: np.ndarray,
+    half_window_px: np.ndarray | float,
+    directions: tuple[np.ndarray, np.ndarray] | None = None,
+    band_px: np.ndarray | float | None = None,
+    iterations: int = 12,
+    tol_px: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Iterate the gradient condition of Eq. 5 in windows centred on each estimate.
+
+    Parameters
+    ----------
+    gx, gy : ndarray (H, W)
+        Image gradients.
+    points : ndarray (K, 2)
+        Initial (x, y) estimates.
+    half_window_px : float or ndarray (K,)
+        Window half-size; the weights are a Gaussian of sigma ``half_window/2`` truncated to the
+        disc. Keep it below the distance to the neighbouring corners.
+    directions : (ndarray (K, 2), ndarray (K, 2)), optional
+        The two edge directions; when given only gradients within ``band_px`` of the two lines
+        through the current estimate count (the edges of the corner), which cuts the noise of
+        the flat squares. Both the window and the band are point-symmetric about the
+        estimate, so the fixed point is unbiased for point-symmetric blur and additive noise.
+    band_px : float or ndarray (K,), optional
+        Half-width of the edge bands (default: a quarter of the window, at least 2 px).
+    iterations, tol_px : int, float
+        Stop after this many steps or when no corner moves more than ``tol_px``.
+
+    Returns
+    -------
+    points : ndarray (K, 2)
+    ok : ndarray (K,) bool
+        False where Eq. 5 was singular or the corner wandered off by more than a window.
+    """
+    pts0 = np.asarray(points, np.float64).copy()
+    K = len(pts0)
+    if K == 0:
+        return pts0, np.zeros(0, bool)
+    hw = np.broadcast_to(np.asarray(half_window_px, np.float64), (K,)).copy()
+    W = int(np.ceil(hw.max()))
+    offs = _offsets(W)
+    dist = np.hypot(offs[:, 0], offs[:, 1])[None]
+    weight = np.exp(-(dist**2) / (2.0 * (hw[:, None] / 2.0) ** 2)) * (dist <= hw[:, None])
+    if directions is not None:
+        band = (np.maximum(2.0, 0.25 * hw) if band_px is None
+                else np.broadcast_to(np.asarray(band_px, np.float64), (K,)))
+        e1, e2 = (_unit(np.asarray(d, np.float64)) for d in directions)
+        d1 = np.abs(offs[None, :, 0] * e1[:, 1:] - offs[None, :, 1] * e1[:, :1])
+        d2 = np.abs(offs[None, :, 0] * e2[:, 1:] - offs[None, :, 1] * e2[:, :1])
+        weight = weight * ((d1 <= band[:, None]) | (d2 <= band[:, None]))
+    pts = pts0.copy()
+    ok = np.ones(K, bool)
+    active = np.ones(K, bool)
+    for _ in range(iterations):
+        idx = np.nonzero(active)[0]
+        if len(idx) == 0:
+            break
+        win = pts[idx, None, :] + offs[None]
+        gx_w = _sample(gx, win)
+        gy_w = _sample(gy, win)
+        new, good = _gradient_condition(gx_w, gy_w, win, weight[idx])
+        step = np.linalg.norm(new - pts[idx], axis=1)
+        ok[idx[~good]] = False
+        upd = idx[good]
+        pts[upd] = new[good]
+        active[:] = False
+        active[idx[good & (step > tol_px)]] = True
+    ok &= np.linalg.norm(pts - pts0, axis=1) <= hw
+    return pts, ok
+
+
+# ----------------------------------------------------------------------------------------
+# 5. board growing by structure energy
+# ----------------------------------------------------------------------------------------
+def _energy(grid: np.ndarray, p: np.ndarray) -> float:
+    """Structure energy of a grid of corner indices (libcbdetect's chessboardEnergy)."""
+    P = p[grid]
+    n = grid.size
+    e = 0.0
+    for Q in (P, P.transpose(1, 0, 2)):
+        if Q.shape[1] >= 3:
+            a, b, c = Q[:, :-2], Q[:, 1:-1], Q[:, 2:]
+            num = np.linalg.norm(a + c - 2 * b, axis=-1)
+            den = np.maximum(np.linalg.norm(a - c, axis=-1), 1e-9)
+            e = max(e, float(np.max(num / den)))
+    return -n + n * e
+
+
+def _directional_neighbour(p, idx, v, used):
+    d = p - p[idx]
+    along = d @ v
+    perp = np.linalg.norm(d - along[:, None] * v[None], axis=1)
+    cost = np.where((along > 0) & ~used, along + 5.0 * perp, np.inf)
+    j = int(np.argmin(cost))
+    return j, float(cost[j])
+
+
+def _init_board(p, v1, v2, seed) -> np.ndarray | None:
+    """3x3 grid around ``seed`` along its edge directions, or None if not homogeneous."""
+    used = np.zeros(len(p), bool)
+    grid = np.full((3, 3), -1)
+    grid[1, 1] = seed
+    used[seed] = True
+    d1, d2 = [], []
+    for (r, c), (fr, fc), v, dl in (
+        ((1, 2), (1, 1), v1[seed], d1), ((1, 0), (1, 1), -v1[seed], d1),
+        ((2, 1), (1, 1), v2[seed], d2), ((0, 1), (1, 1), -v2[seed], d2),
+        ((0, 0), (1, 0), -v2[seed], d2), ((2, 0), (1, 0), v2[seed], d2),
+        ((0, 2), (1, 2), -v2[seed], d2), ((2, 2), (1, 2), v2[seed], d2),
+    ):
+        j, dist = _directional_neighbour(p, grid[fr, fc], v, used)
+        if not np.isfinite(dist):
+            return None
+        grid[r, c] = j
+        used[j] = True
+        dl.append(dist)
+    d1, d2 = np.array(d1), np.array(d2)
+    if d1.std() / d1.mean() > 0.3 or d2.std() / d2.mean() > 0.3:
+        return None
+    return grid
+
+
+def _predict(p1, p2, p3):
+    """Next corner beyond p3 from the spacing and bending of p1, p2, p3 (libcbdetect)."""
+    v1, v2 = p2 - p1, p3 - p2
+    a1, a2 = np.arctan2(v1[:, 1], v1[:, 0]), np.arctan2(v2[:, 1], v2[:, 0])
+    a3 = 2 * a2 - a1
+    s1, s2 = np.linalg.norm(v1, axis=1), np.linalg.norm(v2, axis=1)
+    s3 = 2 * s2 - s1
+    return p3 + 0.75 * np.stack([s3 * np.cos(a3), s3 * np.sin(a3)], 1)
+
+
+def _grow_right(grid, p, used):
+    pred = _predict(p[grid[:, -3]], p[grid[:, -2]], p[grid[:, -1]])
+    cand = np.nonzero(~used)[0]
+    if len(cand) < len(pred):
+        return None
+    D = np.linalg.norm(p[cand][:, None, :] - pred[None], axis=2)
+    col = np.full(len(pred), -1)
+    for _ in range(len(pred)):
+        i, k = np.unravel_index(np.argmin(D), D.shape)
+        col[k] = cand[i]
+        D[i, :] = np.inf
+        D[:, k] = np.inf
+    return np.concatenate([grid, col[:, None]], 1)
+
+
+def _grow(grid, p, used, side):
+    """Grid grown by one column/row on ``side`` (0 right, 1 bottom, 2 left, 3 top)."""
+    g = {0: grid, 1: grid.T, 2: grid[:, ::-1], 3: grid.T[:, ::-1]}[side]
+    out = _grow_right(g, p, used)
+    if out is None:
+        return None
+    return {0: out, 1: out.T, 2: out[:, ::-1], 3: out[:, ::-1].T}[side]
+
+
+def grow_boards(
+    points: np.ndarray, v1: np.ndarray, v2: np.ndarray, min_corners: int = 12
+) -> list[np.ndarray]:
+    """Checkerboards as grids of corner indices, grown by structure-energy minimisation.
+
+    Parameters
+    ----------
+    points : ndarray (K, 2)
+        Corner positions.
+    v1, v2 : ndarray (K, 2)
+        Edge directions of each corner.
+    min_corners : int
+        Smallest board kept (libcbdetect keeps boards with energy < -10).
+
+    Returns
+    -------
+    list of ndarray (R, C) int
+        Index grids into ``points``, lowest energy first; rows follow ``v2`` of the seed,
+        columns ``v1`` (an arbitrary labelling -- resolve it against the board).
+    """
+    p = np.asarray(points, np.float64)
+    K = len(p)
+    boards: list[tuple[float, np.ndarray]] = []
+    if K < 9:
+        return []
+    in_board = np.zeros(K, bool)
+    # seeds by descending distinctness: central corners of a board come first
+    for seed in range(K):
+        if in_board[seed]:
+            continue
+        grid = _init_board(p, v1, v2, seed)
+        if grid is None or _energy(grid, p) > 0:
+            continue
+        energy = _energy(grid, p)
+        while True:
+            used = np.zeros(K, bool)
+            used[grid.ravel()] = True
+            best = (energy, None)
+            for side in range(4):
+                prop = _grow(grid, p, used, side)
+                if prop is None:
+                    continue
+                e = _energy(prop, p)
+                if e < best[0]:
+                    best = (e, prop)
+            if best[1] is None:
+                break
+            energy, grid = best
+        if energy >= -min_corners + 2:  # -N + N*E < -(min-2)
+            continue
+        members = set(grid.ravel().tolist())
+        overlapping = [i for i, (_, g) in enumerate(boards) if members & set(g.ravel().tolist())]
+        if not overlapping:
+            boards.append((energy, grid))
+            in_board[grid.ravel()] = True
+        elif all(boards[i][0] > energy for i in overlapping):
+            for i in sorted(overlapping, reverse=True):
+                del boards[i]
+            boards.append((energy, grid))
+            in_board[grid.ravel()] = True
+    boards.sort(key=lambda b: b[0])
+    return [g for _, g in boards]
+
+
+# ----------------------------------------------------------------------------------------
+# the whole detector
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class CheckerboardDetection:
+    """Result of :func:`detect_checkerboard`.
+
+    Attributes
+    ----------
+    ok : bool
+        A board of the requested size was found.
+    corners_px : ndarray (R, C, 2) or None
+        Sub-pixel corners in grid order (rows x columns, x/y in full-resolution pixels).
+        The labelling is the grower's; for a board spec with ``rows x cols`` corners
+        ``R, C`` equal ``rows, cols`` (transposed if needed).
+    error : str or None
+        Why no board was returned.
+    n_candidates : int
+        Corner candidates that passed the score check.
+    boards_found : list of tuple
+        Sizes (R, C) of all grids grown.
+    noise_sigma : float
+        Estimated image noise (on the [0, 1] scale).
+    polarity : ndarray (R, C) or None
+        +1 where the square between corner (r, c) and (r+1, c+1) is brighter than its
+        neighbours' mean, -1 where darker (first row/column of squares only are defined).
+    """
+
+    ok: bool
+    corners_px: np.ndarray | None
+    error: str | None
+    n_candidates: int = 0
+    boards_found: list = field(default_factory=list)
+    noise_sigma: float = 0.0
+    scale: float = 1.0
+
+
+def _unique_points(points: np.ndarray, min_dist: float) -> np.ndarray:
+    """Indices of points kept greedily in order, dropping any within ``min_dist`` of a kept one."""
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return np.zeros(0, np.int64)
+    tree = cKDTree(points)
+    dropped = np.zeros(len(points), bool)
+    kept = []
+    for i in range(len(points)):
+        if dropped[i]:
+            continue
+        kept.append(i)
+        dropped[tree.query_ball_point(points[i], min_dist)] = True
+    return np.asarray(kept, np.int64)
+
+
+def _detection_scale(shape, downscale):
+    if downscale is not None:
+        return float(downscale)
+    side = max(shape)
+    return 1.0 if side <= DETECTION_SIDE_PX else DETECTION_SIDE_PX / side
+
+
+def detect_checkerboard(
+    image: np.ndarray,
+    pattern_size: tuple[int, int] | None = None,
+    *,
+    radii: tuple[int, ...] = DEFAULT_RADII,
+    downscale: float | None = None,
+    score_threshold: float = 0.01,
+    likelihood_threshold: float = 0.025,
+) -> CheckerboardDetection:
+    """Find a checkerboard and its sub-pixel inner corners.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey or BGR image, any dtype.
+    pattern_size : (cols, rows), optional
+        Inner corners of the board sought. Without it the largest grid is returned.
+    radii : tuple of int
+        Prototype radii on the detection level (px).
+    downscale : float, optional
+        Scale of the detection level (default: longest side at most 1024 px).
+    score_threshold, likelihood_threshold : float
+        libcbdetect's thresholds on the [0, 1] image (0.01 and 0.025).
+
+    Returns
+    -------
+    CheckerboardDetection
+        ``ok=False`` with a reason when no board (or not the whole board) is found.
+    """
+    full = to_gray01(image)
+    if full.shape[0] < 16 or full.shape[1] < 16:
+        return CheckerboardDetection(False, None, f"image too small ({full.shape[1]}x{full.shape[0]} px)")
+    if float(full.std()) < 1e-3:
+        return CheckerboardDetection(False, None, "blank image (no contrast)")
+    scale = _detection_scale(full.shape, downscale)
+    small = full if scale == 1.0 else cv2.resize(full, None, fx=scale, fy=scale,
+                                                 interpolation=cv2.INTER_AREA)
+    noise = estimate_noise_sigma(small)
+    small_s = _blur(small, _smoothing_sigma(noise))
+    L = corner_likelihood(small_s, radii)
+    cand = non_maximum_suppression(L, n=3, tau=likelihood_threshold, margin=max(radii) + 1)
+    # the board's corners are among the strongest peaks: refining all clutter costs time only
+    n_keep = max(400, 6 * pattern_size[0] * pattern_size[1]) if pattern_size else 1000
+    if len(cand) > n_keep:
+        strength = L[cand[:, 1].astype(int), cand[:, 0].astype(int)]
+        cand = cand[np.argsort(-strength)[:n_keep]]
+    noise_full = estimate_noise_sigma(full)
+    if len(cand) == 0:
+        return CheckerboardDetection(False, None, "no board: no corner-like points",
+                                     noise_sigma=noise_full, scale=scale)
+    gx, gy = _gradients(small_s)
+    pts, valid = cand, np.ones(len(cand), bool)
+    for _ in range(3):  # a likelihood peak can sit a few px off the corner
+        pts, v1, v2, ok = _refine_candidates(gx, gy, pts)
+        valid &= ok
+    pts, v1, v2 = pts[valid], v1[valid], v2[valid]
+    score = score_corners(small_s, gx, gy, pts, v1, v2, radii)
+    keep = np.nonzero(score > score_threshold)[0]
+    # strongest first (seeds, and the survivor when refinement merged two candidates)
+    keep = keep[np.argsort(-score[keep])]
+    keep = keep[_unique_points(pts[keep], min_dist=2.0)]
+    pts, v1, v2 = pts[keep], v1[keep], v2[keep]
+    n_cand = len(pts)
+    boards = grow_boards(pts, v1, v2)
+    sizes = [tuple(int(s) for s in b.shape) for b in boards]
+    if not boards:
+        return CheckerboardDetection(False, None, f"no board: {n_cand} corners but no grid",
+                                     n_cand, sizes, noise_full, scale)
+    grid = None
+    if pattern_size is None:
+        grid = boards[0]
+    else:
+        cols, rows = pattern_size
+        for b in boards:
+            if b.shape == (rows, cols):
+                grid = b
+                break
+            if b.shape == (cols, rows):
+                grid = b.T
+                break
+        if grid is None:
+            biggest = max(boards, key=lambda b: b.size)
+            what = "partial board" if biggest.size < cols * rows else "board of another size"
+            return CheckerboardDetection(
+                False, None,
+                f"{what}: found a {biggest.shape[1]}x{biggest.shape[0]} grid, "
+                f"expected {cols}x{rows} inner corners",
+                n_cand, sizes, noise_full, scale)
+    # to full resolution, then Eq. 3-5 with a window fitted to the local grid spacing
+    P = (pts[grid] + 0.5) / scale - 0.5
+    corners, ok = _refine_grid(full, P, noise_full)
+    if not np.all(ok):
+        return CheckerboardDetection(False, None, f"sub-pixel refinement failed at {int((~ok).sum())} corners",
+                                     n_cand, sizes, noise_full, scale)
+    return CheckerboardDetection(True, corners, None, n_cand, sizes, noise_full, scale)
+
+
+def _grid_directions(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row/column directions and nearest-neighbour spacing at every node of a grid (R, C, 2)."""
+    def diff_along(axis):
+        d = np.gradient(P, axis=axis)
+        return d
+    e_col = diff_along(1)  # along a row (increasing column index)
+    e_row = diff_along(0)
+    spacing = np.minimum(np.linalg.norm(e_col, axis=-1), np.linalg.norm(e_row, axis=-1))
+    return e_col, e_row, spacing
+
+
+def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
+    R, C, _ = P.shape
+    sigma = _smoothing_sigma(noise)
+    img = _blur(full, max(sigma, 0.0))
+    gx, gy = _gradients(img)
+    corners = P.reshape(-1, 2)
+    ok = np.ones(len(corners), bool)
+    for _ in range(2):  # the second pass uses directions from the refined grid
+        e_col, e_row, spacing = _grid_directions(corners.reshape(R, C, 2))
+        hw = np.clip(0.45 * spacing.ravel(), 3.0, 40.0)
+        band = np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma
+        corners, ok = refine_corners_subpixel(
+            gx, gy, corners, hw,
+            directions=(e_col.reshape(-1, 2), e_row.reshape(-1, 2)), band_px=band)
+    return corners.reshape(R, C, 2), ok
