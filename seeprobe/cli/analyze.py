@@ -1,3 +1,217 @@
-"""Commands of this room are added here by the issue that builds them."""
+"""``seeprobe analyze (RUN_ID | TABLE.csv)``: the statistics of a run or a table."""
 
-from seeprobe.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.console import Console
+from rich.table import Table
+
+from seeprobe.cli.app import app
+from seeprobe.cli.common import UserError, emit_json, stderr_console, warn
+from seeprobe.stats.analysis import ALL_METRICS, DEFAULT_POLICY, AnalysisError, analyze_table
+from seeprobe.stats.table import TableError, read_table
+from seeprobe.store import RunNotFound, Store, StoreError, default_store_path, samples_table
+
+#: Run kinds analysed by the five-axis room (seeprobe.cli.platform).
+PLATFORM_KINDS = ("five-axis-calibration", "five-axis-repeats", "single-axis-distance")
+TABLE_SUFFIXES = (".csv", ".tsv", ".txt", ".dat")
+
+
+def _protocol_analysis(protocol_yaml: str, run_id: str) -> dict:
+    """The ``analysis`` section of a run's effective protocol ({} when absent)."""
+    try:
+        doc = yaml.safe_load(protocol_yaml or "") or {}
+    except yaml.YAMLError:
+        warn(f"run {run_id}: stored protocol cannot be read; analysis defaults used")
+        return {}
+    section = doc.get("analysis") if isinstance(doc, dict) else None
+    return section if isinstance(section, dict) else {}
+
+
+def _resolve_settings(section: dict, metrics, outliers, alpha) -> tuple[list[str] | None, str,
+                                                                        float]:
+    """CLI flags override the protocol's analysis section, which overrides the defaults."""
+    chosen_metrics = list(metrics) if metrics else (list(section.get("metrics") or []) or None)
+    policy = outliers if outliers is not None else str(section.get("outliers") or DEFAULT_POLICY)
+    level = alpha if alpha is not None else float(section.get("alpha", 0.05))
+    return chosen_metrics, policy, level
+
+
+def _open_store(store_path: Path | None) -> Store:
+    path = Path(store_path) if store_path is not None else default_store_path()
+    if not path.exists():
+        raise UserError(f"{path}: no such store (run a protocol first, or pass --store)")
+    try:
+        return Store(path)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+
+
+def analysis_document(
+    source: str,
+    store_path: Path | None,
+    *,
+    metrics: Sequence[str] | None = None,
+    outliers: str | None = None,
+    alpha: float | None = None,
+) -> dict[str, Any]:
+    """What ``analyze --json`` prints for ``source`` (an existing table file, else a run id).
+
+    ``None`` for ``metrics``/``outliers``/``alpha`` means: the run's protocol analysis
+    section, else the defaults. Raises :class:`UserError` (exit 2) on bad input.
+    """
+    path = Path(source)
+    if path.is_file():
+        try:
+            table = read_table(path)
+        except TableError as exc:
+            raise UserError(str(exc)) from None
+        chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
+        doc = _analyze(table, policy, level, chosen, str(path))
+        doc["source"] = {"table": str(path)}
+        return doc
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory, expected a table file or a run id")
+    if path.suffix.lower() in TABLE_SUFFIXES or "/" in source:
+        raise UserError(f"{path}: no such table file")
+    store = _open_store(store_path)
+    try:
+        try:
+            run = store.get_run(source)
+        except RunNotFound as exc:
+            raise UserError(str(exc)) from None
+        section = _protocol_analysis(run.protocol_yaml, source)
+        chosen, policy, level = _resolve_settings(section, metrics, outliers, alpha)
+        if run.kind in PLATFORM_KINDS:
+            try:
+                from seeprobe.cli.platform import analyze_platform_run
+            except (ImportError, AttributeError):
+                raise UserError(f"run {source} is a {run.kind} run: five-axis analysis is not"
+                                " available in this build") from None
+            return analyze_platform_run(store, source, outliers=policy, alpha=level,
+                                        metrics=chosen)
+        table = samples_table(store, source)
+        doc = _analyze(table, policy, level, chosen, f"run {source}")
+        doc["source"] = {"run_id": source, "kind": run.kind, "status": run.status,
+                         "protocol_hash": run.protocol_hash}
+        if run.status != "completed":
+            doc["warnings"].append(f"run {source} is {run.status}: analysed what is stored")
+        _record_provenance(store, source, doc)
+        return doc
+    finally:
+        store.close()
+
+
+def _analyze(table, policy: str, level: float, chosen, source: str) -> dict:
+    try:
+        result = analyze_table(table, outliers=policy, alpha=level, metrics=chosen,
+                               source=source)
+    except AnalysisError as exc:
+        raise UserError(str(exc)) from None
+    return result.to_dict()
+
+
+def _record_provenance(store: Store, run_id: str, doc: dict) -> None:
+    """The outlier policy and the excluded samples join the run's provenance."""
+    try:
+        store.update_provenance(run_id, {"analysis": {
+            "outlier_policy": doc["outlier_policy"], "alpha": doc["alpha"],
+            "excluded": doc["excluded"], "metrics": doc["metrics"]}})
+    except Exception as exc:  # a read-only store still gets its analysis
+        warn(f"run {run_id}: analysis not recorded in the store ({exc})")
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def print_summary(doc: dict, console: Console | None = None) -> None:
+    """A readable summary of an analysis document on stdout."""
+    if console is None:
+        console = Console()
+        if not console.is_terminal:  # piped: do not squeeze the tables into 80 columns
+            console = Console(width=140)
+    if doc.get("iso230_2") is not None:
+        figures = doc["iso230_2"]
+        per_axis = figures if "B_mm" not in figures else {"axis": figures}
+        for axis, f in per_axis.items():
+            t = Table(title=f"ISO 230-2 ({axis})")
+            t.add_column("figure")
+            t.add_column("value (mm)", justify="right")
+            t.add_column("value (µm)", justify="right")
+            for key in ("B_mm", "B_mean_mm", "R_up_mm", "R_down_mm", "R_mm", "E_up_mm",
+                        "E_down_mm", "E_mm", "M_mm", "A_up_mm", "A_down_mm", "A_mm"):
+                v = f.get(key)
+                t.add_row(key.removesuffix("_mm"), _fmt(v, 6),
+                          _fmt(None if v is None else 1000 * v, 4))
+            console.print(t)
+    groups = doc.get("conditions", {})
+    if groups:
+        t = Table(title=f"groups (outliers: {doc['outlier_policy']}, alpha = {doc['alpha']})")
+        for col in ("group", "n", "used", "failed", "outl.", "variable", "mean", "std",
+                    "Shapiro p", "U (95 %)", "k"):
+            t.add_column(col, justify="left" if col in ("group", "variable") else "right")
+        for name, g in groups.items():
+            first = True
+            n_out = len({(o["trial"], o["sample"]) for o in g["outliers"]})
+            for var in g["mean"]:
+                unc = (g.get("uncertainty") or {}).get(var) or {}
+                head = [name, str(g["n"]), str(g["n_used"]), str(g["n_failed"]), str(n_out)]
+                t.add_row(*(head if first else [""] * 5), var, _fmt(g["mean"][var]),
+                          _fmt(g["std"][var]), _fmt(g["normality"][var]["shapiro"]["pvalue"], 2),
+                          _fmt(unc.get("U"), 2), _fmt(unc.get("k"), 3))
+                first = False
+        console.print(t)
+    comps = doc.get("comparisons", [])
+    if comps:
+        t = Table(title=f"Welch t tests, Holm over {doc['family_size']} (reject iff p_Holm ≤"
+                        f" {doc['alpha']})")
+        for col in ("a", "b", "variable", "t", "df", "p", "p Holm", "g", "reject"):
+            t.add_column(col)
+        for c in comps:
+            t.add_row(c["a"], c["b"], c["variable"], _fmt(c["t"]), _fmt(c["df"], 3),
+                      _fmt(c["pvalue"], 3), _fmt(c["pvalue_holm"], 3), _fmt(c["hedges_g"], 3),
+                      "yes" if c["reject"] else ("no" if c["reject"] is False else "—"))
+        console.print(t)
+
+
+MetricOpt = Annotated[
+    list[str] | None,
+    typer.Option("--metric", help=f"metric to compute (repeatable): {', '.join(ALL_METRICS)};"
+                 " default all that apply"),
+]
+
+
+@app.command("analyze")
+def analyze_cmd(
+    source: Annotated[str, typer.Argument(help="run id, or a table file (CSV, ISO 230-2)")],
+    store: Annotated[Path | None, typer.Option(
+        "--store", help="run store (default $SEEPROBE_STORE or ./seeprobe-runs.sqlite)")] = None,
+    metric: MetricOpt = None,
+    outliers: Annotated[str | None, typer.Option(
+        "--outliers", help="none | chebyshev:P1,P2 | chebyshev-unimodal:P1,P2 |"
+        " mahalanobis:ALPHA (default: the protocol's, else chebyshev:0.1,0.01)")] = None,
+    alpha: Annotated[float | None, typer.Option(
+        "--alpha", help="significance level (default: the protocol's, else 0.05)")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
+    = False,
+) -> None:
+    """Outliers, normality, Welch tests, ISO 9283 / 5725 / 230-2, GUM uncertainty."""
+    doc = analysis_document(source, store, metrics=metric, outliers=outliers, alpha=alpha)
+    for w in doc.get("warnings", []):
+        warn(w)
+    if json_:
+        emit_json(doc)
+    else:
+        print_summary(doc)
+        stderr_console.print(f"{len(doc.get('warnings', []))} warning(s)", highlight=False)

@@ -1,0 +1,486 @@
+"""The whole analysis of one measurement table -> one frozen :class:`AnalysisResult`.
+
+Order of work, per group (condition, or condition/sample when a condition's trials hold
+several samples): failed samples out (counted, warned) -> outliers flagged by the policy (a
+sample flagged on any variable leaves all of them) -> mean (circular for ``_deg``), std
+(ddof=1) -> normality -> the requested metrics. Then Welch tests for every pair of groups
+that share a sample name, every variable, on the samples left after outliers, with Holm's
+correction over the whole family of this analysis. An ISO 230-2 data set gets the ISO 230-2
+figures instead.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from seeprobe.stats.circular import circular_mean_deg, circular_sample_std_deg, wrap_deg
+from seeprobe.stats.iso230_2 import iso230_2_table
+from seeprobe.stats.metrics import (
+    SEED_LABEL,
+    gum_uncertainty,
+    iso5725,
+    iso9283,
+    seed_accuracy,
+    seed_precision,
+)
+from seeprobe.stats.normality import normality
+from seeprobe.stats.outliers import (
+    OutlierPolicy,
+    PolicyError,
+    chebyshev_limits,
+    chebyshev_mask,
+    mahalanobis_mask,
+    parse_outlier_policy,
+)
+from seeprobe.stats.pca import pca, scatter_ellipse
+from seeprobe.stats.table import TableError, unit_of, validate_table
+from seeprobe.stats.tests import holm, hotelling_one_sample, welch_test
+
+__all__ = [
+    "ALL_METRICS",
+    "AnalysisError",
+    "AnalysisResult",
+    "Comparison",
+    "GroupResult",
+    "analyze_table",
+    "group_name",
+]
+
+ALL_METRICS = ("seed", "iso9283", "iso5725", "uncertainty", "pca", "hotelling", "iso230-2")
+DEFAULT_POLICY = "chebyshev:0.1,0.01"
+_POSITION = re.compile(r"^(?:.*_)?([xyz])_(mm|um|m|px)$")
+LABELS = {
+    "seed_accuracy": f"|desired - mean| / |desired|, {SEED_LABEL}; lower is better,"
+                     " undefined where desired = 0",
+    "seed_precision": f"1 / sigma (ddof=1), {SEED_LABEL}; unit 1/unit of the variable",
+    "decision": "reject H0 iff pvalue_holm <= alpha (Holm over the whole family)",
+    "std": "sample standard deviation, ddof=1; _deg columns about their circular mean",
+    "mean": "arithmetic mean; _deg columns: circular mean in (-180, 180]",
+}
+
+
+class AnalysisError(ValueError):
+    """Bad input to the analysis (table, policy, alpha, metric names): exit 2 at the CLI."""
+
+
+@dataclass(frozen=True)
+class GroupResult:
+    """Statistics of one group; ``sections`` holds the metric sections by JSON key."""
+
+    name: str
+    condition: str
+    sample: str
+    n: int
+    n_used: int
+    n_failed: int
+    failed: tuple[dict, ...]
+    outliers: tuple[dict, ...]
+    mean: dict
+    std: dict
+    normality: dict
+    sections: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = {"condition": self.condition, "sample": self.sample, "n": self.n,
+             "n_used": self.n_used, "n_failed": self.n_failed, "failed": list(self.failed),
+             "outliers": list(self.outliers), "mean": self.mean, "std": self.std,
+             "normality": self.normality}
+        d.update(self.sections)
+        return d
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Welch test of one variable between two groups, with its Holm-adjusted p-value."""
+
+    a: str
+    b: str
+    variable: str
+    t: float | None
+    df: float | None
+    pvalue: float | None
+    pvalue_holm: float | None
+    hedges_g: float | None
+    hedges_g_ci: tuple
+    mean_difference: float | None
+    n_a: int
+    n_b: int
+    reject: bool | None
+    note: str | None = None
+
+    def to_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["hedges_g_ci"] = list(self.hedges_g_ci)
+        if d["note"] is None:
+            d.pop("note")
+        return d
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything ``seeprobe analyze --json`` prints for one table."""
+
+    kind: str  # "groups" | "iso230-2"
+    conditions: dict  # group name -> GroupResult
+    comparisons: tuple[Comparison, ...]
+    family_size: int
+    alpha: float
+    outlier_policy: OutlierPolicy
+    metrics: tuple[str, ...]
+    variables: tuple[str, ...]
+    excluded: tuple[dict, ...]
+    warnings: tuple[str, ...]
+    iso230_2: dict | None = None  # None | {"...": figures} or {axis: figures}
+
+    def to_dict(self) -> dict:
+        d = {
+            "kind": self.kind,
+            "conditions": {k: g.to_dict() for k, g in self.conditions.items()},
+            "comparisons": [c.to_dict() for c in self.comparisons],
+            "family_size": self.family_size,
+            "alpha": self.alpha,
+            "outlier_policy": self.outlier_policy.text,
+            "excluded": list(self.excluded),
+            "metrics": list(self.metrics),
+            "variables": list(self.variables),
+            "labels": LABELS,
+            "warnings": list(self.warnings),
+        }
+        if self.iso230_2 is not None:
+            d["iso230_2"] = {k: v.to_dict() if hasattr(v, "to_dict") else v
+                             for k, v in self.iso230_2.items()} \
+                if not hasattr(self.iso230_2, "to_dict") else self.iso230_2.to_dict()
+        return d
+
+
+def group_name(condition: str, sample: str, several_samples: bool) -> str:
+    """DESIGN.md: the condition, or ``condition/sample`` when its trials hold several samples."""
+    return f"{condition}/{sample}" if several_samples else condition
+
+
+def _f(v) -> float | None:
+    """A finite float or None."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _is_angle(column: str) -> bool:
+    return unit_of(column) == "deg"
+
+
+def _check_inputs(outliers: str, alpha: float, metrics) -> tuple[OutlierPolicy, tuple[str, ...]]:
+    try:
+        policy = parse_outlier_policy(outliers)
+    except PolicyError as exc:
+        raise AnalysisError(str(exc)) from None
+    if not isinstance(alpha, (int, float)) or not 0 < float(alpha) < 1:
+        raise AnalysisError(f"alpha {alpha!r} must lie in (0, 1)")
+    if metrics is None or len(metrics) == 0:
+        chosen = ALL_METRICS
+    else:
+        chosen = tuple(dict.fromkeys(str(m).strip().lower() for m in metrics))
+        unknown = [m for m in chosen if m not in ALL_METRICS]
+        if unknown:
+            raise AnalysisError(f"unknown metric {unknown[0]!r} (known: {', '.join(ALL_METRICS)})")
+    return policy, chosen
+
+
+def _group_nominal(rows: pd.DataFrame, column: str | None, name: str, var: str,
+                   warnings: list[str]) -> float | None:
+    """The single commanded value of ``var`` in a group, None when absent or not unique."""
+    if column is None or column not in rows:
+        return None
+    vals = rows[column].to_numpy(dtype=float)
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return None
+    if _is_angle(var):
+        spread = np.abs(wrap_deg(vals - vals[0]))
+    else:
+        spread = np.abs(vals - vals[0])
+    if np.max(spread) > 1e-9 * max(1.0, abs(float(vals[0]))):
+        warnings.append(f"{name}: nominal_{var} differs between samples; nominal-based"
+                        f" metrics of {var} not computed")
+        return None
+    return float(vals[0])
+
+
+def analyze_table(
+    table: pd.DataFrame,
+    *,
+    outliers: str = DEFAULT_POLICY,
+    alpha: float = 0.05,
+    metrics: Sequence[str] | None = None,
+    source: str = "table",
+) -> AnalysisResult:
+    """Analyse a long measurement table or an ISO 230-2 data set.
+
+    Parameters
+    ----------
+    table : the long table (DESIGN.md), e.g. ``seeprobe.store.samples_table`` or a CSV.
+    outliers : outlier policy text (see :mod:`seeprobe.stats.outliers`).
+    alpha : significance level of every test decision (reject iff p <= alpha).
+    metrics : subset of :data:`ALL_METRICS`; None or empty = all that apply.
+    source : name used in error messages (the file name).
+
+    Raises
+    ------
+    AnalysisError
+        Bad table, policy, alpha or metric name (one-line message).
+    """
+    policy, chosen = _check_inputs(outliers, alpha, metrics)
+    alpha = float(alpha)
+    try:
+        df, spec = validate_table(table, source)
+    except TableError as exc:
+        raise AnalysisError(str(exc)) from None
+    warnings = list(spec.warnings)
+    if spec.kind == "iso230-2":
+        return _analyze_iso230(df, policy, alpha, chosen, metrics, warnings, source)
+    if metrics and "iso230-2" in chosen:
+        warnings.append("metric iso230-2 needs an ISO 230-2 data set"
+                        " (target_mm, direction, cycle, actual_mm); not computed")
+    chosen = tuple(m for m in chosen if m != "iso230-2")
+
+    groups: dict[str, GroupResult] = {}
+    used_values: dict[str, pd.DataFrame] = {}
+    excluded: list[dict] = []
+    order = list(dict.fromkeys(df["condition"]))
+    for condition in order:
+        part = df[df["condition"] == condition]
+        samples = list(dict.fromkeys(part["sample"]))
+        several = len(samples) > 1
+        for sample in samples:
+            rows = part[part["sample"] == sample]
+            name = group_name(condition, sample, several)
+            result, used = _analyze_group(name, condition, sample, rows, spec, policy, alpha,
+                                          chosen, warnings)
+            groups[name] = result
+            used_values[name] = used
+            excluded.extend({"group": name, "trial": o["trial"], "sample": o["sample"]}
+                            for o in _unique_samples(result.outliers))
+    comparisons = _compare(groups, used_values, spec.value_columns, alpha)
+    family = sum(1 for c in comparisons if c.pvalue is not None)
+    chi_skipped = [g for g in groups.values()
+                   if any(v.get("chi2", {}).get("pvalue") is None and v.get("chi2", {}).get("note")
+                          for v in g.normality.values())]
+    if chi_skipped:
+        warnings.append(
+            f"chi-squared normality test not done in {len(chi_skipped)} group(s): too few"
+            " points for dof >= 1 with expected counts >= 5 (Shapiro-Wilk is reported)")
+    return AnalysisResult("groups", groups, tuple(comparisons), family, alpha, policy, chosen,
+                          spec.value_columns, tuple(excluded), tuple(warnings))
+
+
+def _unique_samples(outliers) -> list[dict]:
+    seen: dict[tuple, dict] = {}
+    for o in outliers:
+        seen.setdefault((o["trial"], o["sample"]), o)
+    return list(seen.values())
+
+
+def _analyze_iso230(df, policy, alpha, chosen, metrics, warnings, source) -> AnalysisResult:
+    others = [m for m in chosen if m != "iso230-2"]
+    if metrics and others:
+        warnings.append(f"metric(s) {', '.join(others)} do not apply to an ISO 230-2 data set")
+    if metrics and "iso230-2" not in chosen:
+        warnings.append("an ISO 230-2 data set: only the iso230-2 metric applies; computed")
+    if policy.text != DEFAULT_POLICY and policy.method != "none":
+        warnings.append("ISO 230-2 figures use every approach: the outlier policy is not"
+                        " applied to an ISO 230-2 data set")
+    try:
+        per_axis = iso230_2_table(df)
+    except ValueError as exc:
+        raise AnalysisError(f"{source}: {exc}") from None
+    for axis, res in per_axis.items():
+        warnings.extend((f"axis {axis}: " if axis else "") + w for w in res.warnings)
+    figures = per_axis[None].to_dict() if None in per_axis else {
+        k: v.to_dict() for k, v in per_axis.items()}
+    return AnalysisResult("iso230-2", {}, (), 0, alpha, policy, ("iso230-2",),
+                          ("actual_mm",), (), tuple(warnings), iso230_2=figures)
+
+
+def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, warnings):
+    n = len(rows)
+    # Variables that exist in this group (a column empty in all its rows does not apply).
+    variables = [c for c in spec.value_columns if rows[c].notna().any()]
+    if not variables:
+        variables = list(spec.value_columns)
+    values = rows[variables]
+    failed_mask = (rows["status"] != "ok") | values.isna().any(axis=1)
+    failed = []
+    for i in rows.index[failed_mask]:
+        r = rows.loc[i]
+        missing = [c for c in variables if pd.isna(r[c])]
+        reason = r["reason"] or ("status " + r["status"] if r["status"] != "ok"
+                                 else "empty value in " + ", ".join(missing))
+        failed.append({"trial": int(r["trial"]), "sample": r["sample"], "reason": reason})
+    if failed:
+        warnings.append(f"{name}: {len(failed)} failed measurement(s) left out"
+                        f" (trial {failed[0]['trial']}: {failed[0]['reason']}"
+                        + (", ..." if len(failed) > 1 else "") + ")")
+    ok = rows[~failed_mask]
+    # Angles are unwrapped about the group's circular mean so that +-180 deg is contiguous.
+    X = ok[variables].to_numpy(dtype=float).copy()
+    for j, v in enumerate(variables):
+        if _is_angle(v) and len(X):
+            centre = circular_mean_deg(X[:, j])
+            if math.isfinite(centre):
+                X[:, j] = centre + wrap_deg(X[:, j] - centre)
+    flagged = np.zeros(len(ok), dtype=bool)
+    outliers: list[dict] = []
+    trials = ok["trial"].to_numpy()
+    sample_names = ok["sample"].to_numpy()
+    if policy.method in ("chebyshev", "chebyshev-unimodal"):
+        if len(ok) < 3:
+            if len(ok):
+                warnings.append(f"{name}: n = {len(ok)} < 3, outlier detection not done")
+        else:
+            for j, v in enumerate(variables):
+                unimodal = policy.method == "chebyshev-unimodal"
+                mask = chebyshev_mask(X[:, j], policy.p1, policy.p2, unimodal=unimodal)
+                lo, hi = chebyshev_limits(X[:, j], policy.p1, policy.p2, unimodal=unimodal)
+                for i in np.flatnonzero(mask):
+                    outliers.append({"trial": int(trials[i]), "sample": str(sample_names[i]),
+                                     "variable": v, "value": float(ok[v].iloc[i]),
+                                     "limits": [lo, hi]})
+                flagged |= mask
+    elif policy.method == "mahalanobis":
+        mask, d2, threshold = mahalanobis_mask(X, policy.alpha)
+        if not math.isfinite(threshold):
+            if len(ok):
+                warnings.append(f"{name}: n = {len(ok)} too small for {len(variables)}-D"
+                                " Mahalanobis outlier detection; not done")
+        else:
+            for i in np.flatnonzero(mask):
+                outliers.append({"trial": int(trials[i]), "sample": str(sample_names[i]),
+                                 "variable": "mahalanobis_d2", "value": float(d2[i]),
+                                 "threshold": threshold, "variables": list(variables)})
+        flagged |= mask
+    keep = ~flagged
+    U = X[keep]
+    used = pd.DataFrame(U, columns=variables)
+    n_used = int(keep.sum())
+    mean, std, normal = {}, {}, {}
+    for j, v in enumerate(variables):
+        col = U[:, j]
+        if _is_angle(v):
+            mean[v] = _f(circular_mean_deg(col))
+            std[v] = _f(circular_sample_std_deg(col))
+        else:
+            mean[v] = _f(np.mean(col)) if n_used else None
+            std[v] = _f(np.std(col, ddof=1)) if n_used >= 2 else None
+        if n_used >= 2 and std[v] == 0.0:
+            warnings.append(f"{name}: {v} is constant; tests that need a spread are null")
+        normal[v] = normality(col).to_dict()
+    if 0 < n_used < 3:
+        warnings.append(f"{name}: n_used = {n_used} < 3; normality and tests are null")
+    elif n_used == 0:
+        warnings.append(f"{name}: no usable sample")
+    sections: dict = {}
+    nominal = {v: _group_nominal(ok, spec.nominal.get(v), name, v, warnings) for v in variables}
+    # Nominal angles expressed near the unwrapped data so differences are small.
+    for v in variables:
+        if _is_angle(v) and nominal[v] is not None and mean[v] is not None:
+            nominal[v] = mean[v] + float(wrap_deg(nominal[v] - mean[v]))
+    if "seed" in chosen:
+        sections["seed_accuracy"] = {}
+        for v in variables:
+            if nominal[v] is None or mean[v] is None:
+                sections["seed_accuracy"][v] = None
+                continue
+            desired = float(wrap_deg(nominal[v])) if _is_angle(v) else nominal[v]
+            attained = desired + (float(wrap_deg(mean[v] - desired)) if _is_angle(v)
+                                  else mean[v] - desired)
+            sections["seed_accuracy"][v] = _f(seed_accuracy(desired, attained))
+        sections["seed_precision"] = {v: _f(seed_precision(std[v])) for v in variables}
+    pos_vars = [v for v in variables if _POSITION.match(v)]
+    ang_vars = [v for v in variables if _is_angle(v)]
+    if "iso9283" in chosen:
+        if not pos_vars or n_used < 2:
+            sections["iso9283"] = None
+        else:
+            P = used[pos_vars].to_numpy()
+            nom_p = [nominal[v] for v in pos_vars]
+            nom_p = None if any(x is None for x in nom_p) else nom_p
+            nom_o = [nominal[v] if nominal[v] is not None else math.nan for v in ang_vars]
+            unit = unit_of(pos_vars[0]) or ""
+            sections["iso9283"] = iso9283(
+                P, tuple(pos_vars), nom_p, used[ang_vars].to_numpy() if ang_vars else None,
+                tuple(ang_vars), nom_o, unit=unit).to_dict()
+    if "iso5725" in chosen:
+        sections["iso5725"] = {v: iso5725(used[v].to_numpy(), nominal[v], 1 - alpha).to_dict()
+                               for v in variables}
+    if "uncertainty" in chosen:
+        unc = {}
+        inst_rows = ok[keep]
+        for v in variables:
+            col_u = spec.instrument_u.get(v)
+            inst = inst_rows[col_u].to_numpy(dtype=float) if col_u else None
+            res = gum_uncertainty(used[v].to_numpy(), inst, 0.95, unit_of(v) or "")
+            d = res.to_dict()
+            if _is_angle(v) and mean[v] is not None:
+                d["value"] = mean[v]
+                res_stmt = res.statement
+                d["statement"] = res_stmt
+            unc[v] = d
+        sections["uncertainty"] = unc
+    if "pca" in chosen:
+        p = len(pos_vars)
+        if p >= 2 and n_used > p:
+            P = used[pos_vars].to_numpy()
+            sections["pca"] = {
+                **pca(P, tuple(pos_vars)).to_dict(),
+                "prediction_ellipse": scatter_ellipse(P, 0.95, "prediction").to_dict(),
+                "confidence_ellipse": scatter_ellipse(P, 0.95, "confidence").to_dict(),
+            }
+        else:
+            sections["pca"] = None
+    if "hotelling" in chosen:
+        hv = [v for v in variables if nominal[v] is not None]
+        if hv and n_used:
+            res = hotelling_one_sample(used[hv].to_numpy(), [nominal[v] for v in hv], alpha,
+                                       tuple(hv))
+            sections["hotelling"] = res.to_dict()
+        else:
+            sections["hotelling"] = None
+    return (GroupResult(name, condition, sample, n, n_used, len(failed), tuple(failed),
+                        tuple(outliers), mean, std, normal, sections), used)
+
+
+def _compare(groups: dict, used: dict, value_columns, alpha: float) -> list[Comparison]:
+    """Welch tests for each pair of groups that share a sample name, each shared variable."""
+    raw = []
+    names = list(groups)
+    for a, b in itertools.combinations(names, 2):
+        ga, gb = groups[a], groups[b]
+        if ga.sample != gb.sample:
+            continue
+        for v in value_columns:
+            if v not in used[a] or v not in used[b]:
+                continue
+            xa, xb = used[a][v].to_numpy(), used[b][v].to_numpy()
+            if _is_angle(v):  # express both about one centre so the difference is wrapped
+                centre = circular_mean_deg(np.concatenate([xa, xb]))
+                if math.isfinite(centre):
+                    xa = centre + wrap_deg(xa - centre)
+                    xb = centre + wrap_deg(xb - centre)
+            raw.append((a, b, v, welch_test(xa, xb)))
+    adjusted, _ = holm([r[3].pvalue for r in raw], alpha)
+    out = []
+    for (a, b, v, w), p_adj in zip(raw, adjusted, strict=True):
+        p_h = _f(p_adj)
+        out.append(Comparison(a, b, v, _f(w.t), _f(w.df), _f(w.pvalue), p_h, _f(w.hedges.g),
+                              (_f(w.hedges.ci_low), _f(w.hedges.ci_high)),
+                              _f(w.mean_difference), w.n_a, w.n_b,
+                              None if p_h is None else bool(p_h <= alpha), w.note))
+    return out

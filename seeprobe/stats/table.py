@@ -1,0 +1,274 @@
+"""Reading and validating the long measurement table (DESIGN.md) and ISO 230-2 data sets.
+
+A measurement table has ``condition, trial, sample`` and at least one unit-suffixed value
+column (``x_mm``, ``theta_deg``); ``status``, ``reason``, ``frame``, ``nominal_<col>``,
+``true_<col>`` and ``u_<col>`` (the instrument's standard uncertainty of ``<col>``) are not
+variables. An ISO 230-2 data set has ``target_mm, direction (up|down), cycle, actual_mm`` and
+optionally ``axis``. Errors name the file, the column, the condition and the line.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "ISO230_COLUMNS",
+    "TableError",
+    "TableSpec",
+    "parse_psi_iso230",
+    "read_table",
+    "unit_of",
+    "validate_table",
+]
+
+KEY_COLUMNS = ("condition", "trial", "sample")
+TEXT_COLUMNS = ("status", "reason", "axis", "direction")
+NON_VARIABLE = ("condition", "trial", "sample", "status", "reason", "frame")
+PREFIXES = ("nominal_", "true_", "u_")
+ISO230_COLUMNS = ("target_mm", "direction", "cycle", "actual_mm")
+#: Units accepted as a column-name suffix.
+UNITS = frozenset({
+    "nm", "um", "mm", "cm", "m", "km", "in", "deg", "rad", "mrad", "urad", "arcsec", "px",
+    "s", "ms", "us", "min", "h", "hz", "kg", "g", "n", "nm2", "mm2", "c", "k", "pct", "ppm",
+    "mms", "degs", "v", "a", "w",
+})
+
+
+class TableError(ValueError):
+    """A table that cannot be analysed; the message names column/condition/line."""
+
+
+def unit_of(column: str) -> str | None:
+    """The unit suffix of a column name (``x_mm`` -> ``mm``), or None."""
+    m = re.search(r"_([A-Za-z0-9]+)$", column)
+    if m and m.group(1).lower() in UNITS:
+        return m.group(1)
+    return None
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """What the columns of a validated table are."""
+
+    kind: str  # "groups" | "iso230-2"
+    value_columns: tuple[str, ...] = ()
+    nominal: dict = field(default_factory=dict)  # value column -> nominal column
+    instrument_u: dict = field(default_factory=dict)  # value column -> u_ column
+    truth: dict = field(default_factory=dict)
+    ignored: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+
+def _line(index) -> str:
+    """Line in a CSV with one header line (the frame index is the 0-based data row)."""
+    try:
+        return f"line {int(index) + 2}"
+    except (TypeError, ValueError):
+        return f"row {index}"
+
+
+def _numeric(df: pd.DataFrame, column: str, source: str, by_condition: bool = True) -> pd.Series:
+    """Column as float; empty -> NaN; text -> TableError naming column, condition, line."""
+    s = df[column]
+    if pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s):
+        return s.astype(float)
+    text = s.astype("string").str.strip()
+    empty = s.isna() | (text == "") | text.str.lower().isin(["nan", "na", "null", "none"])
+    converted = pd.to_numeric(text.where(~empty), errors="coerce")
+    bad = converted.isna() & ~empty
+    if bad.any():
+        i = bad[bad].index[0]
+        where = ""
+        if by_condition and "condition" in df.columns:
+            where = f", condition {df.at[i, 'condition']!r}"
+        raise TableError(
+            f"{source}: column {column!r}{where} ({_line(i)}): {s.at[i]!r} is not a number"
+        )
+    return converted.astype(float)
+
+
+def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataFrame, TableSpec]:
+    """Check a measurement table or ISO 230-2 data set and return (clean copy, spec).
+
+    Raises
+    ------
+    TableError
+        Empty table, missing column, text in a number column, no value column, bad trial
+        or direction -- with a one-line message naming the column (and condition, line).
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TableError(f"{source}: not a table")
+    df = table.copy()
+    df.columns = [str(c).strip() for c in df.columns]
+    dup = df.columns[df.columns.duplicated()].tolist()
+    if dup:
+        raise TableError(f"{source}: column {dup[0]!r} appears twice")
+    if len(df) == 0:
+        raise TableError(f"{source}: the table is empty (no rows)")
+    if set(ISO230_COLUMNS) <= set(df.columns):
+        return _validate_iso230(df, source)
+    missing = [c for c in KEY_COLUMNS if c not in df.columns]
+    if missing:
+        raise TableError(
+            f"{source}: missing column {missing[0]!r} (a measurement table needs condition,"
+            " trial, sample and unit-suffixed value columns; an ISO 230-2 data set needs"
+            " target_mm, direction, cycle, actual_mm)"
+        )
+    cond = df["condition"]
+    if cond.isna().any() or (cond.astype(str).str.strip() == "").any():
+        i = df.index[cond.isna() | (cond.astype(str).str.strip() == "")][0]
+        raise TableError(f"{source}: column 'condition' ({_line(i)}): empty condition")
+    df["condition"] = cond.astype(str).str.strip()
+    df["sample"] = df["sample"].fillna("").astype(str).str.strip()
+    trial = _numeric(df, "trial", source)
+    bad_trial = trial.isna() | (trial != np.round(trial))
+    if bad_trial.any():
+        i = bad_trial[bad_trial].index[0]
+        raise TableError(f"{source}: column 'trial', condition {df.at[i, 'condition']!r}"
+                         f" ({_line(i)}): {df.at[i, 'trial']!r} is not a whole number")
+    df["trial"] = trial.astype(int)
+    if "status" in df.columns:
+        df["status"] = df["status"].fillna("ok").astype(str).str.strip().str.lower()
+        df.loc[df["status"] == "", "status"] = "ok"
+    else:
+        df["status"] = "ok"
+    if "reason" not in df.columns:
+        df["reason"] = ""
+    df["reason"] = df["reason"].fillna("").astype(str)
+    values, ignored, warnings = [], [], []
+    for c in df.columns:
+        if c in NON_VARIABLE or c.startswith(PREFIXES):
+            continue
+        if unit_of(c) is None:
+            ignored.append(c)
+            warnings.append(f"{source}: column {c!r} has no unit suffix (x_mm, theta_deg, ...);"
+                            " ignored")
+            continue
+        values.append(c)
+    if not values:
+        raise TableError(f"{source}: no value column (unit-suffixed, e.g. x_mm, theta_deg)")
+    nominal, inst_u, truth = {}, {}, {}
+    for c in values:
+        df[c] = _numeric(df, c, source)
+        for prefix, target in (("nominal_", nominal), ("u_", inst_u), ("true_", truth)):
+            name = prefix + c
+            if name in df.columns:
+                df[name] = _numeric(df, name, source)
+                target[c] = name
+    for c in df.columns:
+        if c.startswith(PREFIXES) and not any(c == p + v for p in PREFIXES for v in values):
+            ignored.append(c)
+            warnings.append(f"{source}: column {c!r} names no value column; ignored")
+    for c in values:
+        if "u_" + c in df.columns and (df["u_" + c] < 0).any():
+            i = df.index[df["u_" + c] < 0][0]
+            raise TableError(f"{source}: column 'u_{c}', condition {df.at[i, 'condition']!r}"
+                             f" ({_line(i)}): a standard uncertainty cannot be negative")
+    spec = TableSpec("groups", tuple(values), nominal, inst_u, truth, tuple(ignored),
+                     tuple(warnings))
+    return df, spec
+
+
+def _validate_iso230(df: pd.DataFrame, source: str) -> tuple[pd.DataFrame, TableSpec]:
+    for c in ("target_mm", "cycle", "actual_mm"):
+        df[c] = _numeric(df, c, source, by_condition=False)
+        if df[c].isna().any():
+            i = df.index[df[c].isna()][0]
+            raise TableError(f"{source}: column {c!r} ({_line(i)}): empty value")
+    d = df["direction"].astype(str).str.strip().str.lower()
+    d = d.replace({"+": "up", "fwd": "up", "forward": "up", "-": "down", "bwd": "down",
+                   "backward": "down"})
+    bad = ~d.isin(["up", "down"])
+    if bad.any():
+        i = bad[bad].index[0]
+        raise TableError(f"{source}: column 'direction' ({_line(i)}):"
+                         f" {df.at[i, 'direction']!r} is not up or down")
+    df["direction"] = d
+    if "axis" in df.columns:
+        df["axis"] = df["axis"].fillna("").astype(str).str.strip()
+    return df, TableSpec("iso230-2", ("actual_mm",))
+
+
+_PSI = re.compile(r"^\s*(TGT_DATA|REF_DATA_FWD|REF_DATA_BWD)\[([^\]]*)\]\s*=\s*(\S+)\s*$")
+_UNIT_MM = {"mm": 1.0, "um": 1e-3, "µm": 1e-3, "nm": 1e-6, "m": 1e3}
+
+
+def parse_psi_iso230(text: str, source: str = "data") -> pd.DataFrame:
+    """Read a PSI ISO 230-2 input file (``TGT_DATA[i]``, ``REF_DATA_FWD/BWD[i,j]``, ``UNIT``).
+
+    FWD approaches are the positive direction (``up``), BWD the negative (``down``).
+    Returns the ISO 230-2 table ``target_mm, direction, cycle, actual_mm`` in mm.
+    """
+    targets: dict[int, float] = {}
+    refs: list[tuple[str, int, int, float, int]] = []
+    scale = 1.0
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        body = line.split("=", 1)[-1] if line.startswith("TEST_DATA=") else line
+        if not body.strip() or body.lstrip().startswith("#"):
+            continue
+        if body.strip().upper().startswith("UNIT="):
+            unit = body.split("=", 1)[1].strip()
+            if unit not in _UNIT_MM:
+                raise TableError(f"{source}:{lineno}: UNIT={unit!r} is not a length unit")
+            scale = _UNIT_MM[unit]
+            continue
+        m = _PSI.match(body)
+        if not m:
+            continue
+        name, index, value = m.groups()
+        try:
+            number = float(value)
+            parts = [int(p) for p in index.split(",")]
+        except ValueError:
+            raise TableError(f"{source}:{lineno}: {body.strip()!r} is not a number") from None
+        if name == "TGT_DATA":
+            targets[parts[0]] = number
+        else:
+            if len(parts) != 2:
+                raise TableError(f"{source}:{lineno}: {name} needs [position,cycle]")
+            refs.append(("up" if name.endswith("FWD") else "down", parts[0], parts[1], number,
+                         lineno))
+    if not targets or not refs:
+        raise TableError(f"{source}: no TGT_DATA / REF_DATA_FWD / REF_DATA_BWD lines")
+    rows = []
+    for direction, pos, cycle, value, lineno in refs:
+        if pos not in targets:
+            raise TableError(f"{source}:{lineno}: position {pos} has no TGT_DATA[{pos}]")
+        rows.append({"target_mm": targets[pos] * scale, "direction": direction,
+                     "cycle": cycle, "actual_mm": value * scale})
+    out = pd.DataFrame(rows)
+    return out.sort_values(["target_mm", "direction", "cycle"], kind="stable").reset_index(
+        drop=True)
+
+
+def read_table(path: str | Path) -> pd.DataFrame:
+    """Read a table file: CSV (long table or ISO 230-2 set) or a PSI ISO 230-2 ``.dat``.
+
+    Raises
+    ------
+    TableError
+        When the file cannot be read as a table.
+    """
+    path = Path(path)
+    try:
+        head = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise TableError(f"{path}: cannot be read ({exc.strerror})") from None
+    if "TGT_DATA[" in head and "REF_DATA_" in head:
+        return parse_psi_iso230(head, str(path))
+    if not head.strip():
+        raise TableError(f"{path}: the table is empty (no header, no rows)")
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         sep=None if path.suffix.lower() in (".tsv", ".txt") else ",",
+                         engine="python")
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise TableError(f"{path}: cannot be read as CSV ({str(exc).splitlines()[0]})") from None
+    df = df.replace({"": math.nan})
+    return df

@@ -1,0 +1,184 @@
+"""Hypothesis tests: Welch's t, Hedges' g, Holm's correction, Hotelling's T^2.
+
+Decision rule everywhere: reject H0 iff p <= alpha (the seed report inverts it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+from statsmodels.stats.multitest import multipletests
+
+__all__ = [
+    "HedgesG",
+    "HotellingResult",
+    "WelchResult",
+    "hedges_g",
+    "holm",
+    "hotelling_one_sample",
+    "welch_satterthwaite_df",
+    "welch_test",
+]
+
+
+def _finite(x) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    return x[np.isfinite(x)]
+
+
+@dataclass(frozen=True)
+class HedgesG:
+    """Bias-corrected standardised mean difference with its normal-approximation CI."""
+
+    g: float | None
+    ci_low: float | None
+    ci_high: float | None
+    level: float = 0.95
+
+    def to_dict(self) -> dict:
+        return {"g": self.g, "ci": [self.ci_low, self.ci_high], "level": self.level}
+
+
+def hedges_g(a, b, level: float = 0.95) -> HedgesG:
+    """Hedges' g = J d, d = (mean_a - mean_b) / s_pooled, J = Gamma(m/2)/(sqrt(m/2) Gamma((m-1)/2)).
+
+    The CI is g +- z SE with SE^2 = (n_a + n_b)/(n_a n_b) + g^2 / (2 (n_a + n_b))
+    (Hedges & Olkin 1985, eq. 5.15). None where either group has n < 2 or s_pooled = 0.
+    """
+    a, b = _finite(a), _finite(b)
+    na, nb = a.size, b.size
+    if na < 2 or nb < 2:
+        return HedgesG(None, None, None, level)
+    m = na + nb - 2
+    sp = math.sqrt(((na - 1) * np.var(a, ddof=1) + (nb - 1) * np.var(b, ddof=1)) / m)
+    if not sp > 0:
+        return HedgesG(None, None, None, level)
+    d = (float(np.mean(a)) - float(np.mean(b))) / sp
+    j = math.exp(math.lgamma(m / 2) - math.lgamma((m - 1) / 2)) / math.sqrt(m / 2)
+    g = j * d
+    se = math.sqrt((na + nb) / (na * nb) + g * g / (2 * (na + nb)))
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    return HedgesG(g, g - z * se, g + z * se, level)
+
+
+def welch_satterthwaite_df(variances, dofs) -> float:
+    """nu_eff = (sum v_i)^2 / sum(v_i^2 / nu_i); an infinite nu_i contributes nothing."""
+    v = np.asarray(variances, dtype=float)
+    nu = np.asarray(dofs, dtype=float)
+    num = float(np.sum(v)) ** 2
+    den = float(np.sum(np.where(np.isinf(nu), 0.0, v**2 / np.where(np.isinf(nu), 1.0, nu))))
+    if den == 0.0:
+        return math.inf if num > 0 else math.nan
+    return num / den
+
+
+@dataclass(frozen=True)
+class WelchResult:
+    """Welch's two-sample t test (unequal variances)."""
+
+    t: float | None
+    df: float | None
+    pvalue: float | None
+    mean_difference: float | None
+    n_a: int
+    n_b: int
+    hedges: HedgesG
+    note: str | None = None
+
+    def to_dict(self) -> dict:
+        d = {"t": self.t, "df": self.df, "pvalue": self.pvalue,
+             "mean_difference": self.mean_difference, "n_a": self.n_a, "n_b": self.n_b,
+             "hedges_g": self.hedges.g, "hedges_g_ci": [self.hedges.ci_low, self.hedges.ci_high]}
+        if self.note:
+            d["note"] = self.note
+        return d
+
+
+def welch_test(a, b) -> WelchResult:
+    """Welch's t (scipy.stats.ttest_ind, equal_var=False) with Welch-Satterthwaite df.
+
+    Not computed (None, with a note) when a group has n < 2 or both variances are zero.
+    """
+    a, b = _finite(a), _finite(b)
+    na, nb = a.size, b.size
+    g = hedges_g(a, b)
+    if na < 2 or nb < 2:
+        return WelchResult(None, None, None, None, na, nb, g, note="n < 2 in a group")
+    va, vb = np.var(a, ddof=1) / na, np.var(b, ddof=1) / nb
+    diff = float(np.mean(a) - np.mean(b))
+    if va + vb <= 0:
+        return WelchResult(None, None, None, diff, na, nb, g, note="both groups constant")
+    r = stats.ttest_ind(a, b, equal_var=False)
+    df = welch_satterthwaite_df([va, vb], [na - 1, nb - 1])
+    return WelchResult(float(r.statistic), float(df), float(r.pvalue), diff, na, nb, g)
+
+
+def holm(pvalues, alpha: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Holm's step-down correction over one family (statsmodels multipletests).
+
+    Returns (adjusted p-values, reject) where reject = adjusted p <= alpha. None/NaN
+    p-values stay NaN and are not part of the family.
+    """
+    p = np.asarray([math.nan if v is None else v for v in pvalues], dtype=float)
+    adjusted = np.full(p.shape, math.nan)
+    reject = np.zeros(p.shape, dtype=bool)
+    ok = np.isfinite(p)
+    if ok.any():
+        rej, adj, _, _ = multipletests(p[ok], alpha=alpha, method="holm")
+        adjusted[ok] = adj
+        reject[ok] = adj <= alpha
+    return adjusted, reject
+
+
+@dataclass(frozen=True)
+class HotellingResult:
+    """One-sample Hotelling T^2 test of H0: mean vector = mu0."""
+
+    variables: tuple[str, ...]
+    n: int
+    t2: float | None
+    f: float | None
+    df1: int
+    df2: int
+    pvalue: float | None
+    reject: bool | None
+    alpha: float
+    note: str | None = None
+
+    def to_dict(self) -> dict:
+        d = {"variables": list(self.variables), "n": self.n, "t2": self.t2, "f": self.f,
+             "df1": self.df1, "df2": self.df2, "pvalue": self.pvalue, "reject": self.reject,
+             "alpha": self.alpha}
+        if self.note:
+            d["note"] = self.note
+        return d
+
+
+def hotelling_one_sample(X, mu0, alpha: float = 0.05,
+                         variables: tuple[str, ...] = ()) -> HotellingResult:
+    """T^2 = n (xbar - mu0)' S^-1 (xbar - mu0); F = (n - p) / (p (n - 1)) T^2 ~ F(p, n - p).
+
+    Not computed when n <= p or the covariance is singular (a constant variable).
+    """
+    X = np.asarray(X, dtype=float)
+    if X.ndim == 1:
+        X = X[:, None]
+    X = X[np.all(np.isfinite(X), axis=1)]
+    n, p = X.shape
+    mu0 = np.asarray(mu0, dtype=float).reshape(p)
+    variables = tuple(variables) or tuple(f"v{i}" for i in range(p))
+    if n <= p:
+        return HotellingResult(variables, n, None, None, p, n - p, None, None, alpha,
+                               note=f"n = {n} <= p = {p}: too few samples")
+    S = np.atleast_2d(np.cov(X, rowvar=False, ddof=1))
+    if np.linalg.matrix_rank(S) < p:
+        return HotellingResult(variables, n, None, None, p, n - p, None, None, alpha,
+                               note="singular covariance (a constant variable)")
+    diff = X.mean(axis=0) - mu0
+    t2 = float(n * diff @ np.linalg.solve(S, diff))
+    f = (n - p) / (p * (n - 1)) * t2
+    pvalue = float(stats.f.sf(f, p, n - p))
+    return HotellingResult(variables, n, t2, f, p, n - p, pvalue, pvalue <= alpha, alpha)
