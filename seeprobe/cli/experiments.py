@@ -141,6 +141,12 @@ def run_cmd(
             run = db.get_run(resume)
         except RunNotFound as exc:
             raise UserError(str(exc)) from None
+        if run.protocol_hash != loaded.hash:
+            raise UserError(
+                f"run {resume} was made with another effective protocol (hash "
+                f"{run.protocol_hash[:12]} != {loaded.hash[:12]}): resume with the same "
+                "protocol file and --set overrides"
+            )
         if run.status == "completed":
             raise UserError(f"run {resume} is already completed ({run.samples} samples)")
     with _progress(enabled=True) as (bar, hook):
@@ -279,6 +285,7 @@ def export_cmd(
     frames: Annotated[bool, typer.Option("--frames", help="one row per frame")] = False,
     truth: Annotated[bool, typer.Option("--truth", help="add the simulated ground truth")] = False,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="CSV file (default stdout)")] = None,
+    json_: JsonOpt = False,
 ) -> None:
     """Write a run's long measurement table as CSV."""
     db = open_existing_store(store)
@@ -286,6 +293,9 @@ def export_cmd(
         table: pd.DataFrame = frames_table(db, run_id) if frames else samples_table(db, run_id, truth=truth)
     except RunNotFound as exc:
         raise UserError(str(exc)) from None
+    if json_ and output is None:
+        emit_json(table.astype(object).where(table.notna(), None).to_dict(orient="records"))
+        return
     if output is None:
         typer.echo(table.to_csv(index=False), nl=False)
         return
