@@ -56,7 +56,7 @@ def test_good_protocol_loads_and_expands():
         (GOOD + "  - name: straight\n", "p.yaml:8: conditions[2].name: duplicate condition name 'straight'"),
         (GOOD.replace("title: t\n", ""), "p.yaml:1: title: missing field"),
         (GOOD + "device: {speed_mm_s: fast}\n", "p.yaml:8: device.speed_mm_s: Input should be a valid number"),
-        (GOOD + "analysis: {outliers: magic}\n", "p.yaml:8: analysis.outliers: Value error, expected none"),
+        (GOOD + "analysis: {outliers: magic}\n", "p.yaml:8: analysis.outliers: expected none"),
         (GOOD + "analysis: {metrics: [foo]}\n", "p.yaml:8: analysis.metrics[0]: Input should be"),
         (GOOD.replace("  - name: left\n", "  - name: left\n    repeats: x\n"), "p.yaml:8: conditions.left.repeats"),
         (GOOD + "title: again\n", "p.yaml:8: title: duplicate key"),

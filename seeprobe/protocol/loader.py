@@ -215,7 +215,7 @@ def _format_errors(
     out = []
     for err in exc.errors():
         path = _data_path(err["loc"], data)
-        message = _MESSAGES.get(err["type"], err["msg"])
+        message = _MESSAGES.get(err["type"], err["msg"].removeprefix("Value error, "))
         if err["type"] not in _MESSAGES and "input" in err and err["type"] not in ("missing",):
             shown = err["input"]
             if not isinstance(shown, (dict, list)):
