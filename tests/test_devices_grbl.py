@@ -1,0 +1,297 @@
+"""The GRBL driver against the pty emulator: the driver opens the pty slave through pyserial
+exactly as it would open /dev/ttyUSB0."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import serial
+
+from seeprobe.devices.base import DeviceFault, MotionController
+from seeprobe.devices.grbl import GrblController, format_move, parse_status
+from seeprobe.devices.grbl_codes import ALARM_CODES, ERROR_CODES, alarm_message, error_message
+
+sys.path.insert(0, str(Path(__file__).parent))
+from grbl_emulator import Fault, GrblEmulator  # noqa: E402
+
+
+@pytest.fixture
+def emu():
+    with GrblEmulator(axes="XYZ", time_scale=20.0) as e:
+        yield e
+
+
+def controller(port: str, **kw) -> GrblController:
+    kw.setdefault("timeout_s", 2.0)
+    return GrblController(port, **kw)
+
+
+# ---------------------------------------------------------------- tables and parsing
+def test_code_tables_cover_grbl_and_grblhal():
+    assert set(range(1, 18)) | set(range(20, 39)) <= set(ERROR_CODES)
+    assert set(range(1, 10)) <= set(ALARM_CODES)
+    assert error_message(22).startswith("error:22 (Undefined feed rate): Feed rate has not")
+    assert "Hard limit" in alarm_message(1)
+    assert "unknown" in error_message(199)
+
+
+def test_parse_status_mpos_wco_and_buffer():
+    s = parse_status("<Run|MPos:10.000,2.500,-1.000|Bf:14,120|FS:600,0|WCO:1.000,2.000,3.000>", "xyz")
+    assert s.state == "Run" and s.substate is None
+    assert s.machine == {"x": 10.0, "y": 2.5, "z": -1.0}
+    assert s.work == {"x": 9.0, "y": 0.5, "z": -4.0}
+    assert (s.planner_blocks_free, s.rx_bytes_free, s.feed_mm_min) == (14, 120, 600.0)
+
+
+def test_parse_status_wpos_uses_last_wco_and_inches():
+    s = parse_status("<Hold:0|WPos:1.0000,0.0000,0.0000|FS:0,0>", "xyz", wco={"x": 0.5, "y": 0, "z": 0},
+                     inches=True)
+    assert s.state == "Hold" and s.substate == 0
+    assert s.work["x"] == pytest.approx(25.4)
+    assert s.machine["x"] == pytest.approx(25.4 + 0.5)
+
+
+def test_parse_status_rejects_wrong_axis_count_and_garbage():
+    with pytest.raises(ValueError, match="3 axis values"):
+        parse_status("<Idle|MPos:0,0,0|FS:0,0>", "xyzac")
+    with pytest.raises(ValueError):
+        parse_status("ok", "xyz")
+
+
+def test_format_move():
+    assert format_move({"x": 1, "a": -2.5}, 600) == "G1 X1.0000 A-2.5000 F600"
+
+
+def test_from_config_reads_the_device_section_and_needs_a_port():
+    c = GrblController.from_config({"driver": "grbl", "port": "/dev/ttyUSB9", "baud": 250000,
+                                    "timeout_s": 3, "homing": True, "feed_mm_min": 1200,
+                                    "streaming": "character-counting", "unmodelled_errors": True})
+    assert (c.port, c.baud, c.timeout_s, c.homing, c.feed_mm_min, c.streaming) == (
+        "/dev/ttyUSB9", 250000, 3.0, True, 1200.0, "character-counting")
+    assert isinstance(c, MotionController)
+    with pytest.raises(ValueError, match="device.port"):
+        GrblController.from_config({"driver": "grbl", "port": None})
+
+
+# ---------------------------------------------------------------- connecting
+def test_connect_reads_banner_build_info_and_settings(emu):
+    with controller(emu.port) as c:
+        d = c.describe()
+    assert d["firmware"] == "Grbl 1.1h ['$' for help]"
+    assert d["build_info"]["VER"].startswith("1.1h")
+    assert d["rx_buffer_bytes"] == 128 and d["axes"] == ["x", "y", "z"]
+    assert d["settings"]["$100"] == 800.0 and d["position_report"] == "MPos"
+    assert "G21 G90 G94" in emu.lines and "$I" in emu.lines and "$$" in emu.lines
+
+
+def test_connect_soft_resets_a_board_that_does_not_reset_on_open():
+    with GrblEmulator(reset_on_open=False) as e:
+        t0 = time.monotonic()
+        with controller(e.port, boot_wait_s=0.2) as c:
+            assert c.banner.startswith("Grbl 1.1h")
+        assert e.resets == 1 and time.monotonic() - t0 < 2.0
+
+
+def test_no_banner_is_a_fault_naming_the_port():
+    with GrblEmulator(reset_on_open=False, faults=[Fault("mute", on_line="$")]) as e:
+        e.muted = True
+        with pytest.raises(DeviceFault, match=rf"GRBL on {e.port}: no start-up banner"):
+            controller(e.port, boot_wait_s=0.1, timeout_s=0.3).connect()
+
+
+def test_missing_port_is_a_device_fault():
+    with pytest.raises(DeviceFault, match="/dev/nonexistent-tty: cannot open the port"):
+        controller("/dev/nonexistent-tty").connect()
+
+
+def test_locked_controller_is_unlocked_with_dollar_x():
+    with GrblEmulator(homing_enabled=True) as e:
+        with controller(e.port) as c:
+            assert c.unlocked_alarm and not c.homed
+            assert c.move_to({"x": 1.0})["x"] == pytest.approx(1.0)
+        assert "$X" in e.lines
+
+
+def test_homing_when_the_protocol_asks():
+    with GrblEmulator(homing_enabled=True) as e:
+        e.position = {"X": 5.0, "Y": 5.0, "Z": 5.0}
+        with controller(e.port, homing=True) as c:
+            assert c.homed and not c.unlocked_alarm
+            assert c.position() == {"x": 0.0, "y": 0.0, "z": 0.0}
+            assert any(s.state == "Home" for s in c.status_trace)
+        assert "$H" in e.lines and "$X" not in e.lines
+
+
+def test_homing_not_enabled_reports_error_5_meaning(emu):
+    with pytest.raises(DeviceFault, match=r"error:5 \(Setting disabled\): Homing cycle failure.*'\$H'"):
+        controller(emu.port, homing=True).connect()
+
+
+# ---------------------------------------------------------------- moving
+def test_move_waits_until_idle_and_reports_status_mid_move():
+    with GrblEmulator(time_scale=10.0) as e, controller(e.port, poll_interval_s=0.01) as c:
+        pos = c.move_to({"x": 10.0, "y": -5.0})
+        assert pos == {"x": 10.0, "y": -5.0, "z": 0.0}
+        assert e.machine_position() == {"X": 10.0, "Y": -5.0, "Z": 0.0}
+        running = [s for s in c.status_trace if s.state == "Run"]
+        assert len(running) >= 3
+        assert any(0.5 < s.work["x"] < 9.5 for s in running)  # a position between start and end
+        assert c.status_trace[-1].state == "Idle"
+        assert "G1 X10.0000 Y-5.0000 F600" in e.lines and "G4 P0" in e.lines
+
+
+def test_move_timing_follows_the_feed_rate():
+    with GrblEmulator(time_scale=10.0) as e, controller(e.port) as c:
+        t0 = time.monotonic()
+        c.move_to({"x": 10.0})  # 10 mm at 600 mm/min = 1 s emulated = 0.1 s here
+        assert 0.09 < time.monotonic() - t0 < 0.6
+
+
+def test_work_coordinates_from_wpos_and_from_mpos_minus_wco():
+    for wpos in (False, True):
+        with GrblEmulator(report_wpos=wpos, wco={"X": 100.0, "Y": -20.0}, time_scale=200) as e, controller(e.port) as c:
+            assert c.move_to({"x": 3.0, "y": 4.0}) == {"x": 3.0, "y": 4.0, "z": 0.0}
+            assert e.machine_position()["X"] == pytest.approx(103.0)
+            assert c.last_status.machine["x"] == pytest.approx(103.0)
+            assert c.describe()["wco"] == {"x": 100.0, "y": -20.0, "z": 0.0}
+
+
+def test_grblhal_five_axes_from_build_info():
+    with GrblEmulator(axes="XYZABC", variant="grblhal") as e, controller(e.port) as c:
+        assert c.axes == ("x", "y", "z", "a", "b", "c")
+        assert c.banner.startswith("GrblHAL")
+        pos = c.move_to({"x": 1.0, "y": 2.0, "z": -3.0, "a": 30.0, "c": -45.0})
+        assert pos == {"x": 1.0, "y": 2.0, "z": -3.0, "a": 30.0, "b": 0.0, "c": -45.0}
+
+
+def test_an_axis_the_controller_lacks_is_refused_before_sending(emu):
+    with controller(emu.port) as c:
+        with pytest.raises(DeviceFault, match="has axes XYZ, cannot move A"):
+            c.move_to({"a": 1.0})
+    assert not any(line.startswith("G1") for line in emu.lines)
+
+
+@pytest.mark.parametrize("streaming", ["send-response", "character-counting"])
+def test_queued_moves_stream_within_the_receive_buffer(streaming):
+    path = [{"x": 0.1 * i, "y": 0.05 * i, "z": 0.01 * i} for i in range(1, 41)]
+    with GrblEmulator(time_scale=200.0) as e, controller(e.port, streaming=streaming) as c:
+        pos = c.move_path(path)
+        assert pos == pytest.approx({"x": 4.0, "y": 2.0, "z": 0.4}, abs=1e-3)
+        assert e.rx_overflows == 0 and e.rx_peak <= 127
+        assert e.moves_received == 40
+        if streaming == "character-counting":
+            assert e.rx_peak > 60  # several lines were in the buffer at once
+        else:
+            assert e.rx_peak <= len("G1 X0.0000 Y0.0000 Z0.0000 F600") + 2
+
+
+def test_the_emulator_drops_what_overflows_its_receive_buffer(emu):
+    # a naive sender that ignores the buffer: Grbl would lose characters
+    with serial.Serial(emu.port, 115200, timeout=0.5) as raw:
+        time.sleep(0.1)
+        raw.reset_input_buffer()
+        raw.write(b"$X\n" + b"G1 X1.0000 Y1.0000 Z1.0000 F600\n" * 12)
+        time.sleep(0.3)
+    assert emu.rx_overflows > 0
+
+
+# ---------------------------------------------------------------- faults
+def test_error_reply_is_a_fault_with_its_meaning_port_and_line():
+    with GrblEmulator(faults=[Fault("error", on_move=2, code=22)]) as e, controller(e.port) as c:
+        c.move_to({"x": 1.0})
+        with pytest.raises(DeviceFault) as info:
+            c.move_to({"x": 2.0})
+    msg = str(info.value)
+    assert msg.startswith(f"GRBL on {e.port}: error:22 (Undefined feed rate)")
+    assert "'G1 X2.0000 F600'" in msg and "\n" not in msg
+
+
+def test_error_while_streaming_stops_the_queued_moves():
+    path = [{"x": float(i)} for i in range(1, 11)]
+    with GrblEmulator(time_scale=5.0, faults=[Fault("error", on_move=4, code=33)]) as e:
+        with controller(e.port, streaming="character-counting") as c:
+            with pytest.raises(DeviceFault, match=r"error:33 .*'G1 X4.0000 F600'"):
+                c.move_path(path)
+        time.sleep(0.05)
+        assert not e.planner and e.state == "Idle"  # held, then reset: no ALARM:3
+        assert e.machine_position()["X"] < 4.0
+
+
+def test_hard_limit_alarm_mid_move():
+    with GrblEmulator(faults=[Fault("alarm", on_move=1, at_fraction=0.5)]) as e, controller(e.port) as c:
+        with pytest.raises(DeviceFault, match=r"ALARM:1 \(Hard limit\): .* \(last command 'G"):
+            c.move_to({"x": 10.0})
+        assert e.machine_position()["X"] == pytest.approx(5.0, abs=0.01)
+
+
+def test_soft_limit_alarm():
+    with GrblEmulator(soft_limits={"X": (-1.0, 50.0)}) as e, controller(e.port) as c:
+        with pytest.raises(DeviceFault, match=r"ALARM:2 \(Soft limit\).*X80.0000"):
+            c.move_to({"x": 80.0})
+
+
+def test_silence_is_a_timeout_fault():
+    with GrblEmulator(faults=[Fault("mute", on_move=1)]) as e, controller(e.port, timeout_s=0.3) as c:
+        t0 = time.monotonic()
+        with pytest.raises(DeviceFault, match=r"no answer within 0.3 s \(last command 'G1 X1.0000"):
+            c.move_to({"x": 1.0})
+        assert time.monotonic() - t0 < 3.0
+
+
+def test_disconnect_mid_move():
+    with GrblEmulator(time_scale=5.0, faults=[Fault("disconnect", on_move=2)]) as e:
+        c = controller(e.port)
+        c.connect()
+        c.move_to({"x": 1.0})
+        with pytest.raises(DeviceFault, match=r"serial line lost .*'G"):
+            c.move_to({"x": 2.0})
+        c.close()  # closing a lost line does not raise
+
+
+def test_unexpected_reset_mid_move():
+    with GrblEmulator(time_scale=5.0, faults=[Fault("reset", on_move=1)]) as e, controller(e.port) as c:
+        with pytest.raises(DeviceFault, match="reset unexpectedly"):
+            c.move_to({"y": 3.0})
+
+
+def test_abort_holds_then_resets_keeping_the_position():
+    with GrblEmulator(time_scale=2.0) as e, controller(e.port) as c:
+        c._write(b"G1 X50 F600\n")
+        time.sleep(0.3)
+        c.abort()
+        time.sleep(0.05)
+        assert e.resets >= 2 and not e.planner
+        assert e.state == "Idle"  # hold first: Grbl keeps position, no ALARM:3
+        assert 0.5 < e.machine_position()["X"] < 50.0
+        assert c.position()["x"] == pytest.approx(e.machine_position()["X"], abs=1e-3)
+
+
+def test_reconnect_to_a_restarted_controller_on_a_new_port():
+    with GrblEmulator(faults=[Fault("disconnect", on_move=1)]) as first:
+        c = controller(first.port)
+        c.connect()
+        with pytest.raises(DeviceFault):
+            c.move_to({"x": 5.0})
+        c.close()
+        with GrblEmulator() as second:
+            assert second.port != first.port
+            with controller(second.port) as c2:
+                assert c2.move_to({"x": 5.0})["x"] == 5.0
+
+
+def test_emulator_as_a_helper_process():
+    proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("grbl_emulator.py")),
+                             "--axes", "XYZAC", "--time-scale", "50"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/")
+        with controller(port, axes="xyzac") as c:
+            assert c.move_to({"a": 10.0, "c": 20.0})["c"] == 20.0
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
