@@ -271,16 +271,15 @@ def test_abort_holds_then_resets_keeping_the_position():
 
 
 def test_reconnect_to_a_restarted_controller_on_a_new_port():
-    with GrblEmulator(faults=[Fault("disconnect", on_move=1)]) as first:
+    with GrblEmulator(faults=[Fault("disconnect", on_move=1)]) as first, GrblEmulator() as second:
+        assert second.port != first.port
         c = controller(first.port)
         c.connect()
         with pytest.raises(DeviceFault):
             c.move_to({"x": 5.0})
         c.close()
-        with GrblEmulator() as second:
-            assert second.port != first.port
-            with controller(second.port) as c2:
-                assert c2.move_to({"x": 5.0})["x"] == 5.0
+        with controller(second.port) as c2:
+            assert c2.move_to({"x": 5.0})["x"] == 5.0
 
 
 def test_emulator_as_a_helper_process():
