@@ -1,3 +1,134 @@
-"""Commands of this room are added here by the issue that builds them."""
+"""``seeprobe report (RUN_ID | TABLE.csv) [--store DB] -o REPORT.pdf``: the PDF report."""
 
-from seeprobe.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from seeprobe.cli.app import app
+from seeprobe.cli.common import (
+    RuntimeFault,
+    UserError,
+    check_writable,
+    emit_json,
+    stderr_console,
+)
+from seeprobe.store import RunNotFound, Store, StoreError, default_store_path, frames_table
+from seeprobe.store import samples_table as store_samples_table
+
+DEFAULT_FOLDER = Path("reports")
+
+
+def _default_output(source: str) -> Path:
+    stem = Path(source).stem if Path(source).is_file() else source
+    return DEFAULT_FOLDER / (re.sub(r"[^A-Za-z0-9._-]+", "_", stem) + ".pdf")
+
+
+def _run_inputs(source: str, store_path: Path | None) -> tuple[dict, Any, Any]:
+    """The run's record with provenance, its long table and (with > 1 frame) its frames."""
+    path = Path(store_path) if store_path is not None else default_store_path()
+    if not path.exists():
+        raise UserError(f"{path}: no such store (run a protocol first, or pass --store)")
+    try:
+        store = Store(path)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    try:
+        try:
+            record = store.get_run(source)
+        except RunNotFound as exc:
+            raise UserError(str(exc)) from None
+        run = {**record.to_dict(), "provenance": record.provenance}
+        table = store_samples_table(store, source)
+        frames = frames_table(store, source)
+        per_sample = frames.groupby(["condition", "trial", "sample"]).size() if len(frames) else None
+        if per_sample is None or per_sample.max() < 2:
+            frames = None
+        return run, table, frames
+    finally:
+        store.close()
+
+
+def make_report(
+    source: str,
+    output: Path,
+    *,
+    store_path: Path | None = None,
+    metrics: list[str] | None = None,
+    outliers: str | None = None,
+    alpha: float | None = None,
+    title: str | None = None,
+    progress: Any = None,
+) -> dict:
+    """Analyse ``source`` (a table file, else a run id) and write its PDF report to ``output``.
+
+    Returns ``ReportInfo.to_dict()``. Raises :class:`UserError` (exit 2) for an unknown run,
+    an unreadable table or an unwritable output, before anything is written.
+    """
+    from seeprobe.cli.analyze import analysis_document
+    from seeprobe.report import build_report
+
+    check_writable(output)
+    say = progress or (lambda _m: None)
+    say("analysing")
+    analysis = analysis_document(source, store_path, metrics=metrics, outliers=outliers,
+                                 alpha=alpha)
+    if Path(source).is_file():
+        from seeprobe.stats.table import TableError, read_table
+
+        try:
+            table = read_table(Path(source))
+        except TableError as exc:
+            raise UserError(str(exc)) from None
+        run, frames = None, None
+    else:
+        run, table, frames = _run_inputs(source, store_path)
+    try:
+        info = build_report(output, analysis=analysis, table=table, run=run, frames=frames,
+                            title=title, source=None if run else source, progress=say)
+    except PermissionError as exc:
+        raise UserError(f"{output}: cannot be written ({exc.strerror})") from None
+    except OSError as exc:  # disk full, I/O error: nothing half-written is left behind
+        raise RuntimeFault(f"{output}: writing the report failed ({exc.strerror or exc})") \
+            from None
+    return info.to_dict()
+
+
+@app.command("report")
+def report_cmd(
+    source: Annotated[str, typer.Argument(help="run id, or a table file (CSV, ISO 230-2)")],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="PDF to write (default reports/<RUN_ID>.pdf)")] = None,
+    store: Annotated[Path | None, typer.Option(
+        "--store", help="run store (default $SEEPROBE_STORE or ./seeprobe-runs.sqlite)")] = None,
+    metric: Annotated[list[str] | None, typer.Option(
+        "--metric", help="metric to compute (repeatable); default all that apply")] = None,
+    outliers: Annotated[str | None, typer.Option(
+        "--outliers", help="none | chebyshev:P1,P2 | mahalanobis:ALPHA (default: the "
+        "protocol's)")] = None,
+    alpha: Annotated[float | None, typer.Option(
+        "--alpha", help="significance level (default: the protocol's, else 0.05)")] = None,
+    title: Annotated[str | None, typer.Option(
+        "--title", help="document title (default: the protocol title)")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="print what was written as JSON")]
+    = False,
+) -> None:
+    """The statistical PDF report of a run or a measurement table."""
+    if output is None:
+        output = _default_output(source)
+        if output.parent == DEFAULT_FOLDER and not DEFAULT_FOLDER.exists():
+            DEFAULT_FOLDER.mkdir(parents=True, exist_ok=True)
+
+    def progress(message: str) -> None:
+        stderr_console.print(f"[dim]report:[/dim] {message}", highlight=False)
+
+    info = make_report(source, output, store_path=store, metrics=metric, outliers=outliers,
+                       alpha=alpha, title=title, progress=progress)
+    if json_:
+        emit_json(info)
+    stderr_console.print(
+        f"wrote {info['path']}: {info['pages']} pages, {len(info['figures'])} figures, "
+        f"{len(info['tables'])} tables", highlight=False)

@@ -1,0 +1,245 @@
+"""Entry points: the report of a run or table, and the report of a reproduced study."""
+
+from __future__ import annotations
+
+import math
+import platform
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from seeprobe import __version__
+from seeprobe.report.document import ReportDocument, ReportInfo
+from seeprobe.report.fiveaxis import (
+    add_calibration_section,
+    add_distance_check_section,
+    add_iso230_section,
+)
+from seeprobe.report.formatting import format_number, humanize_key, is_finite_number, unit_of
+from seeprobe.report.pose import add_pose_sections, value_columns
+from seeprobe.report.provenance import add_title_and_provenance, provenance_rows
+
+Progress = Callable[[str], None]
+
+_KIND_TITLES = {
+    "diffdrive-runs": "Pose accuracy and repeatability of a differential-drive robot",
+    "arm-pick-place": "Placement accuracy and repeatability of a robot arm",
+    "five-axis-calibration": "Geometric calibration of a five-axis platform",
+    "five-axis-repeats": "Repeatability of a five-axis platform",
+    "single-axis-distance": "Single-axis distance checks",
+    "iso230-2": "Accuracy and repeatability of positioning (ISO 230-2)",
+    "pose-study": "Pose accuracy and repeatability",
+}
+
+
+def detect_kind(analysis: dict, run: dict | None = None) -> str:
+    """The study kind: the run's, else guessed from what the analysis document holds."""
+    if run and run.get("kind"):
+        return str(run["kind"])
+    if "calibration" in analysis:
+        return "five-axis-calibration"
+    if "distance_check" in analysis:
+        return "single-axis-distance"
+    if "iso230_2" in analysis and not analysis.get("conditions"):
+        return "iso230-2"
+    return "pose-study"
+
+
+def _generated() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S")
+
+
+def build_report(
+    path: str | Path,
+    *,
+    analysis: dict,
+    table: pd.DataFrame | None,
+    run: dict | None = None,
+    frames: pd.DataFrame | None = None,
+    kind: str | None = None,
+    title: str | None = None,
+    source: str | None = None,
+    progress: Progress | None = None,
+) -> ReportInfo:
+    """Write the PDF report of one run (or one measurement table) to ``path``.
+
+    Parameters
+    ----------
+    path : the PDF to write; written atomically (temporary file, then renamed).
+    analysis : the analysis document, as ``analyze --json`` prints it (issue 5 keys:
+        ``conditions``, ``comparisons``, ``family_size``, ``alpha``, ``outlier_policy``,
+        ``warnings``, ``iso230_2``; five-axis runs: ``calibration``, ``distance_check``).
+    table : the long measurement table (``condition, trial, sample, status, ...``) the
+        analysis was computed from; used for figures and nominal values.
+    run : the run record and provenance: ``RunRecord.to_dict()`` plus ``"provenance"``
+        (``None`` for a table file).
+    frames : the per-frame table (``export --frames``) for the single-frame vs frame-mean
+        comparison; ``None`` when samples have one frame.
+    kind : the study kind; default: the run's, else guessed from ``analysis``.
+    title : the document title; default: the protocol title.
+    source : what was analysed, for the title block when there is no run (a file path).
+    progress : called with a short message at each stage (long reports).
+
+    Returns
+    -------
+    ReportInfo with the page count, the figure captions and the table titles.
+
+    Sections whose data is absent from ``analysis``/``table`` are left out.
+    """
+    say = progress or (lambda _msg: None)
+    kind = kind or detect_kind(analysis, run)
+    if table is not None:
+        table = normalise_table(table)
+    if frames is not None:
+        frames = normalise_table(frames)
+    protocol_title = (run or {}).get("title")
+    doc_title = title or protocol_title or _KIND_TITLES.get(kind, "Measurement report")
+    reference = (run or {}).get("run_id") or (Path(source).name if source else "")
+    doc = ReportDocument(doc_title, reference=f"run {reference}" if run else reference,
+                         generator=f"seeprobe {__version__}")
+    subtitle = _KIND_TITLES.get(kind, kind)
+    if run:
+        subtitle += f" — run {run.get('run_id')}"
+    elif source:
+        subtitle += f" — table {source}"
+    settings: dict[str, Any] = {
+        "Study kind": kind,
+        "Outlier policy": analysis.get("outlier_policy"),
+        "Significance level α": analysis.get("alpha"),
+        "Size of the test family (Holm)": analysis.get("family_size"),
+        "Groups analysed": len(analysis.get("conditions") or {}) or None,
+        "Samples in the table": len(table) if table is not None else None,
+        "Source table": source if not run else None,
+        "Report software": f"seeprobe {__version__}, Python {platform.python_version()}",
+        "Report host": platform.node() or None,
+    }
+    say("title block and provenance")
+    add_title_and_provenance(doc, title=doc_title, subtitle=subtitle, run=run,
+                             settings=settings, generated=_generated())
+    warnings = list(analysis.get("warnings") or [])
+    if warnings:
+        doc.heading("Warnings of the analysis")
+        doc.bullets([str(w) for w in warnings], "warning")
+
+    if analysis.get("conditions") and table is not None and len(table):
+        add_pose_sections(doc, analysis=analysis, table=table, frames=frames, progress=say)
+    if isinstance(analysis.get("calibration"), dict):
+        say("calibration section")
+        add_calibration_section(doc, analysis["calibration"])
+    if isinstance(analysis.get("distance_check"), dict):
+        say("distance checks")
+        add_distance_check_section(doc, analysis["distance_check"])
+    if isinstance(analysis.get("iso230_2"), dict) and analysis["iso230_2"]:
+        say("ISO 230-2 section")
+        add_iso230_section(doc, analysis["iso230_2"], table)
+    if table is not None and len(table):
+        _add_table_appendix(doc, table)
+    return doc.save(path, progress=say)
+
+
+def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 400) -> None:
+    """Appendix: the measured samples themselves (key columns and values), for audit."""
+    columns = [c for c in ("condition", "trial", "sample", "status") if c in table]
+    values = value_columns(table)
+    shown = values[:6]
+    doc.heading("Appendix: measured samples")
+    if len(table) > limit:
+        doc.paragraph(f"The table has {len(table)} rows; the first {limit} are listed. The full "
+                      "table is available with 'seeprobe export'.", "note")
+    decimals = {c: _column_decimals(table[c]) for c in shown}
+    rows = []
+    for d in table.head(limit).to_dict("records"):
+        rows.append([str(d.get(c, "")) for c in columns]
+                    + [f"{d[c]:.{decimals[c]}f}".replace("-", "\u2212")
+                       if is_finite_number(d.get(c)) else "—" for c in shown])
+    note = [f"Columns not listed: {', '.join(values[6:])}."] if len(values) > 6 else None
+    doc.table([c.capitalize() for c in columns] + [humanize_key(c) for c in shown], rows,
+              "Measured samples (frame means); failed samples have no values", notes=note)
+
+
+def _column_decimals(values: pd.Series, sig: int = 6) -> int:
+    """Decimals that give the column's largest magnitude ``sig`` significant digits."""
+    v = pd.to_numeric(values, errors="coerce").abs().max()
+    if not is_finite_number(v) or v == 0:
+        return 3
+    return int(min(max(sig - 1 - math.floor(math.log10(v)), 0), 8))
+
+
+def normalise_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Numbers as numbers (a CSV read as text): trials, cycles, frames, unit columns."""
+    table = table.copy()
+    for c in table.columns:
+        if c in ("trial", "cycle", "frame") or unit_of(c) is not None:
+            converted = pd.to_numeric(table[c], errors="coerce")
+            if c in ("trial", "cycle", "frame") and converted.notna().all():
+                converted = converted.astype(int)
+            table[c] = converted
+    return table
+
+
+def build_reproduction_report(
+    path: str | Path,
+    *,
+    study: str,
+    rows: Sequence[dict[str, Any]],
+    figures: Sequence[tuple[plt.Figure, str]] = (),
+    provenance: dict[str, Any] | None = None,
+    title: str | None = None,
+    summary: str | None = None,
+    sections: Sequence[tuple[str, Sequence[dict[str, Any]]]] = (),
+    notes: Sequence[str] = (),
+    progress: Progress | None = None,
+) -> ReportInfo:
+    """Write the PDF of a reproduced study: published against re-derived values.
+
+    Parameters
+    ----------
+    path : the PDF to write (atomically).
+    study : the study's name (``"see-nxt"``, ``"five-axis"``).
+    rows : one dict per compared quantity; keys become columns in first-seen order, keys
+        with a unit suffix get the unit in their header (``published_mm`` → ``published (mm)``).
+        Typical: ``quantity, unit, published, derived, difference, tolerance, ok``.
+    figures : ``(matplotlib Figure, caption)`` pairs; numbered "Figure N: caption".
+    provenance : data files, hashes, versions ... (a key-value table).
+    title, summary : the document title and an opening paragraph.
+    sections : further ``(heading, rows)`` tables, laid out like ``rows``.
+    notes : paragraphs after the tables (method notes, the seed's defects avoided).
+    """
+    say = progress or (lambda _msg: None)
+    doc_title = title or f"Reproduction of the study {study}"
+    doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}")
+    doc.title_block(doc_title, f"seeprobe reproduce {study} — generated {_generated()} UTC")
+    if summary:
+        doc.paragraph(summary)
+    prov, _ = provenance_rows(None, provenance or {})
+    if prov:
+        doc.table(["Provenance field", "Value"], prov, "Provenance of the reproduction",
+                  col_widths=[0.33, 0.67], first_col_bold=True)
+    say("comparison tables")
+    all_sections = [("Published against re-derived values", rows), *sections]
+    for heading, body in all_sections:
+        if not body:
+            continue
+        doc.heading(heading)
+        keys = list(dict.fromkeys(k for r in body for k in r))
+        doc.table([humanize_key(k) for k in keys],
+                  [[_cell(r.get(k)) for k in keys] for r in body], heading)
+    if figures:
+        doc.heading("Figures")
+        for fig, caption in figures:
+            doc.figure(fig, caption)
+    for n in notes:
+        doc.paragraph(n, "note")
+    return doc.save(path, progress=say)
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return format_number(value, 5)
+    return "—" if value is None else str(value)

@@ -1,0 +1,439 @@
+"""The PDF document: page templates, numbered figures and tables, vector figures.
+
+Text and tables are laid out by reportlab Platypus. Figures are drawn by matplotlib as PDF
+and merged as vector graphics into the space Platypus reserved for them (pypdf), so that
+lines and text in figures stay sharp at any zoom and remain searchable.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display; reports are built headless
+
+import matplotlib.pyplot as plt  # noqa: E402
+from pypdf import PdfReader, PdfWriter, Transformation  # noqa: E402
+from reportlab.lib import colors  # noqa: E402
+from reportlab.lib.enums import TA_CENTER, TA_LEFT  # noqa: E402
+from reportlab.lib.pagesizes import A4  # noqa: E402
+from reportlab.lib.styles import ParagraphStyle, StyleSheet1  # noqa: E402
+from reportlab.lib.units import mm  # noqa: E402
+from reportlab.pdfbase import pdfmetrics  # noqa: E402
+from reportlab.pdfbase.ttfonts import TTFont  # noqa: E402
+from reportlab.pdfgen import canvas as rl_canvas  # noqa: E402
+from reportlab.platypus import (  # noqa: E402
+    BaseDocTemplate,
+    CondPageBreak,
+    Flowable,
+    Frame,
+    KeepTogether,
+    PageBreak,
+    PageTemplate,
+    Paragraph,
+    Spacer,
+    Table,
+    TableStyle,
+)
+
+from seeprobe.report.formatting import safe_text  # noqa: E402
+
+FONT = "DejaVuSans"
+FONT_BOLD = "DejaVuSans-Bold"
+FONT_ITALIC = "DejaVuSans-Oblique"
+FONT_MONO = "DejaVuSansMono"
+
+PAGE_WIDTH, PAGE_HEIGHT = A4
+MARGIN = 18 * mm
+TEXT_WIDTH = PAGE_WIDTH - 2 * MARGIN
+
+_FONTS_REGISTERED = False
+
+
+def register_fonts() -> None:
+    """Register the DejaVu fonts shipped with matplotlib (Greek letters, ±, arrows, µ)."""
+    global _FONTS_REGISTERED
+    if _FONTS_REGISTERED:
+        return
+    font_dir = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    for name, file in (
+        (FONT, "DejaVuSans.ttf"),
+        (FONT_BOLD, "DejaVuSans-Bold.ttf"),
+        (FONT_ITALIC, "DejaVuSans-Oblique.ttf"),
+        ("DejaVuSans-BoldOblique", "DejaVuSans-BoldOblique.ttf"),
+        (FONT_MONO, "DejaVuSansMono.ttf"),
+    ):
+        pdfmetrics.registerFont(TTFont(name, str(font_dir / file)))
+    pdfmetrics.registerFontFamily(
+        FONT, normal=FONT, bold=FONT_BOLD, italic=FONT_ITALIC, boldItalic="DejaVuSans-BoldOblique"
+    )
+    _FONTS_REGISTERED = True
+
+
+def _styles() -> StyleSheet1:
+    sheet = StyleSheet1()
+    base = ParagraphStyle("body", fontName=FONT, fontSize=9.5, leading=13, spaceAfter=4)
+    sheet.add(base)
+    sheet.add(ParagraphStyle("title", parent=base, fontName=FONT_BOLD, fontSize=18, leading=23,
+                             spaceAfter=6, alignment=TA_LEFT))
+    sheet.add(ParagraphStyle("subtitle", parent=base, fontSize=11, leading=15,
+                             textColor=colors.HexColor("#444444"), spaceAfter=10))
+    sheet.add(ParagraphStyle("h1", parent=base, fontName=FONT_BOLD, fontSize=13.5, leading=17,
+                             spaceBefore=10, spaceAfter=5))
+    sheet.add(ParagraphStyle("h2", parent=base, fontName=FONT_BOLD, fontSize=11, leading=14,
+                             spaceBefore=8, spaceAfter=3))
+    sheet.add(ParagraphStyle("caption", parent=base, fontSize=8.5, leading=11, spaceBefore=2,
+                             spaceAfter=10, alignment=TA_CENTER))
+    sheet.add(ParagraphStyle("table_title", parent=base, fontSize=8.5, leading=11,
+                             spaceBefore=6, spaceAfter=3, alignment=TA_LEFT))
+    sheet.add(ParagraphStyle("cell", parent=base, fontSize=7.6, leading=9.4, spaceAfter=0))
+    sheet.add(ParagraphStyle("cell_head", parent=base, fontName=FONT_BOLD, fontSize=7.6,
+                             leading=9.4, spaceAfter=0))
+    sheet.add(ParagraphStyle("note", parent=base, fontSize=8, leading=10.5,
+                             textColor=colors.HexColor("#333333")))
+    sheet.add(ParagraphStyle("warning", parent=base, fontSize=8.5, leading=11,
+                             textColor=colors.HexColor("#8a4b00"), leftIndent=8))
+    sheet.add(ParagraphStyle("mono", parent=base, fontName=FONT_MONO, fontSize=7.5, leading=9.5))
+    return sheet
+
+
+@dataclass(frozen=True)
+class ReportInfo:
+    """What was written: the file, its page count, figure captions and table titles."""
+
+    path: str
+    pages: int
+    figures: tuple[str, ...] = ()
+    tables: tuple[str, ...] = ()
+    sections: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "pages": self.pages,
+            "figures": list(self.figures),
+            "tables": list(self.tables),
+            "sections": list(self.sections),
+        }
+
+
+class _FigureSlot(Flowable):
+    """Space for one matplotlib figure; records where it landed so the PDF can be merged in."""
+
+    def __init__(self, pdf_bytes: bytes, width: float, height: float, placements: list):
+        super().__init__()
+        self.pdf_bytes = pdf_bytes
+        self.width = width
+        self.height = height
+        self._placements = placements
+
+    def wrap(self, avail_width: float, avail_height: float) -> tuple[float, float]:
+        return self.width, self.height
+
+    def draw(self) -> None:
+        x0, y0 = self.canv.absolutePosition(0, 0)
+        self._placements.append(
+            (self.canv.getPageNumber(), x0, y0, self.width, self.height, self.pdf_bytes)
+        )
+
+
+def _numbered_canvas(header_left: str, header_right: str, footer_left: str) -> type:
+    """A canvas class that writes "Page N of M" once the page count is known."""
+
+    class NumberedCanvas(rl_canvas.Canvas):
+        def __init__(self, *args: Any, **kwargs: Any):
+            super().__init__(*args, **kwargs)
+            self._page_states: list[dict] = []
+
+        def showPage(self) -> None:  # noqa: N802 - reportlab's name
+            self._page_states.append(dict(self.__dict__))
+            self._startPage()
+
+        def save(self) -> None:
+            total = len(self._page_states)
+            for state in self._page_states:
+                self.__dict__.update(state)
+                self._decorate(total)
+                super().showPage()
+            super().save()
+
+        def _decorate(self, total: int) -> None:
+            page = self._pageNumber
+            self.saveState()
+            self.setStrokeColor(colors.HexColor("#999999"))
+            self.setLineWidth(0.4)
+            self.setFillColor(colors.HexColor("#444444"))
+            if page > 1:
+                top = PAGE_HEIGHT - MARGIN + 6 * mm
+                self.setFont(FONT, 7.5)
+                self.drawString(MARGIN, top, header_left[:110])
+                self.drawRightString(PAGE_WIDTH - MARGIN, top, header_right)
+                self.line(MARGIN, top - 2 * mm, PAGE_WIDTH - MARGIN, top - 2 * mm)
+            bottom = MARGIN - 9 * mm
+            self.line(MARGIN, bottom + 4 * mm, PAGE_WIDTH - MARGIN, bottom + 4 * mm)
+            self.setFont(FONT, 7.5)
+            self.drawString(MARGIN, bottom, footer_left)
+            self.drawRightString(PAGE_WIDTH - MARGIN, bottom, f"Page {page} of {total}")
+            self.restoreState()
+
+    return NumberedCanvas
+
+
+class ReportDocument:
+    """A report being assembled: add headings, text, figures and tables, then :meth:`save`.
+
+    Figures and tables are numbered in the order they are added ("Figure 3: ...").
+
+    Parameters
+    ----------
+    title : the document title (title block and page header).
+    reference : short identifier for the page header (a run id, a study name).
+    generator : text of the page footer's left side (tool and version).
+    """
+
+    def __init__(self, title: str, *, reference: str = "", generator: str = ""):
+        register_fonts()
+        self.title = title
+        self.reference = reference
+        self.generator = generator or "seeprobe"
+        self.styles = _styles()
+        self.story: list[Flowable] = []
+        self.figure_captions: list[str] = []
+        self.table_titles: list[str] = []
+        self.section_titles: list[str] = []
+        self._placements: list[tuple] = []
+        self._pending: list[Flowable] = []  # heading (and intro) kept with what follows
+
+    def _emit(self, flowables: list[Flowable], *, keep: bool = True) -> None:
+        """Add flowables; a pending heading travels with them onto the same page."""
+        parts = self._pending + flowables
+        self._pending = []
+        if keep:
+            self.story.append(KeepTogether(parts))
+        else:
+            self.story.extend(parts)
+
+    def flush(self) -> None:
+        """Place a pending heading even if nothing follows it."""
+        if self._pending:
+            self.story.extend(self._pending)
+            self._pending = []
+
+    # -- text ---------------------------------------------------------------------------
+    def title_block(self, title: str, subtitle: str | None = None) -> None:
+        self.story.append(Paragraph(safe_text(title), self.styles["title"]))
+        if subtitle:
+            self.story.append(Paragraph(safe_text(subtitle), self.styles["subtitle"]))
+
+    def heading(self, text: str, level: int = 1) -> None:
+        """A section heading; level 1 starts on a fresh page when little room is left."""
+        self.flush()
+        if level == 1:
+            self.section_titles.append(text)
+            self.story.append(CondPageBreak(40 * mm))
+        style = self.styles["h1" if level == 1 else "h2"]
+        self._pending.append(Paragraph(safe_text(text), style))
+
+    def paragraph(self, text: str, style: str = "body", *, markup: bool = False,
+                  intro: bool = False) -> None:
+        """A paragraph; ``markup=True`` keeps reportlab tags (``<b>``), else text is escaped.
+
+        ``intro=True`` keeps it with the next figure or table (like a heading).
+        """
+        par = Paragraph(text if markup else safe_text(text), self.styles[style])
+        if intro:
+            self._pending.append(par)
+        else:
+            self._emit([par], keep=False)
+
+    def bullets(self, items: list[str], style: str = "body") -> None:
+        self._emit([Paragraph(safe_text(item), self.styles[style], bulletText="•")
+                    for item in items], keep=False)
+
+    def spacer(self, height_mm: float = 4) -> None:
+        self._emit([Spacer(1, height_mm * mm)], keep=False)
+
+    def page_break(self) -> None:
+        self.flush()
+        self.story.append(PageBreak())
+
+    # -- figures ------------------------------------------------------------------------
+    def figure(self, fig: plt.Figure, caption: str, *, width_mm: float | None = None) -> int:
+        """Add a matplotlib figure (vector) with the caption "Figure N: caption"; closes ``fig``.
+
+        Returns the figure number.
+        """
+        number = len(self.figure_captions) + 1
+        w_in, h_in = fig.get_size_inches()
+        width = min((width_mm * mm) if width_mm else w_in * 72, TEXT_WIDTH)
+        height = width * h_in / w_in
+        max_height = PAGE_HEIGHT - 2 * MARGIN - 30 * mm
+        if height > max_height:  # keep caption and figure on one page
+            width *= max_height / height
+            height = max_height
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="pdf")
+        plt.close(fig)
+        text = f"Figure {number}: {caption}"
+        self.figure_captions.append(text)
+        slot = _FigureSlot(buffer.getvalue(), width, height, self._placements)
+        slot.hAlign = "CENTER"
+        self._emit([slot, Paragraph(safe_text(text), self.styles["caption"])])
+        return number
+
+    # -- tables -------------------------------------------------------------------------
+    def table(
+        self,
+        header: list[str],
+        rows: list[list[Any]],
+        title: str,
+        *,
+        col_widths: list[float] | None = None,
+        notes: list[str] | None = None,
+        first_col_bold: bool = False,
+        align_numbers: bool = True,
+    ) -> int:
+        """A table titled "Table N: title" above it; the header repeats when it splits.
+
+        ``col_widths`` are fractions of the text width (normalised). Cells are wrapped
+        paragraphs. Returns the table number.
+        """
+        number = len(self.table_titles) + 1
+        text = f"Table {number}: {title}"
+        self.table_titles.append(text)
+        cell, head = self.styles["cell"], self.styles["cell_head"]
+        data = [[Paragraph(safe_text(h), head) for h in header]]
+        for row in rows:
+            cells = []
+            for j, value in enumerate(row):
+                style = head if (first_col_bold and j == 0) else cell
+                cells.append(value if isinstance(value, Flowable)
+                             else Paragraph(safe_text("" if value is None else value), style))
+            data.append(cells)
+        widths = None
+        if col_widths:
+            total = sum(col_widths)
+            widths = [TEXT_WIDTH * w / total for w in col_widths]
+        else:
+            widths = _auto_widths(header, rows)
+        table = Table(data, colWidths=widths, repeatRows=1, hAlign="LEFT")
+        style = [
+            ("LINEABOVE", (0, 0), (-1, 0), 0.8, colors.black),
+            ("LINEBELOW", (0, 0), (-1, 0), 0.5, colors.black),
+            ("LINEBELOW", (0, -1), (-1, -1), 0.8, colors.black),
+            ("VALIGN", (0, 0), (-1, -1), "TOP"),
+            ("TOPPADDING", (0, 0), (-1, -1), 1.6),
+            ("BOTTOMPADDING", (0, 0), (-1, -1), 1.6),
+            ("LEFTPADDING", (0, 0), (-1, -1), 3),
+            ("RIGHTPADDING", (0, 0), (-1, -1), 3),
+        ]
+        for i in range(2, len(data), 2):
+            style.append(("BACKGROUND", (0, i), (-1, i), colors.HexColor("#f1f3f6")))
+        table.setStyle(TableStyle(style))
+        title_par = Paragraph(f"<b>Table {number}:</b> {safe_text(title)}",
+                              self.styles["table_title"])
+        parts: list[Flowable] = [title_par, table]
+        if notes:
+            parts += [Paragraph(safe_text(n), self.styles["note"]) for n in notes]
+        parts.append(Spacer(1, 3 * mm))
+        if len(rows) <= 25:
+            self._emit(parts)
+        else:  # long tables split across pages, header repeated
+            self.story.append(CondPageBreak(50 * mm))
+            self._emit(parts, keep=False)
+        return number
+
+    # -- output -------------------------------------------------------------------------
+    def save(self, path: str | Path, *, progress: Any = None) -> ReportInfo:
+        """Write the PDF atomically: a temporary file in the target folder, then rename.
+
+        A failure at any point leaves no file at ``path`` (nor a stale temporary file).
+        """
+        path = Path(path)
+        self.flush()
+        if progress:
+            progress("laying out pages")
+        layout = io.BytesIO()
+        self._placements.clear()
+        doc = BaseDocTemplate(
+            layout,
+            pagesize=A4,
+            leftMargin=MARGIN,
+            rightMargin=MARGIN,
+            topMargin=MARGIN,
+            bottomMargin=MARGIN,
+            title=self.title,
+            author="seeprobe",
+            subject=self.reference,
+            creator=self.generator,
+        )
+        frame = Frame(MARGIN, MARGIN, TEXT_WIDTH, PAGE_HEIGHT - 2 * MARGIN, id="body",
+                      leftPadding=0, rightPadding=0, topPadding=0, bottomPadding=0)
+        doc.addPageTemplates([PageTemplate(id="page", frames=[frame])])
+        canvasmaker = _numbered_canvas(self.title, self.reference, self.generator)
+        doc.build(list(self.story), canvasmaker=canvasmaker)
+        if progress:
+            progress(f"merging {len(self._placements)} vector figures")
+        reader = PdfReader(io.BytesIO(layout.getvalue()))
+        writer = PdfWriter(clone_from=reader)
+        for page_no, x0, y0, width, height, pdf_bytes in self._placements:
+            fig_page = PdfReader(io.BytesIO(pdf_bytes)).pages[0]
+            box = fig_page.mediabox
+            sx = width / float(box.width)
+            sy = height / float(box.height)
+            transform = Transformation().scale(sx, sy).translate(x0, y0)
+            writer.pages[page_no - 1].merge_transformed_page(fig_page, transform)
+        writer.add_metadata({"/Title": self.title, "/Author": "seeprobe",
+                             "/Subject": self.reference, "/Creator": self.generator,
+                             "/CreationDate": datetime.now(UTC).strftime("D:%Y%m%d%H%M%SZ")})
+        pages = len(writer.pages)
+        if progress:
+            progress(f"writing {pages} pages")
+        write_atomically(path, writer)
+        return ReportInfo(
+            path=str(path),
+            pages=pages,
+            figures=tuple(self.figure_captions),
+            tables=tuple(self.table_titles),
+            sections=tuple(self.section_titles),
+        )
+
+
+def write_atomically(path: Path, writer: PdfWriter) -> None:
+    """Write ``writer`` to a temporary file beside ``path``, fsync it, then ``os.replace``."""
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            writer.write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        try:
+            os.unlink(tmp_name)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _auto_widths(header: list[str], rows: list[list[Any]]) -> list[float]:
+    """Column widths from the longest text per column (capped), filling the text width."""
+    n = len(header)
+    lengths = []
+    for j in range(n):
+        texts = [str(header[j])] + [
+            "" if isinstance(r[j], Flowable) or r[j] is None else str(r[j]) for r in rows if j < len(r)
+        ]
+        longest = max(len(t) for t in texts)
+        head_words = max((len(w) for w in str(header[j]).split()), default=1)
+        lengths.append(min(max(longest, head_words, 3), 38))
+    total = sum(lengths)
+    return [TEXT_WIDTH * x / total for x in lengths]

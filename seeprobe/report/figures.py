@@ -1,0 +1,375 @@
+"""matplotlib figures of a report, each a pure function of plain arrays returning a Figure.
+
+Sizes are in inches at the width of the text column (about 6.7 in), fonts at 8 pt so that
+the figure text matches the body text once placed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Ellipse  # noqa: E402
+from scipy import stats  # noqa: E402
+
+TEXT_WIDTH_IN = 6.7
+COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2",
+          "#17becf", "#7f7f7f", "#bcbd22"]
+
+RC = {
+    "font.size": 8,
+    "axes.titlesize": 8.5,
+    "axes.labelsize": 8,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "legend.fontsize": 7,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.5,
+    "lines.linewidth": 1.0,
+    "pdf.fonttype": 42,  # embed TrueType: text in figures stays searchable
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "figure.constrained_layout.use": True,
+}
+
+
+@dataclass
+class PoseGroup:
+    """Planar poses of one group, in the map frame: what the pose figures need."""
+
+    name: str
+    x_mm: np.ndarray
+    y_mm: np.ndarray
+    theta_deg: np.ndarray | None = None
+    excluded: np.ndarray | None = None  # bool mask: outliers left out of the statistics
+    nominal_x_mm: float | None = None
+    nominal_y_mm: float | None = None
+    nominal_theta_deg: float | None = None
+    units: tuple[str, str] = ("mm", "mm")
+    labels: tuple[str, str] = ("x", "y")
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def used(self) -> np.ndarray:
+        ok = np.isfinite(self.x_mm) & np.isfinite(self.y_mm)
+        if self.excluded is not None:
+            ok &= ~self.excluded
+        return ok
+
+
+def ellipse_scale(n: int, *, level: float = 0.95, kind: str = "prediction", p: int = 2) -> float:
+    """Squared Mahalanobis radius of a ``level`` region from a sample of ``n`` (F quantile).
+
+    ``prediction``: where a new observation falls with probability ``level``;
+    ``confidence``: the region of the mean. Both use the F distribution, since mean and
+    covariance are estimated (an "n_std = 2" ellipse holds 86 %, not 95 %).
+    """
+    if n <= p:
+        return float("nan")
+    f = stats.f.ppf(level, p, n - p)
+    c = p * (n - 1) / (n - p) * f
+    return c * (n + 1) / n if kind == "prediction" else c / n
+
+
+def _ellipse(mean: np.ndarray, cov: np.ndarray, scale: float, **kw) -> Ellipse | None:
+    if not np.all(np.isfinite(cov)) or not math.isfinite(scale):
+        return None
+    values, vectors = np.linalg.eigh(cov)
+    values = np.clip(values, 0, None)
+    angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
+    width, height = 2 * np.sqrt(scale * values[::-1])
+    return Ellipse(tuple(mean), width, height, angle=angle, **kw)
+
+
+def _arrows(ax, x, y, theta_deg, length, color, alpha=0.8, width=0.6) -> None:
+    t = np.radians(theta_deg)
+    ax.quiver(x, y, length * np.cos(t), length * np.sin(t), angles="xy", scale_units="xy",
+              scale=1, color=color, alpha=alpha, width=0.0025 * width / 0.6, headwidth=4,
+              headlength=5, zorder=3)
+
+
+def pose_map(groups: Sequence[PoseGroup], *, map_size_mm: tuple[float, float] | None = None,
+             height_in: float = 4.6) -> plt.Figure:
+    """All poses on the map: samples, heading arrows, nominal poses and 95 % ellipses."""
+    with plt.rc_context(RC):
+        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, height_in))
+        xs = np.concatenate([g.x_mm[np.isfinite(g.x_mm)] for g in groups] or [np.zeros(1)])
+        ys = np.concatenate([g.y_mm[np.isfinite(g.y_mm)] for g in groups] or [np.zeros(1)])
+        nominal = [(g.nominal_x_mm, g.nominal_y_mm) for g in groups
+                   if g.nominal_x_mm is not None and g.nominal_y_mm is not None]
+        if nominal:
+            xs = np.concatenate([xs, [p[0] for p in nominal]])
+            ys = np.concatenate([ys, [p[1] for p in nominal]])
+        span = max(np.ptp(xs), np.ptp(ys), 1e-9)
+        arrow = 0.045 * span
+        for i, g in enumerate(groups):
+            color = COLORS[i % len(COLORS)]
+            used = g.used
+            ax.scatter(g.x_mm[used], g.y_mm[used], s=9, color=color, label=g.name, zorder=4,
+                       linewidths=0)
+            if g.excluded is not None and g.excluded.any():
+                ax.scatter(g.x_mm[g.excluded], g.y_mm[g.excluded], s=22, marker="x",
+                           color=color, linewidths=0.9, zorder=4)
+            if g.theta_deg is not None:
+                _arrows(ax, g.x_mm[used], g.y_mm[used], g.theta_deg[used], arrow, color, 0.5)
+            _draw_prediction_ellipse(ax, g, color)
+            if g.nominal_x_mm is not None and g.nominal_y_mm is not None:
+                ax.scatter([g.nominal_x_mm], [g.nominal_y_mm], marker="+", s=70, color="black",
+                           linewidths=1.1, zorder=5)
+                if g.nominal_theta_deg is not None:
+                    _arrows(ax, [g.nominal_x_mm], [g.nominal_y_mm], [g.nominal_theta_deg],
+                            1.5 * arrow, "black", 0.9, width=0.9)
+        handles, labels = ax.get_legend_handles_labels()
+        from matplotlib.lines import Line2D
+
+        handles += [Line2D([], [], marker="+", color="black", ls="", markersize=8),
+                    Line2D([], [], color="gray", lw=0.8)]
+        labels += ["nominal pose", "95 % prediction ellipse"]
+        if any(g.excluded is not None and g.excluded.any() for g in groups):
+            handles.append(Line2D([], [], marker="x", color="gray", ls="", markersize=5))
+            labels.append("excluded (outlier)")
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  frameon=False, borderaxespad=0)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{groups[0].labels[0]} ({groups[0].units[0]})" if groups else "x (mm)")
+        ax.set_ylabel(f"{groups[0].labels[1]} ({groups[0].units[1]})" if groups else "y (mm)")
+        if map_size_mm:
+            ax.set_xlim(0, map_size_mm[0])
+            ax.set_ylim(0, map_size_mm[1])
+        return fig
+
+
+def _draw_prediction_ellipse(ax, g: PoseGroup, color: str, *, with_mean: bool = False) -> None:
+    used = g.used
+    n = int(used.sum())
+    if n < 3:
+        return
+    pts = np.column_stack([g.x_mm[used], g.y_mm[used]])
+    mean = pts.mean(axis=0)
+    cov = np.cov(pts, rowvar=False, ddof=1)
+    e = _ellipse(mean, cov, ellipse_scale(n, kind="prediction"), fill=False, ec=color, lw=0.9)
+    if e is not None:
+        ax.add_patch(e)
+    if with_mean:
+        e = _ellipse(mean, cov, ellipse_scale(n, kind="confidence"), fill=False, ec=color,
+                     lw=0.8, ls="--")
+        if e is not None:
+            ax.add_patch(e)
+        ax.scatter([mean[0]], [mean[1]], marker="o", s=20, facecolor="white", edgecolor=color,
+                   linewidths=1.0, zorder=6)
+
+
+def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
+    """One zoomed panel per group: samples, heading arrows, mean, 95 % prediction ellipse
+    (solid) and 95 % confidence ellipse of the mean (dashed); the nominal pose when near."""
+    n = len(groups)
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    with plt.rc_context(RC):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, 2.45 * nrows + 0.3),
+                                 squeeze=False)
+        for k, g in enumerate(groups):
+            ax = axes[k // ncols][k % ncols]
+            color = COLORS[k % len(COLORS)]
+            used = g.used
+            x, y = g.x_mm[used], g.y_mm[used]
+            if len(x) == 0:
+                ax.set_title(f"{g.name}: no valid samples")
+                continue
+            spread = max(np.ptp(x), np.ptp(y), 1e-6)
+            ax.scatter(x, y, s=10, color=color, zorder=4, linewidths=0)
+            if g.excluded is not None and g.excluded.any():
+                ax.scatter(g.x_mm[g.excluded], g.y_mm[g.excluded], s=25, marker="x",
+                           color="black", linewidths=0.9, zorder=5)
+            if g.theta_deg is not None:
+                _arrows(ax, x, y, g.theta_deg[used], 0.18 * spread, color, 0.55)
+            _draw_prediction_ellipse(ax, g, color, with_mean=True)
+            title = g.name
+            if g.nominal_x_mm is not None and g.nominal_y_mm is not None:
+                dx = g.nominal_x_mm - np.mean(x)
+                dy = g.nominal_y_mm - np.mean(y)
+                if math.hypot(dx, dy) <= 3 * spread:
+                    ax.scatter([g.nominal_x_mm], [g.nominal_y_mm], marker="+", s=60,
+                               color="black", linewidths=1.1, zorder=6)
+                else:  # the nominal pose would squeeze the scatter to a dot: point at it
+                    ax.annotate("", xy=(0.5 + 0.42 * dx / math.hypot(dx, dy),
+                                        0.5 + 0.42 * dy / math.hypot(dx, dy)),
+                                xytext=(0.5, 0.5), xycoords="axes fraction",
+                                arrowprops=dict(arrowstyle="->", color="gray", lw=0.7))
+                    title += f"\nnominal {math.hypot(dx, dy):.0f} {g.units[0]} away (arrow)"
+            ax.set_title(title)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel(f"{g.labels[0]} ({g.units[0]})")
+            ax.set_ylabel(f"{g.labels[1]} ({g.units[1]})")
+            ax.tick_params(axis="x", labelrotation=30)
+        for k in range(n, nrows * ncols):
+            axes[k // ncols][k % ncols].set_visible(False)
+        return fig
+
+
+def distribution_panels(group: str, variables: dict[str, np.ndarray],
+                        labels: dict[str, str]) -> plt.Figure:
+    """Per variable: histogram with the fitted normal density, and a normal Q-Q plot."""
+    names = list(variables)
+    with plt.rc_context(RC):
+        fig, axes = plt.subplots(len(names), 2, figsize=(TEXT_WIDTH_IN, 1.9 * len(names) + 0.3),
+                                 squeeze=False)
+        for i, name in enumerate(names):
+            values = np.asarray(variables[name], dtype=float)
+            values = values[np.isfinite(values)]
+            ax_h, ax_q = axes[i]
+            if len(values) < 2:
+                ax_h.set_title(f"{labels[name]}: fewer than 2 values")
+                ax_q.set_visible(False)
+                continue
+            mu, sd = float(np.mean(values)), float(np.std(values, ddof=1))
+            bins = max(4, min(12, int(math.ceil(math.log2(len(values)) + 1))))  # Sturges
+            ax_h.hist(values, bins=bins, density=True, color=COLORS[0], alpha=0.55,
+                      edgecolor="white", linewidth=0.5)
+            if sd > 0:
+                grid = np.linspace(min(values.min(), mu - 3.2 * sd),
+                                   max(values.max(), mu + 3.2 * sd), 200)
+                ax_h.plot(grid, stats.norm.pdf(grid, mu, sd), color=COLORS[1],
+                          label=f"N({mu:.4g}, {sd:.2g}²)")
+                ax_h.legend(loc="upper right", frameon=False)
+            ax_h.set_xlabel(labels[name])
+            ax_h.set_ylabel("density (1/unit)")
+            ax_h.set_title(f"{group}: {labels[name]}, n = {len(values)}")
+            (osm, osr), (slope, intercept, r) = stats.probplot(values, dist="norm")
+            ax_q.scatter(osm, osr, s=9, color=COLORS[0], zorder=3, linewidths=0)
+            line = np.array([osm.min(), osm.max()])
+            ax_q.plot(line, slope * line + intercept, color=COLORS[1], lw=0.9,
+                      label=f"r = {r:.3f}")
+            ax_q.legend(loc="upper left", frameon=False)
+            ax_q.set_xlabel("theoretical normal quantile")
+            ax_q.set_ylabel(f"ordered {labels[name]}")
+            ax_q.set_title(f"normal Q-Q plot: {labels[name]}")
+        return fig
+
+
+def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
+    """Centred position scatter per group with its principal axes (2·√λ long) and the share
+    of variance each explains."""
+    n = len(groups)
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    with plt.rc_context(RC):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, 2.35 * nrows + 0.3),
+                                 squeeze=False)
+        for k, g in enumerate(groups):
+            ax = axes[k // ncols][k % ncols]
+            used = g.used
+            pts = np.column_stack([g.x_mm[used], g.y_mm[used]])
+            if len(pts) < 3:
+                ax.set_title(f"{g.name}: n < 3")
+                continue
+            centred = pts - pts.mean(axis=0)
+            values, vectors = np.linalg.eigh(np.cov(centred, rowvar=False, ddof=1))
+            order = np.argsort(values)[::-1]
+            values, vectors = np.clip(values[order], 0, None), vectors[:, order]
+            share = values / values.sum() if values.sum() > 0 else values
+            ax.scatter(centred[:, 0], centred[:, 1], s=9, color=COLORS[k % len(COLORS)],
+                       linewidths=0, zorder=3)
+            for j, style in enumerate(("-", "--")):
+                v = vectors[:, j] * 2 * math.sqrt(values[j])
+                ax.plot([-v[0], v[0]], [-v[1], v[1]], color="black", ls=style, lw=1.0,
+                        label=f"PC{j + 1}: {100 * share[j]:.1f} %")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.legend(loc="upper left", frameon=False, fontsize=6.5)
+            ax.set_title(g.name)
+            ax.set_xlabel(f"{g.labels[0]} − mean ({g.units[0]})")
+            ax.set_ylabel(f"{g.labels[1]} − mean ({g.units[1]})")
+        for k in range(n, nrows * ncols):
+            axes[k // ncols][k % ncols].set_visible(False)
+        return fig
+
+
+def before_after_plot(before: Sequence[float], after: Sequence[float], *, ylabel: str,
+                      xlabel: str = "validation pose index",
+                      paper: tuple[float, float] | None = None) -> plt.Figure:
+    """An error along the validation poses before and after calibration, with the means;
+    ``paper`` = (mean before, mean after) of the published study as dotted lines."""
+    before = np.asarray(before, dtype=float)
+    after = np.asarray(after, dtype=float)
+    with plt.rc_context(RC):
+        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 2.7))
+        idx_b = np.arange(1, len(before) + 1)
+        idx_a = np.arange(1, len(after) + 1)
+        ax.plot(idx_b, before, color=COLORS[1], lw=0.9, marker=".", ms=2.5,
+                label=f"before calibration (mean {np.nanmean(before):.4g})")
+        ax.plot(idx_a, after, color=COLORS[0], lw=0.9, marker=".", ms=2.5,
+                label=f"after calibration (mean {np.nanmean(after):.4g})")
+        ax.axhline(np.nanmean(before), color=COLORS[1], lw=0.7, ls="--")
+        ax.axhline(np.nanmean(after), color=COLORS[0], lw=0.7, ls="--")
+        if paper:
+            ax.axhline(paper[0], color=COLORS[1], lw=0.7, ls=":", label=f"paper before ({paper[0]:g})")
+            ax.axhline(paper[1], color=COLORS[0], lw=0.7, ls=":", label=f"paper after ({paper[1]:g})")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(bottom=0)
+        ax.set_xlim(0.5, max(len(before), len(after), 1) + 0.5)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        return fig
+
+
+def distance_check_plot(d_e_um: dict[str, Sequence[float]], *, bound_um: float | None = 5.0
+                        ) -> plt.Figure:
+    """d_e = d_m − d_a per 1 mm step for each axis (the paper's Fig. 6)."""
+    with plt.rc_context(RC):
+        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 2.8))
+        markers = ["o", "s", "^", "D", "v"]
+        for i, (axis, values) in enumerate(d_e_um.items()):
+            v = np.asarray(values, dtype=float)
+            ax.plot(np.arange(1, len(v) + 1), v, marker=markers[i % len(markers)], ms=3.5,
+                    color=COLORS[i % len(COLORS)], label=f"{axis} axis")
+        if bound_um:
+            for s in (-1, 1):
+                ax.axhline(s * bound_um, color="gray", ls=":", lw=0.8,
+                           label=f"±{bound_um:g} µm (paper, X and Y)" if s > 0 else None)
+        ax.axhline(0, color="black", lw=0.5)
+        ax.set_xlabel("step (1 mm each)")
+        ax.set_ylabel("d_e = d_m − d_a (µm)")
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        return fig
+
+
+def iso230_deviation_plot(target_mm: np.ndarray, direction: np.ndarray, deviation_um: np.ndarray,
+                          *, axis: str | None = None) -> plt.Figure:
+    """ISO 230-2 deviation plot: every run's positioning deviation x_ij (µm) at each target,
+    the mean bidirectional deviations x̄↑, x̄↓ and their x̄ ± 2s bands."""
+    target_mm = np.asarray(target_mm, dtype=float)
+    deviation_um = np.asarray(deviation_um, dtype=float)
+    direction = np.asarray(direction).astype(str)
+    with plt.rc_context(RC):
+        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.0))
+        targets = np.unique(target_mm)
+        for d, color, marker, name in (("up", COLORS[0], "^", "↑"), ("down", COLORS[1], "v", "↓")):
+            sel = direction == d
+            if not sel.any():
+                continue
+            ax.scatter(target_mm[sel], deviation_um[sel], s=10, marker=marker, color=color,
+                       alpha=0.6, linewidths=0, label=f"runs {name}")
+            means, sds = [], []
+            for t in targets:
+                v = deviation_um[sel & (target_mm == t)]
+                means.append(np.mean(v) if len(v) else np.nan)
+                sds.append(np.std(v, ddof=1) if len(v) > 1 else np.nan)
+            means, sds = np.array(means), np.array(sds)
+            ax.plot(targets, means, color=color, lw=1.1, label=f"x̄{name}")
+            ax.plot(targets, means + 2 * sds, color=color, lw=0.6, ls="--")
+            ax.plot(targets, means - 2 * sds, color=color, lw=0.6, ls="--",
+                    label=f"x̄{name} ± 2s")
+        ax.axhline(0, color="black", lw=0.5)
+        ax.set_xlabel(f"target position P_j{f' ({axis} axis)' if axis else ''} (mm)")
+        ax.set_ylabel("positioning deviation x_ij (µm)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        return fig

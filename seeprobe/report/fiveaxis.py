@@ -1,0 +1,282 @@
+"""Sections of five-axis calibration, single-axis distance checks and ISO 230-2 axes."""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from seeprobe.report import figures
+from seeprobe.report.document import ReportDocument
+from seeprobe.report.formatting import (
+    format_measurement,
+    format_number,
+    format_uncertainty,
+    format_value,
+    humanize_key,
+    is_finite_number,
+    split_unit,
+)
+
+#: The paper's (seed 000) published validation figures, for the summary table.
+PAPER_VALIDATION = {
+    "position_error_um": {"before": {"mean": 108.70, "max": 125.30},
+                          "after": {"mean": 22.33, "max": 36.01}},
+    "orientation_error_deg": {"before": {"mean": 0.265, "max": 0.365},
+                              "after": {"mean": 0.0357, "max": 0.0789}},
+    "reduction_pct": {"position": 79.46, "orientation": 86.53},
+}
+PAPER_DISTANCE_BOUND_UM = 5.0
+
+_ISO_NAME = re.compile(r"^E_([XYZABC])0[XYZABC]$")
+
+
+def parameter_unit(param: dict) -> tuple[str, str]:
+    """``(display name, unit)`` of an identified parameter (``E_B0A_deg`` → ``E_B0A``, °)."""
+    name = str(param.get("name", ""))
+    if param.get("unit"):
+        return name, str(param["unit"]).replace("deg", "°").replace("um", "µm")
+    stem, unit = split_unit(name)
+    if unit:
+        return stem, unit
+    m = _ISO_NAME.match(name)  # ISO 230-7: E_<error direction>0<axis>
+    if m:
+        return name, "mm" if m.group(1) in "XYZ" else "°"
+    return name, "—"
+
+
+def _values(node: Any) -> list[float] | None:
+    """Per-pose values of a before/after node: a list, or ``{"values": [...]}``."""
+    if isinstance(node, (list, tuple)) and all(is_finite_number(v) or v is None for v in node):
+        return [float("nan") if v is None else float(v) for v in node]
+    if isinstance(node, dict):
+        for key in ("values", "per_pose", "errors"):
+            if key in node:
+                return _values(node[key])
+    return None
+
+
+def per_pose_errors(validation: dict, quantity: str) -> tuple[list[float], list[float]] | None:
+    """Before/after per-pose errors of ``quantity`` if the document carries them.
+
+    Accepted layouts: ``validation[quantity]["before"]["values"]`` (or a bare list), and
+    ``validation["per_pose"][quantity]["before"]``.
+    """
+    for node in (validation.get(quantity), (validation.get("per_pose") or {}).get(quantity)):
+        if isinstance(node, dict):
+            before, after = _values(node.get("before")), _values(node.get("after"))
+            if before and after:
+                return before, after
+    poses = validation.get("poses")
+    if isinstance(poses, list) and poses and isinstance(poses[0], dict):
+        b = [p.get(f"{quantity}_before") for p in poses]
+        a = [p.get(f"{quantity}_after") for p in poses]
+        if all(is_finite_number(v) for v in b + a):
+            return [float(v) for v in b], [float(v) for v in a]
+    return None
+
+
+def add_calibration_section(doc: ReportDocument, calibration: dict) -> None:
+    """Identified parameters, identifiability, validation along the circle, paper summary."""
+    doc.heading("Five-axis geometric calibration")
+    params = calibration.get("parameters") or []
+    by_unit: dict[str, list[dict]] = {}
+    for p in params:
+        by_unit.setdefault(parameter_unit(p)[1], []).append(p)
+    has_true = any(is_finite_number(p.get("true")) for p in params)
+    for unit, group in by_unit.items():
+        rows = []
+        for p in group:
+            name, _ = parameter_unit(p)
+            std = p.get("std") if is_finite_number(p.get("std")) and p.get("std") else None
+            identified = p.get("identified")
+            ref = std or None
+            row = [name, format_value(p.get("nominal"), ref) if ref else format_number(
+                p.get("nominal"), 5),
+                format_measurement(identified, std) if std else format_number(identified, 5)]
+            if has_true:
+                row.append(format_value(p.get("true"), ref) if ref and is_finite_number(
+                    p.get("true")) else format_number(p.get("true"), 5))
+                z = ((identified - p["true"]) / std
+                     if std and is_finite_number(identified) and is_finite_number(p.get("true"))
+                     else None)
+                row.append(format_number(z, 2))
+            row.append(str(p.get("status", "—")))
+            rows.append(row)
+        header = ["Parameter", f"Nominal ({unit})", f"Identified ± std ({unit})"]
+        widths = [0.18, 0.17, 0.25]
+        if has_true:
+            header += [f"True, simulated ({unit})", "(identified − true)/std (1)"]
+            widths += [0.17, 0.12]
+        header.append("Status")
+        widths.append(0.11)
+        kind = {"mm": "lengths", "µm": "lengths", "°": "angles"}.get(unit, unit)
+        doc.table(header, rows, f"Identified geometric parameters: {kind} ({unit}); fixed and "
+                  "merged parameters are not identifiable from the mounts and keep their value",
+                  col_widths=widths, first_col_bold=True)
+
+    ident = [(k, calibration.get(k)) for k in ("method", "iterations", "converged", "n_poses",
+                                             "rank", "condition_number", "observability_o1",
+                                             "sigma0_squared") if k in calibration]
+    for key in ("residual_rms_before", "residual_rms_after"):
+        for sub, v in (calibration.get(key) or {}).items():
+            ident.append((f"{key.replace('_', ' ')} {sub}", v))
+    if ident:
+        rows = [[humanize_key(k) if " " not in k else _rms_label(k),
+                 format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
+        doc.table(["Identification quantity (unit)", "Value"], rows,
+                  "Identification: method, convergence and identifiability of the scaled "
+                  "identification Jacobian (rank, condition number, observability index O1)",
+                  col_widths=[0.5, 0.5], first_col_bold=True)
+
+    validation = calibration.get("validation") or {}
+    for quantity, ylabel, paper in (
+        ("position_error_um", "position error ΔT (µm)", (108.70, 22.33)),
+        ("orientation_error_deg", "orientation error ΔR (°)", (0.265, 0.0357)),
+    ):
+        series = per_pose_errors(validation, quantity)
+        if series:
+            doc.figure(figures.before_after_plot(*series, ylabel=ylabel, paper=paper),
+                       f"{ylabel[0].upper()}{ylabel[1:]} at the {len(series[0])} validation "
+                       "poses of the circle before (nominal Φ) and after calibration (identified "
+                       "Φ), same images; dashed: means, dotted: the paper's means "
+                       f"({'Fig. 12' if quantity.startswith('position') else 'Fig. 13'}).")
+    rows = validation_summary_rows(validation)
+    if rows:
+        doc.table(["Quantity (unit)", "Before: this run", "Before: paper", "After: this run",
+                   "After: paper"], rows,
+                  "Validation on the circle against the paper (seed 000: 108.70 → 22.33 µm, "
+                  "0.265° → 0.0357°)", col_widths=[0.32, 0.17, 0.17, 0.17, 0.17],
+                  first_col_bold=True)
+
+
+def _rms_label(key: str) -> str:
+    head, sub = key.rsplit(" ", 1)
+    stem, unit = split_unit(sub)
+    return f"{head} {stem}" + (f" ({unit})" if unit else "")
+
+
+def validation_summary_rows(validation: dict) -> list[list[str]]:
+    rows = []
+    for quantity, label_text in (("position_error_um", "position error ΔT (µm)"),
+                                 ("orientation_error_deg", "orientation error ΔR (°)")):
+        node = validation.get(quantity) or {}
+        for stat in ("mean", "max"):
+            b = (node.get("before") or {}).get(stat)
+            a = (node.get("after") or {}).get(stat)
+            if b is None and a is None:
+                continue
+            p = PAPER_VALIDATION[quantity]
+            rows.append([f"{stat} {label_text}", format_number(b, 4),
+                         format_number(p["before"][stat], 4), format_number(a, 4),
+                         format_number(p["after"][stat], 4)])
+    red = validation.get("reduction_pct") or {}
+    for key, text in (("position", "reduction of the mean position error (%)"),
+                      ("orientation", "reduction of the mean orientation error (%)")):
+        if key in red:
+            rows.append([text, "", "", format_number(red[key], 4),
+                         format_number(PAPER_VALIDATION["reduction_pct"][key], 4)])
+    return rows
+
+
+def add_distance_check_section(doc: ReportDocument, check: dict) -> None:
+    """d_e per step per axis (the paper's Fig. 6) and its summary."""
+    doc.heading("Single-axis distance checks")
+    series = {axis: v["d_e_um"] for axis, v in check.items()
+              if isinstance(v, dict) and isinstance(v.get("d_e_um"), list)}
+    if series:
+        doc.figure(figures.distance_check_plot(series, bound_um=PAPER_DISTANCE_BOUND_UM),
+                   "Distance error d_e = d_m − d_a per 1 mm step (d_a from the encoders, d_m "
+                   "from vision) for each axis; dotted: the paper's ±5 µm for X and Y (Fig. 6).")
+    rows = []
+    for axis, v in check.items():
+        if not isinstance(v, dict):
+            continue
+        d_e = [x for x in v.get("d_e_um") or [] if is_finite_number(x)]
+        s = float(np.std(d_e, ddof=1)) if len(d_e) > 1 else None
+        rows.append([f"{axis}", format_number(len(d_e)),
+                     format_number(v.get("mean_abs_um"), 3), format_number(v.get("max_abs_um"), 3),
+                     format_uncertainty(s),
+                     "≤ 5 µm" if axis.upper() in ("X", "Y") else "rises away from focus"])
+    if rows:
+        doc.table(["Axis", "Steps", "mean |d_e| (µm)", "max |d_e| (µm)", "s of d_e (µm)",
+                   "Paper (µm)"], rows,
+                  "Single-axis 1 mm distance checks: d_e = d_m − d_a", first_col_bold=True,
+                  col_widths=[0.1, 0.1, 0.18, 0.18, 0.18, 0.26])
+
+
+_ISO230_KEYS = (
+    ("B_mm", "reversal value B = max |B_i|"),
+    ("B_mean_mm", "mean reversal value B̄"),
+    ("R_up_mm", "unidirectional repeatability R↑"),
+    ("R_down_mm", "unidirectional repeatability R↓"),
+    ("R_mm", "bidirectional repeatability R"),
+    ("E_up_mm", "unidirectional systematic positioning error E↑"),
+    ("E_down_mm", "unidirectional systematic positioning error E↓"),
+    ("E_mm", "bidirectional systematic positioning error E"),
+    ("M_mm", "range of mean bidirectional positioning error M"),
+    ("A_up_mm", "unidirectional accuracy A↑"),
+    ("A_down_mm", "unidirectional accuracy A↓"),
+    ("A_mm", "bidirectional accuracy of positioning A"),
+)
+
+_TARGET_KEYS = ("target_mm", "n_up", "n_down", "mean_up_mm", "mean_down_mm", "mean_mm", "B_mm",
+                "s_up_mm", "s_down_mm", "R_up_mm", "R_down_mm", "R_mm")
+
+
+def _iso_axes(iso: dict) -> dict[str | None, dict]:
+    """``{axis: figures}``; a single axis (no axis column) is keyed ``None``."""
+    if any(k in iso for k, _ in _ISO230_KEYS):
+        return {None: iso}
+    return {k: v for k, v in iso.items() if isinstance(v, dict)}
+
+
+def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | None) -> None:
+    """ISO 230-2 axis figures, per-target table (µm) and the deviation plot."""
+    doc.heading("ISO 230-2: accuracy and repeatability of positioning")
+    for axis, res in _iso_axes(iso).items():
+        name = f"axis {axis}" if axis else "the axis"
+        rows = [[text, symbol_key(key), format_number(res[key] * 1e3, 4)]
+                for key, text in _ISO230_KEYS if is_finite_number(res.get(key))]
+        if rows:
+            doc.table(["Quantity (ISO 230-2)", "Symbol", "Value (µm)"], rows,
+                      f"ISO 230-2 figures of {name}", col_widths=[0.55, 0.15, 0.3],
+                      first_col_bold=True)
+        targets = res.get("targets") or []
+        if targets:
+            keys = [k for k in _TARGET_KEYS if any(k in t for t in targets)]
+            header = [humanize_key(k).replace("(mm)", "(µm)") if k != "target_mm"
+                      else "target P_i (mm)" for k in keys]
+            body = []
+            for t in targets:
+                row = []
+                for k in keys:
+                    v = t.get(k)
+                    if k == "target_mm":
+                        row.append(format_number(v, 6))
+                    elif k.endswith("_mm") and is_finite_number(v):
+                        row.append(format_number(v * 1e3, 3))
+                    else:
+                        row.append(format_number(v))
+                body.append(row)
+            doc.table(header, body, f"ISO 230-2 per target position of {name}: mean "
+                      "unidirectional deviations x̄↑, x̄↓, reversal B_i, s_i, repeatability R_i")
+        for w in res.get("warnings") or []:
+            doc.paragraph(f"Warning: {w}", "warning")
+        if table is not None and {"target_mm", "direction", "actual_mm"} <= set(table.columns):
+            t = table if axis is None or "axis" not in table else table[
+                table["axis"].astype(str) == str(axis)]
+            if len(t):
+                target = pd.to_numeric(t["target_mm"], errors="coerce").to_numpy(dtype=float)
+                actual = pd.to_numeric(t["actual_mm"], errors="coerce").to_numpy(dtype=float)
+                doc.figure(figures.iso230_deviation_plot(target, t["direction"].to_numpy(),
+                                                         (actual - target) * 1e3, axis=axis),
+                           f"ISO 230-2 positioning deviations of {name}: every approach (▲ up, "
+                           "▼ down), the mean unidirectional deviations and x̄ ± 2s.")
+
+
+def symbol_key(key: str) -> str:
+    stem, _ = split_unit(key)
+    return stem.replace("_up", "↑").replace("_down", "↓").replace("B_mean", "B̄")

@@ -1,0 +1,505 @@
+"""Sections of a pose study (NXT runs, youBot placements): maps, distributions, tables."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from seeprobe.report import figures
+from seeprobe.report.document import ReportDocument
+from seeprobe.report.formatting import (
+    format_measurement,
+    format_number,
+    format_pvalue,
+    format_uncertainty,
+    format_value,
+    is_finite_number,
+    label,
+    split_unit,
+    unit_of,
+)
+from seeprobe.report.provenance import flatten
+
+KEY_COLUMNS = ("condition", "trial", "sample", "status", "reason", "frame")
+_PREFIXES = ("nominal_", "true_", "u_")
+HEADING_STEMS = ("theta", "heading", "yaw", "rz", "psi", "c")
+
+
+def value_columns(table: pd.DataFrame) -> list[str]:
+    """Unit-suffixed measured columns (not keys, nominal, truth or instrument uncertainty)."""
+    return [
+        c for c in table.columns
+        if c not in KEY_COLUMNS and not c.startswith(_PREFIXES) and unit_of(c) is not None
+    ]
+
+
+def is_angle(column: str) -> bool:
+    return column.endswith("_deg")
+
+
+def wrap_deg(values: np.ndarray, centre: float) -> np.ndarray:
+    """Angles unwrapped into (centre − 180°, centre + 180°] (headings near ±180°)."""
+    return centre + (np.asarray(values, dtype=float) - centre + 180.0) % 360.0 - 180.0
+
+
+def circular_mean_deg(values: np.ndarray) -> float:
+    v = np.radians(np.asarray(values, dtype=float)[np.isfinite(values)])
+    if len(v) == 0:
+        return float("nan")
+    return math.degrees(math.atan2(np.mean(np.sin(v)), np.mean(np.cos(v))))
+
+
+def group_tables(table: pd.DataFrame, names: list[str] | None = None) -> dict[str, pd.DataFrame]:
+    """Rows of each analysis group: named ``condition`` when its trials have one sample,
+    else ``condition/sample`` (DESIGN.md), matched to the analysis' own group names."""
+    groups: dict[str, pd.DataFrame] = {}
+    known = set(names or [])
+    for condition, rows in table.groupby("condition", sort=False):
+        samples = list(dict.fromkeys(rows["sample"].astype(str))) if "sample" in rows else []
+        if len(samples) <= 1 and (not known or str(condition) in known):
+            groups[str(condition)] = rows
+            continue
+        for sample in samples:
+            name = f"{condition}/{sample}"
+            if not known or name in known:
+                groups[name] = rows[rows["sample"].astype(str) == sample]
+    if names:  # the analysis' order
+        groups = {n: groups[n] for n in names if n in groups}
+    return groups
+
+
+def excluded_mask(rows: pd.DataFrame, outliers: list[dict] | None) -> np.ndarray:
+    """True for rows the analysis left out as outliers (any variable)."""
+    mask = np.zeros(len(rows), dtype=bool)
+    for o in outliers or []:
+        hit = np.ones(len(rows), dtype=bool)
+        if "trial" in o and o["trial"] is not None:
+            hit &= rows["trial"].to_numpy() == o["trial"]
+        if "sample" in o and o["sample"] is not None and "sample" in rows:
+            hit &= rows["sample"].astype(str).to_numpy() == str(o["sample"])
+        mask |= hit
+    return mask
+
+
+def failed_mask(rows: pd.DataFrame, columns: list[str]) -> np.ndarray:
+    failed = np.zeros(len(rows), dtype=bool)
+    if "status" in rows:
+        failed |= rows["status"].astype(str).to_numpy() == "failed"
+    for c in columns:
+        failed |= ~np.isfinite(pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float))
+    return failed
+
+
+def _nominal(rows: pd.DataFrame, column: str) -> float | None:
+    col = f"nominal_{column}"
+    if col not in rows:
+        return None
+    values = pd.to_numeric(rows[col], errors="coerce").dropna()
+    return float(values.iloc[0]) if len(values) else None
+
+
+def _planar_columns(columns: list[str]) -> tuple[str, str, str | None] | None:
+    """The x, y and heading columns of a planar pose, if the table has them."""
+    xs = [c for c in columns if split_unit(c)[0] in ("x", "t_x")]
+    ys = [c for c in columns if split_unit(c)[0] in ("y", "t_y")]
+    if not xs or not ys:
+        return None
+    heading = next((c for c in columns if is_angle(c) and split_unit(c)[0] in HEADING_STEMS),
+                   None)
+    return xs[0], ys[0], heading
+
+
+def pose_groups(groups: dict[str, pd.DataFrame], analysis: dict) -> list[figures.PoseGroup]:
+    columns = value_columns(next(iter(groups.values()))) if groups else []
+    planar = _planar_columns(columns)
+    if planar is None:
+        return []
+    xc, yc, hc = planar
+    out = []
+    for name, rows in groups.items():
+        doc = (analysis.get("conditions") or {}).get(name, {})
+        x = pd.to_numeric(rows[xc], errors="coerce").to_numpy(dtype=float)
+        y = pd.to_numeric(rows[yc], errors="coerce").to_numpy(dtype=float)
+        theta = pd.to_numeric(rows[hc], errors="coerce").to_numpy(dtype=float) if hc else None
+        out.append(figures.PoseGroup(
+            name=name, x_mm=x, y_mm=y, theta_deg=theta,
+            excluded=excluded_mask(rows, doc.get("outliers")),
+            nominal_x_mm=_nominal(rows, xc), nominal_y_mm=_nominal(rows, yc),
+            nominal_theta_deg=_nominal(rows, hc) if hc else None,
+            units=(unit_of(xc) or "mm", unit_of(yc) or "mm"),
+            labels=(label(xc, unit=False), label(yc, unit=False)),
+        ))
+    return out
+
+
+# -- tables ------------------------------------------------------------------------------
+
+def _get(d: Any, *keys: str) -> Any:
+    for k in keys:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d
+
+
+def _test_cell(result: Any, stat_symbol: str, notes: list[str] | None = None) -> str:
+    """``"W = 0.964, p = 0.62"``; a test not done refers to its reason in ``notes``."""
+    if not isinstance(result, dict):
+        return "—" if result is None else str(result)
+    if result.get("note") and not is_finite_number(result.get("statistic")):
+        if notes is None:
+            return str(result["note"])
+        note = str(result["note"])
+        if note not in notes:
+            notes.append(note)
+        return f"not done [{notes.index(note) + 1}]"
+    parts = []
+    if is_finite_number(result.get("statistic")):
+        parts.append(f"{stat_symbol} = {format_number(result['statistic'], 3)}")
+    if is_finite_number(result.get("dof")):
+        parts.append(f"dof = {format_number(result['dof'])}")
+    if is_finite_number(result.get("pvalue")):
+        parts.append(f"p = {format_pvalue(result['pvalue'])}")
+    elif is_finite_number(result.get("critical_value")):
+        parts.append(f"crit. (5 %) = {format_number(result['critical_value'], 3)}")
+    return ", ".join(parts) if parts else "—"
+
+
+def condition_table_rows(name: str, doc: dict, rows: pd.DataFrame, columns: list[str],
+                         notes: list[str] | None = None) -> list[list[str]]:
+    """Rows of one group's statistics table (quantities down, variables across); reasons
+    for tests not done are appended to ``notes``."""
+    mean, std = doc.get("mean") or {}, doc.get("std") or {}
+    unc = doc.get("uncertainty") or {}
+    norm = doc.get("normality") or {}
+    acc, prec = doc.get("seed_accuracy") or {}, doc.get("seed_precision") or {}
+    out: list[list[str]] = []
+
+    def row(title: str, fn) -> None:
+        cells = [fn(c) for c in columns]
+        if any(c not in ("—", "") for c in cells):
+            out.append([title, *cells])
+
+    def U(c):  # noqa: N802 - the GUM's symbol
+        return _get(unc, c, "U")
+
+    row("Nominal", lambda c: format_value(_nominal(rows, c), U(c) or std.get(c)))
+    row("Mean ± U", lambda c: format_measurement(mean.get(c), U(c)) if is_finite_number(U(c))
+        else format_number(mean.get(c), 6))
+    row("Coverage factor k (ν_eff)", lambda c: _k_cell(unc.get(c)))
+    row("Standard uncertainty u of the mean", lambda c: format_uncertainty(_get(unc, c, "u")))
+    row("Standard deviation s (n − 1)", lambda c: format_uncertainty(std.get(c)))
+
+    def deviation(c):
+        m, nom = mean.get(c), _nominal(rows, c)
+        if not (is_finite_number(m) and is_finite_number(nom)):
+            return "—"
+        d = float(m) - float(nom)
+        if is_angle(c):
+            d = (d + 180.0) % 360.0 - 180.0
+        return format_value(d, U(c) or std.get(c))
+
+    row("Mean − nominal", deviation)
+    row("Seed accuracy |d − x̄|/|d| (1, seed's definition)",
+        lambda c: format_number(acc.get(c), 3) if c in acc else "—")
+    row("Seed precision 1/s (1/unit, seed's definition)",
+        lambda c: format_number(prec.get(c), 3) if c in prec else "—")
+    row("Shapiro–Wilk", lambda c: _test_cell(_get(norm, c, "shapiro"), "W", notes))
+    row("Anderson–Darling", lambda c: _test_cell(_get(norm, c, "anderson"), "A²", notes))
+    row("χ² goodness of fit (bins merged to expected ≥ 5)",
+        lambda c: _test_cell(_get(norm, c, "chi2"), "χ²", notes))
+    return out
+
+
+def _k_cell(u: Any) -> str:
+    if not isinstance(u, dict) or not is_finite_number(u.get("k")):
+        return "—"
+    nu = u.get("nu_eff")
+    nu_text = "∞" if nu is None or (isinstance(nu, float) and math.isinf(nu)) else format_number(
+        float(nu), 3)
+    return f"{format_number(float(u['k']), 3)} ({nu_text})"
+
+
+def iso9283_label(key: str) -> str:
+    """A flattened ISO 9283 key as a header: ``AP.x_mm`` → ``AP_x (mm)``."""
+    parent, _, leaf = key.rpartition(".")
+    stem, unit = split_unit(leaf)
+    unit_text = f" ({unit})" if unit else ""
+    if parent in ("AP", "AP_orientation", "RP_orientation"):
+        return f"{parent.split('_')[0]}_{label(leaf, unit=False)}{unit_text}"
+    if parent == "barycentre":
+        return f"barycentre {label(leaf, unit=False)}{unit_text}"
+    if parent:
+        return f"{parent} {label(leaf, unit=False)}{unit_text}"
+    names = {"l_mean": "l̄", "n": "n (samples)"}
+    return f"{names.get(stem, stem)}{unit_text}"
+
+
+_ISO9283_ORDER = ("n", "AP_P", "AP.", "l_mean", "S_l", "RP_l", "AP_orientation.",
+                  "RP_orientation.", "barycentre.")
+
+
+def iso9283_rows(conditions: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+    """ISO 9283 figures of every group, flattened: keys down, groups across."""
+    per_group = {g: dict(flatten(d.get("iso9283") or {})) for g, d in conditions.items()}
+    per_group = {g: {k: v for k, v in d.items() if is_finite_number(v)}
+                 for g, d in per_group.items()}
+    keys = list(dict.fromkeys(k for d in per_group.values() for k in d))
+
+    def rank(k: str) -> int:
+        return next((i for i, p in enumerate(_ISO9283_ORDER) if k.startswith(p)),
+                    len(_ISO9283_ORDER))
+
+    keys.sort(key=rank)
+    groups = [g for g, d in per_group.items() if d]
+    rows = [[iso9283_label(k), *[format_number(per_group[g].get(k), 4) for g in groups]]
+            for k in keys]
+    return groups, rows
+
+
+def iso5725_rows(conditions: dict[str, dict]) -> list[list[str]]:
+    """ISO 5725 trueness (bias with its CI) and precision (s_r, r) per group and variable."""
+    out = []
+    for g, d in conditions.items():
+        for var, r in (d.get("iso5725") or {}).items():
+            if not isinstance(r, dict):
+                continue
+            ci = r.get("bias_ci") or [None, None]
+            s_r = r.get("s_r")
+            sig = r.get("bias_significant")
+            out.append([g, label(var), format_value(r.get("bias"), s_r),
+                        f"[{format_value(ci[0], s_r)}, {format_value(ci[1], s_r)}]",
+                        "—" if sig is None else ("yes" if sig else "no"),
+                        format_uncertainty(s_r), format_uncertainty(r.get("r_limit"))])
+    return out
+
+
+def hotelling_rows(conditions: dict[str, dict]) -> list[list[str]]:
+    out = []
+    for g, d in conditions.items():
+        h = d.get("hotelling")
+        if not isinstance(h, dict) or not is_finite_number(h.get("t2")):
+            continue
+        reject = h.get("reject")
+        out.append([g, ", ".join(label(v) for v in h.get("variables", [])),
+                    format_number(h.get("n")), format_number(h.get("t2"), 4),
+                    format_number(h.get("f"), 4),
+                    f"{format_number(h.get('df1'))}, {format_number(h.get('df2'))}",
+                    format_pvalue(h.get("pvalue")),
+                    "—" if reject is None else ("reject" if reject else "retain")])
+    return out
+
+
+def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFrame,
+                      frames: pd.DataFrame | None, progress: Any = None) -> None:
+    """Every section of a pose study whose data the analysis and table provide."""
+    conditions: dict[str, dict] = analysis.get("conditions") or {}
+    groups = group_tables(table, list(conditions) or None)
+    columns = [c for c in value_columns(table)
+               if any(c in (d.get("mean") or {}) for d in conditions.values())] or \
+        value_columns(table)
+    alpha = analysis.get("alpha", 0.05)
+
+    # overview --------------------------------------------------------------------------
+    doc.heading("Measurements and groups")
+    overview = []
+    for name, d in conditions.items():
+        outl = d.get("outliers") or []
+        excluded = sorted({(o.get("trial"), str(o.get("sample", ""))) for o in outl},
+                          key=lambda t: (t[0] is None, t))
+        overview.append([name, format_number(d.get("n")), format_number(d.get("n_used")),
+                         format_number(d.get("n_failed")), format_number(len(excluded))])
+    if overview:
+        doc.table(["Group", "n (samples)", "n used", "n failed", "n excluded (outliers)"],
+                  overview, "Samples per group: measured, used, failed, excluded",
+                  col_widths=[0.34, 0.16, 0.16, 0.16, 0.18], first_col_bold=True)
+    failed = table[table["status"].astype(str) == "failed"] if "status" in table else table[:0]
+    if len(failed):
+        doc.table(["Condition", "Trial", "Sample", "Reason"],
+                  [[r.condition, r.trial, r.sample, r.reason or "—"]
+                   for r in failed.itertuples()],
+                  "Failed measurements (left out, counted in n failed)",
+                  col_widths=[0.2, 0.1, 0.15, 0.55])
+    outlier_rows = [
+        [g, format_number(o.get("trial")), str(o.get("sample", "—")), label(o.get("variable", ""))
+         if o.get("variable") else "—", format_number(o.get("value"), 6)]
+        for g, d in conditions.items() for o in (d.get("outliers") or [])
+    ]
+    if outlier_rows:
+        doc.table(["Group", "Trial", "Sample", "Flagged on variable (unit)", "Value (unit of variable)"],
+                  outlier_rows,
+                  f"Samples excluded as outliers ({analysis.get('outlier_policy', 'policy unknown')});"
+                  " a sample flagged on any variable is left out of all of them",
+                  col_widths=[0.25, 0.1, 0.15, 0.25, 0.25])
+
+    # pose maps -------------------------------------------------------------------------
+    pgroups = pose_groups(groups, analysis)
+    if pgroups:
+        if progress:
+            progress("drawing pose maps")
+        doc.heading("Poses on the map")
+        doc.figure(figures.pose_map(pgroups),
+                   "All measured poses in the map frame with heading arrows, nominal poses (+, "
+                   "black arrow: nominal heading) and 95 % prediction ellipses (F-based, "
+                   "estimated mean and covariance); × marks samples excluded as outliers.")
+        doc.figure(figures.pose_panels(pgroups),
+                   "Poses per group: samples with headings, mean (○), 95 % prediction ellipse "
+                   "(solid: where 95 % of poses fall) and 95 % confidence ellipse of the mean "
+                   "(dashed); + nominal pose when within the panel.")
+
+    # statistics per group -------------------------------------------------------------
+    doc.heading("Statistics per group")
+    doc.paragraph(
+        "Mean ± U: expanded uncertainty of the mean (GUM), U = k·u with k from Student's t at "
+        "the effective degrees of freedom ν_eff (Welch–Satterthwaite), 95 % coverage; "
+        "headings use circular means. Uncertainties are given to two significant digits and "
+        "values rounded to match. Seed accuracy and precision follow the seed report's own "
+        "definitions and are labelled as such; they are not metrological terms.",
+        "note", intro=True)
+    for name, d in conditions.items():
+        rows = groups.get(name, table[:0])
+        cols = [c for c in columns if c in (d.get("mean") or {})] or columns
+        notes: list[str] = []
+        body = condition_table_rows(name, d, rows, cols, notes)
+        if body:
+            doc.table(["Quantity", *[label(c) for c in cols]], body,
+                      f"Group {name}: n = {d.get('n', '—')}, used {d.get('n_used', '—')}, "
+                      f"failed {d.get('n_failed', '—')}",
+                      col_widths=[0.3, *[0.7 / len(cols)] * len(cols)], first_col_bold=True,
+                      notes=[f"[{i + 1}] {n}" for i, n in enumerate(notes)])
+
+    iso_groups, iso_rows = iso9283_rows(conditions)
+    if iso_rows:
+        for start in range(0, len(iso_groups), 4):
+            chunk = iso_groups[start:start + 4]
+            doc.table(["ISO 9283 quantity (unit)", *chunk],
+                      [[r[0], *r[1 + start:1 + start + len(chunk)]] for r in iso_rows],
+                      "ISO 9283 pose accuracy AP and repeatability RP (RP_l = l̄ + 3 S_l about "
+                      "the barycentre)" + (f", groups {start + 1}–{start + len(chunk)}"
+                                           if len(iso_groups) > 4 else ""),
+                      col_widths=[0.32, *[0.68 / len(chunk)] * len(chunk)], first_col_bold=True)
+
+    rows5725 = iso5725_rows(conditions)
+    if rows5725:
+        doc.table(["Group", "Variable (unit)", "Bias x̄ − nominal (unit)",
+                   "95 % CI of the bias (unit)", "Bias significant", "s_r (unit)",
+                   "r = 2.8 s_r (unit)"], rows5725,
+                  "ISO 5725 trueness (bias against the nominal value) and repeatability "
+                  "(repeatability standard deviation s_r and limit r)",
+                  col_widths=[0.18, 0.1, 0.15, 0.2, 0.1, 0.12, 0.15])
+    rowsT2 = hotelling_rows(conditions)
+    if rowsT2:
+        doc.table(["Group", "Variables (unit)", "n", "T²", "F", "df (F)", "p",
+                   f"H0 mean = nominal (α = {alpha})"], rowsT2,
+                  "Hotelling T² test of \"mean pose = nominal pose\" per group",
+                  col_widths=[0.16, 0.2, 0.06, 0.1, 0.1, 0.09, 0.1, 0.19])
+
+    # distributions ---------------------------------------------------------------------
+    if groups and columns:
+        if progress:
+            progress("drawing distributions")
+        doc.heading("Distributions: histograms and normal Q-Q plots")
+        for name, rows in groups.items():
+            d = conditions.get(name, {})
+            used = ~excluded_mask(rows, d.get("outliers")) & ~failed_mask(rows, [])
+            variables = {}
+            for c in columns:
+                v = pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float)[used]
+                if is_angle(c):
+                    centre = (d.get("mean") or {}).get(c)
+                    v = wrap_deg(v, centre if is_finite_number(centre) else circular_mean_deg(v))
+                variables[c] = v
+            if any(np.isfinite(v).sum() >= 2 for v in variables.values()):
+                doc.figure(figures.distribution_panels(name, variables,
+                                                       {c: label(c) for c in columns}),
+                           f"Group {name}: histogram of each variable with the fitted normal "
+                           "density N(x̄, s²), and the normal Q-Q plot (samples used in the "
+                           "statistics; outliers and failed samples left out).")
+
+    # PCA -------------------------------------------------------------------------------
+    if pgroups and any(g.used.sum() >= 3 for g in pgroups):
+        doc.heading("Principal components of the position scatter")
+        doc.figure(figures.pca_panels(pgroups),
+                   "Centred position scatter per group with its principal axes (solid: PC1, "
+                   "dashed: PC2; half-length 2·√λ) and the share of variance each explains.")
+
+    # comparisons -----------------------------------------------------------------------
+    comparisons = analysis.get("comparisons") or []
+    if comparisons:
+        doc.heading("Pairwise comparisons (Welch t-test)")
+        rows = []
+        for c in comparisons:
+            g = c.get("hedges_g")
+            ci = c.get("hedges_g_ci") or c.get("g_ci")
+            g_text = format_number(g, 3)
+            if isinstance(ci, (list, tuple)) and len(ci) == 2 and all(map(is_finite_number, ci)):
+                g_text += f" [{format_number(ci[0], 3)}, {format_number(ci[1], 3)}]"
+            reject = c.get("reject")
+            decision = "—" if reject is None else ("reject H0" if reject else "retain H0")
+            rows.append([label(c.get("variable", "")), c.get("a", ""), c.get("b", ""),
+                         format_number(c.get("t"), 4), format_number(c.get("df"), 3),
+                         format_pvalue(c.get("pvalue")), format_pvalue(c.get("pvalue_holm")),
+                         g_text, decision])
+        doc.table(["Variable (unit)", "Group a", "Group b", "t", "ν (Welch df)", "p",
+                   "p (Holm)", "Hedges g [95 % CI]", f"Decision (α = {alpha})"], rows,
+                  f"Welch t-tests of equal means, every pair of groups and variable; Holm-"
+                  f"adjusted over the family of {analysis.get('family_size', len(comparisons))}"
+                  f" tests; H0 rejected iff p (Holm) ≤ α = {alpha}",
+                  col_widths=[0.1, 0.14, 0.14, 0.08, 0.08, 0.09, 0.09, 0.15, 0.13])
+
+    # frames: single vs mean -----------------------------------------------------------
+    if frames is not None and len(frames) and "frame" in frames:
+        spread = frames_spread_rows(groups, frames, columns, conditions)
+        if spread:
+            doc.heading("Single frame against the mean of frames")
+            doc.table(["Group", "Spread over samples", *[label(c) for c in columns]], spread,
+                      "Standard deviation over samples of the frame mean, of a single frame "
+                      "(the first of each sample), and the pooled within-sample standard "
+                      "deviation of frames (camera repeatability)",
+                      col_widths=[0.2, 0.3, *[0.5 / len(columns)] * len(columns)])
+
+
+def frames_spread_rows(groups: dict[str, pd.DataFrame], frames: pd.DataFrame,
+                       columns: list[str], conditions: dict[str, dict]) -> list[list[str]]:
+    """The seed's Table 9: spread of single frames against the spread of frame means."""
+    out = []
+    ok = frames[frames["status"].astype(str) == "ok"] if "status" in frames else frames
+    for name, rows in groups.items():
+        d = conditions.get(name, {})
+        keep = ~excluded_mask(rows, d.get("outliers")) & ~failed_mask(rows, [])
+        keys = set(zip(rows["trial"].to_numpy()[keep], rows["sample"].astype(str).to_numpy()[keep],
+                       strict=True))
+        condition = str(rows["condition"].iloc[0]) if len(rows) else None
+        f = ok[(ok["condition"].astype(str) == condition)]
+        f = f[[(t, s) in keys for t, s in zip(f["trial"], f["sample"].astype(str), strict=True)]]
+        if f.empty:
+            continue
+        per_sample = f.groupby(["trial", "sample"], sort=True)
+        n_frames = int(per_sample.size().median())
+        if n_frames < 2:
+            continue
+        cells_mean, cells_single, cells_within = [], [], []
+        for c in columns:
+            if c not in f:
+                cells_mean.append("—"), cells_single.append("—"), cells_within.append("—")
+                continue
+            v = pd.to_numeric(f[c], errors="coerce")
+            if is_angle(c):
+                v = pd.Series(wrap_deg(v.to_numpy(dtype=float), circular_mean_deg(v.to_numpy())),
+                              index=v.index)
+            g = v.groupby([f["trial"], f["sample"]])
+            means = g.mean().to_numpy(dtype=float)
+            first = g.first().to_numpy(dtype=float)
+            within = g.var(ddof=1).to_numpy(dtype=float)
+            cells_mean.append(format_uncertainty(np.std(means, ddof=1) if len(means) > 1 else None))
+            cells_single.append(format_uncertainty(np.std(first, ddof=1) if len(first) > 1
+                                                   else None))
+            cells_within.append(format_uncertainty(math.sqrt(np.nanmean(within))
+                                                   if np.isfinite(within).any() else None))
+        out.append([name, f"s of {n_frames}-frame means ({len(means)} samples)", *cells_mean])
+        out.append([name, "s of single frames (frame 1)", *cells_single])
+        out.append([name, "pooled within-sample s of frames", *cells_within])
+    return out

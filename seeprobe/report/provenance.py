@@ -1,0 +1,132 @@
+"""Title block and provenance: who measured what, when, with which software and settings."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from typing import Any
+
+from seeprobe.report.document import ReportDocument
+from seeprobe.report.formatting import humanize_key
+
+#: Run fields shown first, in this order, with their labels.
+_RUN_FIELDS = (
+    ("run_id", "Run id"),
+    ("protocol", "Protocol"),
+    ("protocol_name", "Protocol"),
+    ("title", "Protocol title"),
+    ("kind", "Study kind"),
+    ("status", "Run status"),
+    ("started", "Started (UTC)"),
+    ("ended", "Ended (UTC)"),
+    ("protocol_hash", "Protocol hash (SHA-256)"),
+    ("seed", "Seed"),
+    ("planned_samples", "Planned samples"),
+    ("samples", "Stored samples"),
+    ("failed", "Failed samples"),
+)
+
+#: Provenance keys shown right after the run fields when present (any nesting).
+_PRIORITY = ("host", "hostname", "user", "versions", "python", "seeprobe", "numpy", "opencv",
+             "device", "camera", "calibration", "outlier_policy", "outliers", "alpha")
+
+
+def flatten(obj: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """Depth-first ``(dotted.key, scalar)`` pairs of nested dicts; short lists kept whole."""
+    if isinstance(obj, dict):
+        for key, value in obj.items():
+            yield from flatten(value, f"{prefix}.{key}" if prefix else str(key))
+    elif isinstance(obj, (list, tuple)) and any(isinstance(v, dict) for v in obj):
+        for i, value in enumerate(obj):
+            yield from flatten(value, f"{prefix}[{i}]")
+    else:
+        yield prefix, obj
+
+
+def _text(value: Any, limit: int = 160) -> str:
+    if isinstance(value, bool):
+        text = "yes" if value else "no"
+    elif isinstance(value, float):
+        text = f"{value:.6g}"
+    elif isinstance(value, (list, tuple)):
+        text = "[" + ", ".join(_text(v, 30) for v in value) + "]"
+    elif isinstance(value, dict):
+        text = json.dumps(value, default=str)
+    elif value is None:
+        text = "—"
+    else:
+        text = str(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def calibration_rms(run: dict | None) -> list[tuple[str, Any]]:
+    """Every provenance entry whose key names an RMS (camera calibration reprojection RMS)."""
+    if not run:
+        return []
+    return [(k, v) for k, v in flatten(run.get("provenance") or {}) if "rms" in k.lower()]
+
+
+#: Provenance sub-trees laid out as a compact configuration table (device and camera).
+_CONFIG_ROOTS = ("devices", "device", "camera", "sensor", "resumes")
+
+
+def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
+                    ) -> tuple[list[list[str]], list[tuple[str, str]]]:
+    """The provenance as ``(rows, configuration)``.
+
+    ``rows`` are ``[field, value]``: run fields, calibration RMS, software versions (one
+    row) and the other provenance entries; ``configuration`` are ``(key, value)`` pairs of
+    the device and camera configuration read back when the run opened its devices.
+    """
+    rows: list[list[str]] = []
+    config: list[tuple[str, str]] = []
+    seen_labels: set[str] = set()
+    if run:
+        for key, label in _RUN_FIELDS:
+            if key in run and run[key] is not None and label not in seen_labels:
+                rows.append([label, _text(run[key])])
+                seen_labels.add(label)
+        for key, value in calibration_rms(run):
+            rows.append([f"Camera calibration RMS ({humanize_key(key.split('.')[-1])})",
+                         _text(value)])
+        prov = dict(run.get("provenance") or {})
+        versions = prov.pop("versions", None)
+        if isinstance(versions, dict) and versions:
+            rows.append(["Software versions",
+                         ", ".join(f"{k} {v}" for k, v in versions.items())])
+        prov.pop("seed", None) if "seed" in run else None
+        for key, value in flatten(prov):
+            root = key.split(".")[0].split("[")[0]
+            if root in _CONFIG_ROOTS:
+                short = key.split(".", 1)[1] if key.startswith("devices.") else key
+                config.append((short, _text(value, 60)))
+            elif root == "analysis":
+                continue  # the analysis settings are the report's own table
+            else:
+                rows.append([key, _text(value)])
+    for key, value in (extra or {}).items():
+        rows.append([key, _text(value)])
+    return rows, config
+
+
+def add_title_and_provenance(doc: ReportDocument, *, title: str, subtitle: str,
+                             run: dict | None, settings: dict[str, Any],
+                             generated: str) -> None:
+    """The first page: title block, the analysis settings, and the provenance tables."""
+    doc.title_block(title, subtitle)
+    settings_rows = [[k, _text(v)] for k, v in settings.items() if v is not None]
+    settings_rows.append(["Report generated (UTC)", generated])
+    doc.table(["Setting", "Value"], settings_rows, "Analysis settings of this report",
+              col_widths=[0.33, 0.67], first_col_bold=True)
+    rows, config = provenance_rows(run)
+    if rows:
+        doc.table(["Provenance field", "Value"], rows,
+                  "Provenance of the measurements (as recorded by the run store)",
+                  col_widths=[0.33, 0.67], first_col_bold=True)
+    if config:
+        half = (len(config) + 1) // 2
+        left, right = config[:half], config[half:]
+        body = [[*left[i], *(right[i] if i < len(right) else ("", ""))] for i in range(half)]
+        doc.table(["Setting", "Value", "Setting", "Value"], body,
+                  "Device and camera configuration read back when the run opened its devices",
+                  col_widths=[0.27, 0.23, 0.27, 0.23])
