@@ -6,6 +6,7 @@ Decision rule everywhere: reject H0 iff p <= alpha (the seed report inverts it).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +112,9 @@ def welch_test(a, b) -> WelchResult:
     diff = float(np.mean(a) - np.mean(b))
     if va + vb <= 0:
         return WelchResult(None, None, None, diff, na, nb, g, note="both groups constant")
-    r = stats.ttest_ind(a, b, equal_var=False)
+    with warnings.catch_warnings():  # one constant group is fine for Welch; scipy warns
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        r = stats.ttest_ind(a, b, equal_var=False)
     df = welch_satterthwaite_df([va, vb], [na - 1, nb - 1])
     return WelchResult(float(r.statistic), float(df), float(r.pvalue), diff, na, nb, g)
 
