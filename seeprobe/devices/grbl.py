@@ -674,6 +674,23 @@ class GrblController:
         return out
 
 
+def probe_banner(port: str, *, baud: int = 115200, wait_s: float = 2.5) -> str | None:
+    """Open ``port``, return the GRBL banner if one comes (after the reset on open, or after a
+    soft reset), else ``None``. Sends nothing but Ctrl-X: no unlock, no motion."""
+    c = GrblController(port, baud=baud, timeout_s=wait_s, boot_wait_s=wait_s)
+    try:
+        c._serial = serial.serial_for_url(port, baudrate=baud, timeout=0.005, write_timeout=wait_s)
+        banner = c._await_banner(wait_s)
+        if banner is None:
+            c._write(SOFT_RESET)
+            banner = c._await_banner(wait_s)
+        return banner
+    except (serial.SerialException, OSError, ValueError, DeviceFault):
+        return None
+    finally:
+        c.close()
+
+
 def _report_kind(settings: Mapping[int, float]) -> str:
     mask = settings.get(10)
     if mask is None:
