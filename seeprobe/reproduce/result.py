@@ -172,7 +172,7 @@ def compare(
 class ReproductionResult:
     """The audit of one study: its rows, plus figures and free-text findings for the PDF.
 
-    ``figures`` holds matplotlib Figure objects (not serialised); ``findings`` short
+    ``figures`` holds ``(matplotlib Figure, caption)`` pairs (not serialised); ``findings`` short
     paragraphs a reviewer would write (also not part of the JSON contract, but printed
     in the PDF and on stderr).
     """

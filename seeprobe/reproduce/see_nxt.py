@@ -607,4 +607,9 @@ def _figures(data: dict, true_pose: dict, spec: StudySpec, start_u: float, start
     ax.grid(alpha=0.3)
     ax.set_title("Forward headings: one run at 2 deg; circled runs are missing from the sheet")
     fig2.tight_layout()
-    return [fig, fig2]
+    return [(fig, "NXT end poses in the rectified sheet image: every run of the .txt files,"
+                  " the mean of all runs (+), Table 2's published mean (x), the true pose from"
+                  " section 2.4.1's ICC computation (square) and the published true pose"
+                  " (diamond); circled runs are missing from the authors' sheet"),
+            (fig2, "Forward headings per run: run 13 (2.0 deg) is the run whose omission gives"
+                   " 14.45 deg; the mean of all 21 runs is 13.86 deg")]

@@ -394,7 +394,8 @@ def _statcheck_figure(checks: dict[str, PValueCheck]):
                  " red = no df gives it)", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return fig
+    return (fig, "statcheck of Figs. 37-39: the printed p (black) against the two-sided p its t"
+                 " allows for Welch df 19..38 (bar; green = consistent, red = no df gives it)")
 
 
 def _sim_figure(results: dict, t9: dict, cond: str):
@@ -430,4 +431,7 @@ def _sim_figure(results: dict, t9: dict, cond: str):
     ax2.set_title(f"Table 9 on the simulated arm ({cond})", fontsize=8)
     ax2.legend(fontsize=6)
     fig.tight_layout()
-    return fig
+    return (fig, f"Simulated arm: Welch t of every mass pair per pose and variable (red ="
+                 f" rejected with Holm at 0.05), and Table 9 done right for {cond}: the std of one"
+                 " random frame per sample (median and 95 % range over 500 picks) against the"
+                 " std of the 50-frame means")

@@ -1,0 +1,218 @@
+"""The five-axis paper: its own numbers against each other, and a simulation at its error scale.
+
+The paper publishes no data. What can be checked from the text alone is checked (the reductions
+are (before - after)/before of its own means; its conclusion's "reduced by 22.33 um" is the
+after-value, not the reduction). The rest is recomputed by simulating the paper's platform at its
+error scale through seeprobe's five-axis room (protocols ``five-axis-calibration`` and
+``single-axis-distance``) and comparing the analysis JSON with the paper: before-calibration
+errors within a factor of two, after-calibration errors at most the paper's, reductions at least
+the paper's, single-axis errors below its bounds. When the five-axis room or its protocols are
+not available the rows say ``not recomputable`` with the reason.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
+from seeprobe.reproduce.spec import ANALYSIS_DIR, StudySpec, load_spec
+
+__all__ = ["five_axis_rows", "reproduce_five_axis", "run_platform_protocol"]
+
+#: published id -> path into the analysis JSON of a calibration run
+CALIBRATION_PATHS = {
+    "position.before.mean": ("validation", "position_error_um", "before", "mean"),
+    "position.before.max": ("validation", "position_error_um", "before", "max"),
+    "position.after.mean": ("validation", "position_error_um", "after", "mean"),
+    "position.after.max": ("validation", "position_error_um", "after", "max"),
+    "orientation.before.mean": ("validation", "orientation_error_deg", "before", "mean"),
+    "orientation.before.max": ("validation", "orientation_error_deg", "before", "max"),
+    "orientation.after.mean": ("validation", "orientation_error_deg", "after", "mean"),
+    "orientation.after.max": ("validation", "orientation_error_deg", "after", "max"),
+    "reduction.position": ("validation", "reduction_pct", "position"),
+    "reduction.orientation": ("validation", "reduction_pct", "orientation"),
+}
+
+
+def _get(doc: dict | None, path: tuple[str, ...]) -> Any:
+    node: Any = doc
+    for key in path:
+        if not isinstance(node, dict) or key not in node:
+            return None
+        node = node[key]
+    return node
+
+
+def _internal_rows(spec: StudySpec) -> list[Row]:
+    """The paper's numbers against each other."""
+    rows = []
+    for what in ("position", "orientation"):
+        before = float(spec.value(f"{what}.before.mean"))
+        after = float(spec.value(f"{what}.after.mean"))
+        pub = spec[f"reduction.{what}"]
+        rows.append(compare(f"reduction.{what}.internal",
+                            f"{pub.quantity} from the paper's own means ({pub.source})",
+                            pub.value, 100.0 * (before - after) / before,
+                            Tolerance(abs=0.01),
+                            note=f"(before - after)/before = ({before:g} - {after:g})/{before:g}"))
+    pub = spec["conclusion.position_reduced_by_um"]
+    before = float(spec.value("position.before.mean"))
+    after = float(spec.value("position.after.mean"))
+    rows.append(Row("conclusion.position_reduced_by_um", f"{pub.quantity} ({pub.source})",
+                    pub.value, before - after, difference(pub.value, before - after),
+                    "inconsistent", note=f"section 5 gives {before:g} -> {after:g} um: reduced"
+                    f" TO {after:g}, BY {before - after:.2f} um"))
+    return rows
+
+
+def five_axis_rows(
+    spec: StudySpec, calibration: dict | None, distance_check: dict | None, *,
+    calibration_reason: str | None = None, distance_reason: str | None = None,
+) -> list[Row]:
+    """Rows from a calibration run's and a distance-check run's analysis JSON.
+
+    Parameters
+    ----------
+    spec : the parsed ``analysis/five-axis.yaml``.
+    calibration : the ``calibration`` object of ``seeprobe analyze RUN --json`` (issue 6), with
+        ``validation.position_error_um.before.mean`` etc.; None when not available.
+    distance_check : the ``distance_check`` object (``{"X": {"max_abs_um": ...}, ...}``).
+    calibration_reason, distance_reason : why a None input is missing (goes into the notes).
+    """
+    rows = _internal_rows(spec)
+    for id, path in CALIBRATION_PATHS.items():
+        pub = spec[id]
+        quantity = f"{pub.quantity} ({pub.source}) [simulated platform]"
+        value = _get(calibration, path)
+        if value is None:
+            why = calibration_reason or f"the calibration JSON has no {'.'.join(path)}"
+            rows.append(Row(id, quantity, pub.value, None, None, "not recomputable", why))
+            continue
+        rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
+                            note=f"simulated at the paper's error scale; rule: "
+                                 f"{pub.tolerance.text()}",
+                            why="the simulated platform does not meet the paper's figure"))
+    for axis in ("X", "Y", "Z"):
+        id = f"single_axis.{axis}.max_abs_um"
+        pub = spec[id]
+        quantity = f"{pub.quantity} ({pub.source}) [simulated platform]"
+        entry = _get(distance_check, (axis,))
+        value = _get(entry, ("max_abs_um",)) if isinstance(entry, dict) else None
+        if value is None:
+            why = distance_reason or f"the distance-check JSON has no {axis}.max_abs_um"
+            rows.append(Row(id, quantity, pub.value, None, None, "not recomputable", why))
+            continue
+        mean_abs = _get(entry, ("mean_abs_um",))
+        rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
+                            note=(f"mean |d_e| {float(mean_abs):.2f} um; " if mean_abs is not None
+                                  else "") + "10 steps of 1 mm, d_e = d_m - d_a",
+                            why="the simulated check exceeds the paper's bound"))
+    return rows
+
+
+def run_platform_protocol(protocol: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict:
+    """Run a five-axis protocol in-process and return its analysis JSON document.
+
+    Uses the five-axis room's ``analyze_platform_run`` (``seeprobe.run.five_axis``).
+
+    Raises
+    ------
+    LookupError
+        When the five-axis room or the protocol is not available (the reason is the message).
+    """
+    if not protocol.is_file():
+        raise LookupError(f"{protocol.relative_to(ANALYSIS_DIR.parent)} is not in the project")
+    try:
+        module = importlib.import_module("seeprobe.run.five_axis")
+    except ImportError as exc:
+        raise LookupError(f"the five-axis room is not available ({exc})") from None
+    analyze = getattr(module, "analyze_platform_run", None)
+    if analyze is None:
+        raise LookupError("seeprobe.run.five_axis has no analyze_platform_run")
+    from seeprobe.protocol import load_protocol
+    from seeprobe.run.runner import Runner
+    from seeprobe.store import Store
+
+    loaded = load_protocol(protocol, list(overrides))
+    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp:
+        store = Store(Path(tmp) / "five-axis.sqlite")
+        try:
+            outcome = Runner(loaded, store).start()
+            if outcome.status != "completed":
+                raise LookupError(f"simulated run {outcome.run_id} ended {outcome.status}")
+            params = inspect.signature(analyze).parameters
+            doc = analyze(store, outcome.run_id) if len(params) >= 2 else analyze(outcome.run_id)
+        finally:
+            close = getattr(store, "close", None)
+            if close:
+                close()
+    return doc.to_dict() if hasattr(doc, "to_dict") else dict(doc)
+
+
+def reproduce_five_axis(spec: StudySpec | None = None, *,
+                        overrides: list[str] | tuple[str, ...] | None = None,
+                        simulate: bool = True, figures: bool = True) -> ReproductionResult:
+    """Audit the paper's numbers; simulate its platform when the five-axis room is present."""
+    spec = spec or load_spec("five-axis")
+    params = spec.raw.get("parameters") or {}
+    ov = list(params.get("overrides") or []) if overrides is None else list(overrides)
+    calibration = distance = None
+    cal_reason = dist_reason = "not simulated (simulate=False)"
+    if simulate:
+        try:
+            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["calibration_protocol"], ov)
+            calibration = doc.get("calibration")
+            cal_reason = None if calibration else "the analysis JSON has no 'calibration'"
+        except LookupError as exc:
+            cal_reason = f"not simulated: {exc}"
+        try:
+            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["distance_protocol"],
+                                        [o for o in ov if not o.startswith("measurement")] or ov)
+            distance = doc.get("distance_check")
+            dist_reason = None if distance else "the analysis JSON has no 'distance_check'"
+        except LookupError as exc:
+            dist_reason = f"not simulated: {exc}"
+    rows = five_axis_rows(spec, calibration, distance, calibration_reason=cal_reason,
+                          distance_reason=dist_reason)
+    stands = spec.raw.get("simulation_stands_for") or {}
+    findings = [
+        "The paper's reductions follow from its own means ((108.70 - 22.33)/108.70 = 79.46 %,"
+        " (0.265 - 0.0357)/0.265 = 86.53 %), but its conclusion says the error was 'reduced by"
+        " 22.33 um, from 108.70 um': reduced to 22.33, by 86.37 um.",
+        "What the simulation stands for: " + "; ".join(f"{k} = {v}" for k, v in stands.items())
+        + ".",
+    ]
+    figs: list = []
+    if figures and calibration:
+        figs.extend(_figures(calibration))
+    return ReproductionResult("five-axis", tuple(rows), tuple(findings), tuple(figs), spec.title)
+
+
+def _figures(calibration: dict) -> list:
+    from matplotlib.figure import Figure
+
+    v = calibration.get("validation") or {}
+    out = []
+    for key, label in (("position_error_um", "position error (um)"),
+                       ("orientation_error_deg", "orientation error (deg)")):
+        node = v.get(key) or {}
+        before = (node.get("before") or {}).get("values") or node.get("before_values")
+        after = (node.get("after") or {}).get("values") or node.get("after_values")
+        if not before or not after:
+            continue
+        fig = Figure(figsize=(7.0, 3.0))
+        ax = fig.add_subplot(1, 1, 1)
+        ax.plot(before, label="nominal parameters (before)")
+        ax.plot(after, label="identified parameters (after)")
+        ax.set_xlabel("pose on the validation circle")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        out.append((fig, f"Simulated platform: {label} on the 200-pose circle, before and after"
+                         " calibration (the paper's Figs. 12-13)"))
+    return out
