@@ -195,7 +195,7 @@ def test_no_crash_on_any_finite_table(rows, policy):
                        "theta_deg": th, "nominal_x_mm": 0.0 if nom else np.nan}
                       for i, (c, x, y, th, nom) in enumerate(rows)])
     d = analyze_table(t, outliers=policy).to_dict()
-    json.dumps(d, allow_nan=False, default=lambda o: None if isinstance(o, float) else str(o))
+    json.dumps(d, allow_nan=False)  # strict JSON: no NaN, no numpy
     for g in d["conditions"].values():
         assert g["n_used"] + g["n_failed"] <= g["n"]
         for v in g["std"].values():
@@ -216,3 +216,42 @@ def test_text_in_any_number_column_names_column_and_condition(row, cell, column)
         analyze_table(t)
     msg = str(err.value)
     assert f"column {column!r}" in msg and f"condition {cond!r}" in msg and "\n" not in msg
+
+
+def test_a_frames_table_is_averaged_per_sample():
+    rng = np.random.default_rng(9)
+    rows = []
+    for trial in range(1, 6):
+        for frame in range(1, 51):
+            bad = trial == 2 and frame <= 50  # every frame of trial 2 lost its marker
+            rows.append({"condition": "left", "trial": trial, "sample": "end", "frame": frame,
+                         "status": "failed" if bad else "ok",
+                         "reason": "marker hidden" if bad else "",
+                         "x_mm": np.nan if bad else 10 + trial + rng.normal(0, 0.1),
+                         "theta_deg": np.nan if bad else 179.9 + rng.normal(0, 0.3)})
+    d = analyze_table(pd.DataFrame(rows)).to_dict()
+    g = d["conditions"]["left"]
+    assert g["n"] == 5 and g["n_failed"] == 1 and g["failed"][0]["reason"] == "marker hidden"
+    assert abs(g["mean"]["theta_deg"]) > 179
+    assert any("250 frames averaged into 5 samples" in w for w in d["warnings"])
+
+
+def test_duplicate_samples_without_frame_column_are_an_error():
+    t = make_table(n=2)
+    t = pd.concat([t, t.iloc[[3]]], ignore_index=True)
+    with pytest.raises(AnalysisError, match="appears twice"):
+        analyze_table(t)
+
+
+def test_chi2_equiprobable_bins_survive_rounding():
+    from seeprobe.stats.normality import chi2_normality
+
+    for seed in range(40):
+        assert chi2_normality(np.random.default_rng(seed).normal(size=20)).dof == 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.sampled_from(["condition", "trial", "sample"]))
+def test_missing_required_column_is_named(column):
+    with pytest.raises(AnalysisError, match=f"missing column '{column}'"):
+        analyze_table(make_table(n=1).drop(columns=[column]))

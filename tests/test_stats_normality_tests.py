@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 from scipy import stats
-from statsmodels.stats.diagnostic import normal_ad
 from statsmodels.stats import multivariate as sm_multivariate
+from statsmodels.stats.diagnostic import normal_ad
 
 from seeprobe.stats.normality import chi2_normality, merge_bins, normality
 from seeprobe.stats.tests import (

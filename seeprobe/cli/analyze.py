@@ -14,8 +14,7 @@ from rich.table import Table
 
 from seeprobe.cli.app import app
 from seeprobe.cli.common import UserError, emit_json, stderr_console, warn
-from seeprobe.stats.analysis import ALL_METRICS, DEFAULT_POLICY, AnalysisError, analyze_table
-from seeprobe.stats.table import TableError, read_table
+from seeprobe.stats.names import ALL_METRICS, DEFAULT_POLICY
 from seeprobe.store import RunNotFound, Store, StoreError, default_store_path, samples_table
 
 #: Run kinds analysed by the five-axis room (seeprobe.cli.platform).
@@ -66,6 +65,8 @@ def analysis_document(
     ``None`` for ``metrics``/``outliers``/``alpha`` means: the run's protocol analysis
     section, else the defaults. Raises :class:`UserError` (exit 2) on bad input.
     """
+    from seeprobe.stats.table import TableError, read_table  # scipy loads only when used
+
     path = Path(source)
     if path.is_file():
         try:
@@ -109,6 +110,8 @@ def analysis_document(
 
 
 def _analyze(table, policy: str, level: float, chosen, source: str) -> dict:
+    from seeprobe.stats.analysis import AnalysisError, analyze_table
+
     try:
         result = analyze_table(table, outliers=policy, alpha=level, metrics=chosen,
                                source=source)

@@ -11,6 +11,7 @@ figures instead.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
@@ -30,6 +31,7 @@ from seeprobe.stats.metrics import (
     seed_accuracy,
     seed_precision,
 )
+from seeprobe.stats.names import ALL_METRICS, DEFAULT_POLICY
 from seeprobe.stats.normality import normality
 from seeprobe.stats.outliers import (
     OutlierPolicy,
@@ -53,8 +55,6 @@ __all__ = [
     "group_name",
 ]
 
-ALL_METRICS = ("seed", "iso9283", "iso5725", "uncertainty", "pca", "hotelling", "iso230-2")
-DEFAULT_POLICY = "chebyshev:0.1,0.01"
 _POSITION = re.compile(r"^(?:.*_)?([xyz])_(mm|um|m|px)$")
 LABELS = {
     "seed_accuracy": f"|desired - mean| / |desired|, {SEED_LABEL}; lower is better,"
@@ -157,7 +157,20 @@ class AnalysisResult:
             d["iso230_2"] = {k: v.to_dict() if hasattr(v, "to_dict") else v
                              for k, v in self.iso230_2.items()} \
                 if not hasattr(self.iso230_2, "to_dict") else self.iso230_2.to_dict()
-        return d
+        return _jsonable(d)
+
+
+def _jsonable(obj):
+    """NaN/inf -> None, numpy scalars -> Python, tuples -> lists (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def group_name(condition: str, sample: str, several_samples: bool) -> str:
@@ -427,12 +440,9 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
             col_u = spec.instrument_u.get(v)
             inst = inst_rows[col_u].to_numpy(dtype=float) if col_u else None
             res = gum_uncertainty(used[v].to_numpy(), inst, 0.95, unit_of(v) or "")
-            d = res.to_dict()
-            if _is_angle(v) and mean[v] is not None:
-                d["value"] = mean[v]
-                res_stmt = res.statement
-                d["statement"] = res_stmt
-            unc[v] = d
+            if _is_angle(v) and mean[v] is not None:  # the circular mean is the estimate
+                res = dataclasses.replace(res, value=mean[v])
+            unc[v] = res.to_dict()
         sections["uncertainty"] = unc
     if "pca" in chosen:
         p = len(pos_vars)

@@ -105,7 +105,7 @@ def merge_bins(observed: np.ndarray, expected: np.ndarray, minimum: float = MIN_
     for o, e in zip(observed, expected, strict=True):
         o_acc += float(o)
         e_acc += float(e)
-        if e_acc >= minimum:
+        if e_acc >= minimum * (1 - 1e-9):  # n/k equiprobable counts are 5 up to rounding
             obs_out.append(o_acc)
             exp_out.append(e_acc)
             o_acc = e_acc = 0.0

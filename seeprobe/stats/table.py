@@ -21,6 +21,7 @@ __all__ = [
     "ISO230_COLUMNS",
     "TableError",
     "TableSpec",
+    "aggregate_frames",
     "parse_psi_iso230",
     "read_table",
     "unit_of",
@@ -172,7 +173,58 @@ def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataF
                              f" ({_line(i)}): a standard uncertainty cannot be negative")
     spec = TableSpec("groups", tuple(values), nominal, inst_u, truth, tuple(ignored),
                      tuple(warnings))
+    keys = ["condition", "trial", "sample"]
+    if "frame" in df.columns:
+        df, note = aggregate_frames(df, spec)
+        spec = TableSpec(spec.kind, spec.value_columns, nominal, inst_u, truth, spec.ignored,
+                         (*spec.warnings, note))
+    elif df.duplicated(keys).any():
+        i = df.index[df.duplicated(keys)][0]
+        raise TableError(
+            f"{source}: condition {df.at[i, 'condition']!r}, trial {df.at[i, 'trial']},"
+            f" sample {df.at[i, 'sample']!r} appears twice ({_line(i)}); one row per sample"
+            " (or a 'frame' column for one row per frame)"
+        )
     return df, spec
+
+
+def aggregate_frames(df: pd.DataFrame, spec: TableSpec) -> tuple[pd.DataFrame, str]:
+    """Average a one-row-per-frame table into one row per sample (DESIGN.md).
+
+    Frames whose status is not ``ok`` or with an empty value are left out; a sample with no
+    good frame is failed. ``_deg`` values take the circular mean, ``u_`` columns the root
+    mean square (the instrument's uncertainty does not shrink by averaging frames of one
+    pose: they share the same systematic camera error).
+    """
+    from seeprobe.stats.circular import circular_mean_deg
+
+    rows = []
+    values = list(spec.value_columns)
+    n_frames = 0
+    for (condition, trial, sample), part in df.groupby(["condition", "trial", "sample"],
+                                                      sort=False):
+        n_frames += len(part)
+        good = part[(part["status"] == "ok") & part[values].notna().all(axis=1)]
+        row = {"condition": condition, "trial": trial, "sample": sample}
+        if good.empty:
+            reasons = sorted({r for r in part["reason"] if r}) or ["no good frame"]
+            row.update(status="failed", reason="; ".join(reasons))
+            row.update({v: math.nan for v in values})
+        else:
+            row.update(status="ok", reason="")
+            for v in values:
+                col = good[v].to_numpy(dtype=float)
+                row[v] = circular_mean_deg(col) if unit_of(v) == "deg" else float(col.mean())
+        for c in (*spec.nominal.values(), *spec.truth.values()):
+            row[c] = part[c].iloc[0]
+        for c in spec.instrument_u.values():
+            u = (good if not good.empty else part)[c].to_numpy(dtype=float)
+            u = u[np.isfinite(u)]
+            row[c] = float(np.sqrt(np.mean(u**2))) if u.size else math.nan
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    return out, (f"one row per frame: {n_frames} frames averaged into {len(out)} samples"
+                 " (circular mean for _deg)")
 
 
 def _validate_iso230(df: pd.DataFrame, source: str) -> tuple[pd.DataFrame, TableSpec]:
