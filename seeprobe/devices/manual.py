@@ -1,0 +1,247 @@
+"""Manual, operator-prompted trials measured from real frames (``device.driver: manual``).
+
+The operator moves the robot (the NXT is started by its button, the youBot by its own
+controller) and presses Enter; the camera (``opencv``, ``folder`` or ``video``) captures the
+sample's frames and the ArUco map tracker measures each. With ``camera.driver: synthetic``
+there are no real frames: the experiment keeps its simulated measurement, and the prompts
+make a rehearsal of the session.
+
+Recorded sources replay in plan order: before each capture the source is positioned at the
+frames the plan takes before this step, so a resumed, skipped or redone sample reads the
+images recorded for it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from seeprobe.devices.base import FrameSource
+from seeprobe.devices.cameras import frames_before, make_frame_source
+
+#: camera drivers that deliver real frames (the others are rendered by the experiment)
+CAPTURING_DRIVERS = ("opencv", "folder", "video")
+
+SKIPPED_REASON = "skipped by the operator"
+
+
+def frame_values(result: Any) -> dict[str, Any]:
+    """A tracker result as a frame row: ``status``, ``reason`` and the unit-suffixed values."""
+    d = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+    ok = bool(d.get("ok"))
+    row: dict[str, Any] = {"status": "ok" if ok else "failed",
+                           "reason": None if ok else d.get("error")}
+    for key in ("x_mm", "y_mm", "theta_deg", "u_x_mm", "u_y_mm", "u_theta_deg"):
+        value = d.get(key)
+        row[key] = float(value) if ok and value is not None else None
+    return row
+
+
+def check_manual_config(
+    camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str]
+) -> list[str]:
+    """Problems (``field: message`` lines) of a manual run's camera section, found before any
+    device is opened: a map is needed, a recorded source must exist."""
+    section = dict(camera_section)
+    driver = section.get("driver", "synthetic")
+    if driver not in CAPTURING_DRIVERS:
+        return []
+    base = Path(base_dir)
+    problems = []
+    if not section.get("map"):
+        problems.append("camera.map: required to measure manual trials (MAP.yaml of the markers)")
+    elif not (base / str(section["map"])).is_file():
+        problems.append(f"camera.map: {base / str(section['map'])} does not exist")
+    if section.get("calibration") and not (base / str(section["calibration"])).is_file():
+        problems.append(f"camera.calibration: {base / str(section['calibration'])} does not exist")
+    source = section.get("source")
+    if driver in ("folder", "video"):
+        if source is None or str(source).strip() == "":
+            problems.append(f"camera.source: required for camera.driver {driver}")
+        else:
+            path = Path(str(source)).expanduser()
+            path = path if path.is_absolute() else base / path
+            if driver == "folder" and not path.is_dir():
+                problems.append(f"camera.source: {path} is not a folder of images")
+            if driver == "video" and not path.is_file():
+                problems.append(f"camera.source: {path} is not a video file")
+    return problems
+
+
+class ManualPlanarRig:
+    """Operator + frame source + map tracker.
+
+    Parameters
+    ----------
+    operator : :class:`seeprobe.devices.operator.Operator`
+    frames : FrameSource
+    tracker : object with ``track(image, name) -> TrackResult`` (``vision.aruco_map.MapTracker``)
+    steps : the run's plan (for replaying recorded frames in plan order)
+    """
+
+    def __init__(self, operator: Any, frames: FrameSource, tracker: Any,
+                 steps: Sequence[Any] | None = None) -> None:
+        self.operator = operator
+        self.frames = frames
+        self.tracker = tracker
+        self.steps = list(steps) if steps is not None else None
+        self.captures = 0
+
+    @classmethod
+    def from_config(
+        cls,
+        camera_section: Mapping[str, Any],
+        base_dir: str | os.PathLike[str],
+        operator: Any,
+        steps: Sequence[Any] | None = None,
+    ) -> ManualPlanarRig:
+        """Build from the protocol's ``camera`` section (``driver`` opencv/folder/video,
+        ``source``, ``map`` and optional ``calibration``, relative to ``base_dir``).
+
+        Raises
+        ------
+        ValueError
+            Bad input: no operator, no map, a source that is not there.
+        """
+        from seeprobe.vision.aruco_map import MapTracker, load_map
+        from seeprobe.vision.camera_model import load_camera
+
+        if operator is None:
+            raise ValueError("device.driver manual: needs an operator (seeprobe run asks on the "
+                             "terminal; --yes reads the answers from standard input)")
+        section = dict(camera_section)
+        if not section.get("map"):
+            raise ValueError("camera.map: required to measure manual trials (MAP.yaml)")
+        base = Path(base_dir)
+        aruco_map = load_map(base / str(section["map"]))
+        calibration = section.get("calibration")
+        camera = load_camera(base / str(calibration)) if calibration else None
+        tracker = MapTracker(aruco_map, camera)
+        return cls(operator, make_frame_source(section, base), tracker, steps)
+
+    def measure(self, step: Any, prompt: str) -> tuple[list[dict[str, Any]] | None, dict[str, Any]]:
+        """Prompt, capture ``step.frames`` frames, track them.
+
+        Returns
+        -------
+        frames : list of frame rows, or ``None`` when the operator skipped the sample
+        extra : provenance of the sample (image names, operator answers)
+        """
+        answers = []
+        while True:
+            answer = self.operator.ask(prompt)
+            answers.append(answer)
+            if answer == "skip":
+                return None, {"operator": answers}
+            if answer == "redo":
+                continue  # the operator restages the trial; ask again
+            rows, names = self._capture(step)
+            ok = [r for r in rows if r["status"] == "ok"]
+            if ok:
+                x = np.mean([r["x_mm"] for r in ok])
+                y = np.mean([r["y_mm"] for r in ok])
+                self.operator.tell(f"    measured x = {x:.1f} mm, y = {y:.1f} mm "
+                                   f"({len(ok)}/{len(rows)} frames)")
+            else:
+                self.operator.tell(f"    not measured: {rows[0]['reason']}")
+                if getattr(self.operator, "interactive", False):
+                    retry = self.operator.ask("the markers were not measured: r = capture again, "
+                                              "Enter = keep the sample as failed, s = skip it")
+                    answers.append(retry)
+                    if retry == "redo":
+                        continue
+                    if retry == "skip":
+                        return None, {"operator": answers}
+            extra: dict[str, Any] = {"operator": answers}
+            if names:
+                extra["images"] = names
+            return rows, extra
+
+    def _capture(self, step: Any) -> tuple[list[dict[str, Any]], list[str]]:
+        if self.steps is not None and hasattr(self.frames, "seek"):
+            self.frames.seek(frames_before(self.steps, step))
+        images = self.frames.capture(int(step.frames))
+        self.captures += 1
+        names = [p.name for p in getattr(self.frames, "last_files", [])][: len(images)]
+        label = getattr(step, "label", None) or str(getattr(step, "key", ""))
+        rows = []
+        for i, img in enumerate(images):
+            name = names[i] if i < len(names) else f"{label}#{i}"
+            rows.append(frame_values(self.tracker.track(img, name)))
+        return rows, names
+
+    def describe(self) -> dict[str, Any]:
+        map_path = getattr(self.tracker.map, "path", None)
+        return {"driver": "manual", "operator": type(self.operator).__name__,
+                "camera": self.frames.describe(),
+                "tracker": {"map": str(map_path) if map_path else None,
+                            "calibrated": self.tracker.camera is not None}}
+
+    def close(self) -> None:
+        self.frames.close()
+
+
+class ManualSession:
+    """What an experiment holds for ``device.driver: manual``: prompts every sample, and
+    measures it from real frames when the camera captures (else the experiment simulates the
+    measurement: a rehearsal of the session).
+
+    ``run(step, prompt)`` returns ``(outcome, frames, extra)`` with outcome ``"measured"``
+    (``frames`` are tracker rows), ``"skipped"`` (store the sample as failed with
+    :data:`SKIPPED_REASON`) or ``"simulate"`` (the operator said go; measure as simulated).
+    """
+
+    def __init__(self, camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str],
+                 operator: Any, steps: Sequence[Any] | None = None) -> None:
+        if operator is None:
+            raise ValueError("device.driver manual: needs an operator (seeprobe run asks on the "
+                             "terminal; --yes reads the answers from standard input)")
+        self.operator = operator
+        capturing = dict(camera_section).get("driver") in CAPTURING_DRIVERS
+        self.rig = (ManualPlanarRig.from_config(camera_section, base_dir, operator, steps)
+                    if capturing else None)
+
+    def run(self, step: Any, prompt: str) -> tuple[str, list[dict[str, Any]] | None, dict[str, Any]]:
+        if self.rig is not None:
+            frames, extra = self.rig.measure(step, prompt)
+            return ("skipped" if frames is None else "measured"), frames, extra
+        answers = [self.operator.ask(prompt)]
+        while answers[-1] == "redo":
+            answers.append(self.operator.ask(prompt))
+        return ("skipped" if answers[-1] == "skip" else "simulate"), None, {"operator": answers}
+
+    @staticmethod
+    def skipped_frames() -> list[dict[str, Any]]:
+        """The frame row of a skipped sample (so the stored reason says why)."""
+        return [{"status": "failed", "reason": SKIPPED_REASON}]
+
+    def describe(self) -> dict[str, Any]:
+        if self.rig is not None:
+            return self.rig.describe()
+        return {"driver": "manual", "operator": type(self.operator).__name__,
+                "camera": "synthetic (rehearsal: measurements simulated)"}
+
+    def close(self) -> None:
+        if self.rig is not None:
+            self.rig.close()
+
+
+def diffdrive_prompt(step: Any, repeats: int, path: str) -> str:
+    """The NXT study's operator instruction for a ``start`` or ``end`` sample."""
+    head = f"{step.condition} trial {step.trial}/{repeats}"
+    if step.sample == "start":
+        return f"{head}: place the robot on the start template, press Enter when it is in place"
+    return (f"{head}: start the robot with its button ({path} program), "
+            "press Enter when it has stopped")
+
+
+def arm_prompt(step: Any, repeats: int, mass_g: float | None) -> str:
+    """The youBot study's operator instruction: the arm places a block, then the frames."""
+    block = f"the {mass_g:g} g block" if mass_g is not None else "the block"
+    where = ", ".join(f"{k} {v:g}" for k, v in step.nominal.items())
+    return (f"{step.condition} trial {step.trial}/{repeats}: let the youBot place {block} "
+            f"({where}), press Enter when the arm has stopped")
