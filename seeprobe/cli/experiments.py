@@ -103,14 +103,25 @@ def _count_steps(loaded: LoadedProtocol) -> int:
     return len(experiment.plan())
 
 
-def _operator(loaded: LoadedProtocol, yes: bool):
+def _operator(loaded: LoadedProtocol, yes: bool, bar: Progress | None = None):
     if loaded.model.device.driver != "manual":  # type: ignore[attr-defined]
         return None
     try:
         from seeprobe.devices.operator import make_operator
     except ImportError as exc:
         raise UserError(f"device.driver manual is not available here ({exc})") from None
-    return make_operator(yes=yes)
+
+    @contextlib.contextmanager
+    def pause():  # the progress bar would redraw over the operator's prompt
+        if bar is not None:
+            bar.stop()
+        try:
+            yield
+        finally:
+            if bar is not None:
+                bar.start()
+
+    return make_operator(yes=yes, pause=pause)
 
 
 @app.command("run")
@@ -151,7 +162,7 @@ def run_cmd(
             raise UserError(f"run {resume} is already completed ({run.samples} samples)")
     with _progress(enabled=True) as (bar, hook):
         try:
-            runner = Runner(loaded, db, operator=_operator(loaded, yes), progress=hook)
+            runner = Runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
         except ProtocolError as exc:
             raise _protocol_errors(exc) from None
         bar.update(bar.task_ids[0], total=len(runner.steps), description=loaded.name)
