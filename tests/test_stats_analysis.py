@@ -255,3 +255,24 @@ def test_chi2_equiprobable_bins_survive_rounding():
 def test_missing_required_column_is_named(column):
     with pytest.raises(AnalysisError, match=f"missing column '{column}'"):
         analyze_table(make_table(n=1).drop(columns=[column]))
+
+
+def test_rotation_vector_columns_use_the_rotation_mean():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(12)
+    centre = Rotation.from_rotvec([0.0, 0.0, 178.0], degrees=True)
+    R = centre * Rotation.from_rotvec(rng.normal(0, np.radians(0.3), (25, 3)))
+    rv = R.as_rotvec(degrees=True)  # components jump near the 180 deg seam
+    t = pd.DataFrame({"condition": "pose1", "trial": np.arange(1, 26), "sample": "p",
+                      "t_x_mm": rng.normal(0, 0.01, 25), "rx_deg": rv[:, 0], "ry_deg": rv[:, 1],
+                      "rz_deg": rv[:, 2], "nominal_rx_deg": 0.0, "nominal_ry_deg": 0.0,
+                      "nominal_rz_deg": 178.0})
+    g = analyze_table(t, outliers="none").to_dict()["conditions"]["pose1"]
+    o = g["orientation"]
+    expected = R.mean()
+    np.testing.assert_allclose(o["mean_rotvec_deg"], expected.as_rotvec(degrees=True), atol=1e-9)
+    assert [g["mean"][c] for c in ("rx_deg", "ry_deg", "rz_deg")] == o["mean_rotvec_deg"]
+    assert o["error_to_nominal_deg"] == pytest.approx(
+        np.degrees((expected.inv() * centre).magnitude()), abs=1e-9)
+    assert o["error_to_nominal_deg"] < 0.2 and o["deviation_deg"]["max"] < 2

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.spatial.transform import Rotation
 
 from seeprobe.stats.circular import circular_mean_deg, circular_sample_std_deg, wrap_deg
 from seeprobe.stats.iso230_2 import iso230_2_table
@@ -328,6 +329,9 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
     variables = [c for c in spec.value_columns if rows[c].notna().any()]
     if not variables:
         variables = list(spec.value_columns)
+    elif len(variables) < len(spec.value_columns):
+        absent = [c for c in spec.value_columns if c not in variables]
+        warnings.append(f"{name}: no value in {', '.join(absent)}; not analysed in this group")
     values = rows[variables]
     failed_mask = (rows["status"] != "ok") | values.isna().any(axis=1)
     failed = []
@@ -401,6 +405,11 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
         warnings.append(f"{name}: no usable sample")
     sections: dict = {}
     nominal = {v: _group_nominal(ok, spec.nominal.get(v), name, v, warnings) for v in variables}
+    rot = _rotvec_columns(variables)
+    if rot and n_used:
+        sections["orientation"] = _orientation(ok[keep][list(rot)].to_numpy(dtype=float),
+                                               rot, [nominal[v] for v in rot])
+        mean.update(zip(rot, sections["orientation"]["mean_rotvec_deg"], strict=True))
     # Nominal angles expressed near the unwrapped data so differences are small.
     for v in variables:
         if _is_angle(v) and nominal[v] is not None and mean[v] is not None:
@@ -465,6 +474,39 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
             sections["hotelling"] = None
     return (GroupResult(name, condition, sample, n, n_used, len(failed), tuple(failed),
                         tuple(outliers), mean, std, normal, sections), used)
+
+
+#: Column triplets read as a rotation vector in degrees (DESIGN.md: rx_deg, ry_deg, rz_deg).
+ROTVEC_TRIPLETS = (("rx_deg", "ry_deg", "rz_deg"), ("rvec_x_deg", "rvec_y_deg", "rvec_z_deg"))
+
+
+def _rotvec_columns(variables) -> tuple[str, str, str] | None:
+    for triplet in ROTVEC_TRIPLETS:
+        if all(v in variables for v in triplet):
+            return triplet
+    return None
+
+
+def _orientation(rotvec_deg: np.ndarray, columns, nominal) -> dict:
+    """3-D orientation statistics of rotation vectors (deg): the mean through
+    ``Rotation.mean``, the angles of each sample from it, and the error to the nominal
+    (norm of the rotation vector of R_mean^-1 R_nominal, DESIGN.md / Eq. 22)."""
+    R = Rotation.from_rotvec(rotvec_deg, degrees=True)
+    R_mean = R.mean()
+    dev = np.degrees((R_mean.inv() * R).magnitude())
+    out = {
+        "variables": list(columns),
+        "mean_rotvec_deg": [float(v) for v in R_mean.as_rotvec(degrees=True)],
+        "deviation_deg": {"mean": float(dev.mean()),
+                          "std": float(dev.std(ddof=1)) if dev.size >= 2 else None,
+                          "max": float(dev.max())},
+        "RP_deg": float(dev.mean() + 3 * dev.std(ddof=1)) if dev.size >= 2 else None,
+        "error_to_nominal_deg": None,
+    }
+    if all(v is not None for v in nominal):
+        R_nominal = Rotation.from_rotvec(np.asarray(nominal, dtype=float), degrees=True)
+        out["error_to_nominal_deg"] = float(np.degrees((R_mean.inv() * R_nominal).magnitude()))
+    return out
 
 
 def _compare(groups: dict, used: dict, value_columns, alpha: float) -> list[Comparison]:
