@@ -95,7 +95,7 @@ def five_axis_rows(
         rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
                             note=f"simulated at the paper's error scale; rule: "
                                  f"{pub.tolerance.text()}",
-                            why="the simulated platform does not meet the paper's figure"))
+                            why_differs="the simulated platform does not meet the paper's figure"))
     for axis in ("X", "Y", "Z"):
         id = f"single_axis.{axis}.max_abs_um"
         pub = spec[id]
@@ -110,7 +110,7 @@ def five_axis_rows(
         rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
                             note=(f"mean |d_e| {float(mean_abs):.2f} um; " if mean_abs is not None
                                   else "") + "10 steps of 1 mm, d_e = d_m - d_a",
-                            why="the simulated check exceeds the paper's bound"))
+                            why_differs="the simulated check exceeds the paper's bound"))
     return rows
 
 

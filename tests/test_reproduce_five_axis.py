@@ -1,0 +1,64 @@
+"""five-axis: the paper's own numbers, and the verdict rules on an analysis JSON."""
+
+from __future__ import annotations
+
+import pytest
+
+from seeprobe.reproduce.five_axis import five_axis_rows, reproduce_five_axis
+from seeprobe.reproduce.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec("five-axis")
+
+
+def _calibration(before_mean=110.0, after_mean=10.0, reduction=90.9, o_before=0.3,
+                 o_after=0.01):
+    return {"validation": {
+        "position_error_um": {"before": {"mean": before_mean, "max": 140.0},
+                              "after": {"mean": after_mean, "max": 20.0}},
+        "orientation_error_deg": {"before": {"mean": o_before, "max": 0.4},
+                                  "after": {"mean": o_after, "max": 0.05}},
+        "reduction_pct": {"position": reduction, "orientation": 96.0}}}
+
+
+def _by_id(rows):
+    return {r.id: r for r in rows}
+
+
+def test_internal_reductions_and_the_conclusion_slip(spec):
+    rows = _by_id(five_axis_rows(spec, None, None, calibration_reason="x", distance_reason="y"))
+    assert rows["reduction.position.internal"].verdict == "reproduced"
+    assert rows["reduction.position.internal"].recomputed == pytest.approx(79.457, abs=1e-3)
+    assert rows["reduction.orientation.internal"].verdict == "reproduced"
+    slip = rows["conclusion.position_reduced_by_um"]
+    assert slip.verdict == "inconsistent" and slip.recomputed == pytest.approx(86.37)
+    assert rows["position.after.mean"].verdict == "not recomputable"
+    assert rows["position.after.mean"].note == "x"
+    assert rows["single_axis.X.max_abs_um"].note == "y"
+
+
+def test_verdict_rules_factor_at_most_at_least(spec):
+    dist = {"X": {"max_abs_um": 1.5, "mean_abs_um": 0.7}, "Y": {"max_abs_um": 6.0},
+            "Z": {"max_abs_um": 4.0}}
+    rows = _by_id(five_axis_rows(spec, _calibration(), dist))
+    assert rows["position.before.mean"].verdict == "reproduced"  # within x2 of 108.70
+    assert rows["position.after.mean"].verdict == "reproduced"  # 10 <= 22.33
+    assert rows["reduction.position"].verdict == "reproduced"  # 90.9 >= 79.46
+    assert rows["single_axis.X.max_abs_um"].verdict == "reproduced"
+    assert rows["single_axis.Y.max_abs_um"].verdict == "differs"  # 6 > 5
+    rows = _by_id(five_axis_rows(spec, _calibration(before_mean=300.0, after_mean=30.0,
+                                                    reduction=70.0), dist))
+    assert rows["position.before.mean"].verdict == "differs"
+    assert rows["position.after.mean"].verdict == "differs"
+    assert rows["reduction.position"].verdict == "differs"
+    for r in rows.values():
+        assert r.verdict == "reproduced" or r.note
+
+
+def test_without_the_five_axis_room_rows_say_why():
+    r = reproduce_five_axis(simulate=False, figures=False)
+    row = r.row("position.before.mean")
+    assert row.verdict == "not recomputable" and "not simulated" in row.note
+    assert any("stands for" in f for f in r.findings)
