@@ -294,3 +294,18 @@ def test_emulator_as_a_helper_process():
     finally:
         proc.terminate()
         proc.wait(timeout=5)
+
+
+def test_ctrl_c_mid_move_holds_and_resets_the_controller():
+    with GrblEmulator(time_scale=2.0) as e, controller(e.port, poll_interval_s=0.01) as c:
+        def interrupt(status):
+            if status.state == "Run" and status.work["x"] > 1.0:
+                raise KeyboardInterrupt
+
+        c.on_status = interrupt
+        with pytest.raises(KeyboardInterrupt):
+            c.move_to({"x": 40.0})
+        time.sleep(0.05)
+        assert not e.planner and e.state == "Idle"  # feed hold, then Ctrl-X: no ALARM:3
+        assert 1.0 < e.machine_position()["X"] < 40.0
+        assert e.lines.count("G1 X40.0000 F600") == 1
