@@ -29,6 +29,7 @@ Typical use::
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -54,6 +55,9 @@ __all__ = [
     "uniform_texture",
     "translate",
     "look_at",
+    "sheet_layers",
+    "robot_layers",
+    "overhead_camera_pose",
 ]
 
 
@@ -218,29 +222,49 @@ def look_at(eye_mm: Sequence[float], target_mm: Sequence[float],
 # -- renderer -----------------------------------------------------------------------------
 
 
-def _ray_grid(camera: CameraModel, supersample: int) -> tuple[np.ndarray, np.ndarray]:
+def _sample_jitter(n: int, supersample: int, golden: float) -> np.ndarray:
+    """Deterministic stratified jitter in [-0.5, 0.5) / s px (golden-ratio sequence)."""
+    return ((np.arange(n) * golden) % 1.0 - 0.5) / supersample
+
+
+def _ray_grid(camera: CameraModel, supersample: int,
+              jitter: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Normalised coordinates (x/z, y/z) of every sample position, float32 (H*s, W*s).
 
-    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline: the
-    undistortion map is smooth, so the spline error is far below 1e-4 px.
+    Samples sit on a regular s x s grid per pixel. With ``jitter`` they are stratified
+    instead: shifted inside their own 1/s sub-cell along x by an amount that depends on the
+    sample row and along y by one that depends on the column (decorrelates the sampling
+    phase of axis-aligned edges at the price of a little edge roughness). Layer boundaries
+    and texture edges are ramps at least one sample wide (see ``SyntheticCamera.paint``), so
+    the regular grid does not quantise edge positions.
+
+    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline (and a
+    first-order step to jittered positions): errors far below 1e-3 px.
     """
     w, h = camera.image_size
     s = supersample
     us = (np.arange(w * s) + 0.5) / s - 0.5
     vs = (np.arange(h * s) + 0.5) / s - 0.5
+    jx = _sample_jitter(h * s, s, 0.6180339887)[:, None] * jitter  # x shift per sample row
+    jy = _sample_jitter(w * s, s, 0.7548776662)[None, :] * jitter  # y shift per sample column
     if not camera.has_distortion:
-        xn = ((us - camera.cx) / camera.fx).astype(np.float32)
-        yn = ((vs - camera.cy) / camera.fy).astype(np.float32)
-        return (np.broadcast_to(xn[None, :], (h * s, w * s)),
-                np.broadcast_to(yn[:, None], (h * s, w * s)))
+        xn = ((us[None, :] + jx - camera.cx) / camera.fx).astype(np.float32)
+        yn = ((vs[:, None] + jy - camera.cy) / camera.fy).astype(np.float32)
+        return xn, yn
     step = 8.0
     cu = np.linspace(-1.0, w, int(np.ceil((w + 1) / step)) + 1)
     cv = np.linspace(-1.0, h, int(np.ceil((h + 1) / step)) + 1)
     gu, gv = np.meshgrid(cu, cv)
     norm = camera.undistort_points(np.column_stack([gu.ravel(), gv.ravel()]))
-    xs = RectBivariateSpline(cv, cu, norm[:, 0].reshape(gv.shape), kx=3, ky=3)
-    ys = RectBivariateSpline(cv, cu, norm[:, 1].reshape(gv.shape), kx=3, ky=3)
-    return xs(vs, us).astype(np.float32), ys(vs, us).astype(np.float32)
+    out = []
+    for k in (0, 1):
+        spline = RectBivariateSpline(cv, cu, norm[:, k].reshape(gv.shape), kx=3, ky=3)
+        value = spline(vs, us)
+        if jitter:
+            value += spline(vs, us, dy=1) * jx  # d/du (the spline's second variable is u)
+            value += spline(vs, us, dx=1) * jy  # d/dv
+        out.append(value.astype(np.float32))
+    return out[0], out[1]
 
 
 def _roi(camera: CameraModel, layer: PlanarLayer, s: int) -> tuple[int, int, int, int] | None:
@@ -256,9 +280,12 @@ def _roi(camera: CameraModel, layer: PlanarLayer, s: int) -> tuple[int, int, int
             return None
         return (0, h * s, 0, w * s)  # plane crosses the camera plane: render everywhere
     px = camera.project(edge, T)
-    # Distortion may bend edges outward between the sampled points: a few pixels of margin.
-    u0, v0 = np.floor(px.min(axis=0) - 3)
-    u1, v1 = np.ceil(px.max(axis=0) + 3)
+    # Distortion may bend edges outward between the sampled points, and the boundary ramp
+    # reaches half a texel out: a margin of a few pixels plus a texel.
+    texel_px = layer.texture.mm_per_texel * camera.fx / max(float(z.min()), 1e-6)
+    margin = 3 + min(texel_px, 50.0)
+    u0, v0 = np.floor(px.min(axis=0) - margin)
+    u1, v1 = np.ceil(px.max(axis=0) + margin)
     c0, c1 = int(max(u0 + 0.5, 0) * s), int(min(u1 + 0.5, w) * s)
     r0, r1 = int(max(v0 + 0.5, 0) * s), int(min(v1 + 0.5, h) * s)
     if c1 <= c0 or r1 <= r0:
@@ -297,7 +324,17 @@ class SyntheticCamera:
                       np.full((h * s, w * s), np.inf, np.float32))
 
     def paint(self, layers: Sequence[PlanarLayer], canvas: Canvas) -> Canvas:
-        """Paint ``layers`` (back to front) onto ``canvas`` in place and return it."""
+        """Paint ``layers`` (back to front) onto ``canvas`` in place and return it.
+
+        Point samples of a step edge would quantise its position to the sample grid, so
+        every edge is made a smooth ramp wider than a sample: a layer's boundary fades in
+        (smoothstep) over ``max(1 texel, 1.5 samples)`` centred on the boundary, and the
+        texture is Gaussian-prefiltered by ``max(0.5 texel, 1 sample)`` (a mip level) and
+        looked up bicubically.
+        Both ramps are symmetric about the true edge, so box-averaging the samples keeps
+        edges where ``cv2.projectPoints`` puts them (to ~0.005 px), at the price of a slight
+        blur (sigma ~0.5 px) that any real lens also has.
+        """
         for layer in layers:
             roi = _roi(self.camera, layer, self.supersample)
             if roi is None:
@@ -307,27 +344,35 @@ class SyntheticCamera:
             T = layer.T_cam_plane
             R, t = T[:3, :3].astype(np.float32), T[:3, 3].astype(np.float32)
             n = R[:, 2]
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 lam = np.float32(n @ t) / (n[0] * xn + n[1] * yn + n[2])
-            # Plane coordinates of the hit point X = lam * (xn, yn, 1): R^T (X - t).
-            a = lam * (R[0, 0] * xn + R[1, 0] * yn + R[2, 0]) - np.float32(R[:, 0] @ t)
-            b = lam * (R[0, 1] * xn + R[1, 1] * yn + R[2, 1]) - np.float32(R[:, 1] @ t)
+                # Plane coordinates of the hit point X = lam * (xn, yn, 1): R^T (X - t).
+                a = lam * (R[0, 0] * xn + R[1, 0] * yn + R[2, 0]) - np.float32(R[:, 0] @ t)
+                b = lam * (R[0, 1] * xn + R[1, 1] * yn + R[2, 1]) - np.float32(R[:, 1] @ t)
             tex = layer.texture
             x0, y0 = tex.origin_mm
-            wmm, hmm = tex.size_mm
             inv = np.float32(1.0 / tex.mm_per_texel)
             col = (a - np.float32(x0)) * inv - np.float32(0.5)
             row = (b - np.float32(y0)) * inv - np.float32(0.5)
-            hit = (lam > 0) & (a >= x0) & (a < x0 + wmm) & (b >= y0) & (b < y0 + hmm)
-            hit &= lam < canvas.depth_mm[r0:r1, c0:c1] + np.float32(1e9)  # finite, not NaN
-            if not hit.any():
+            ok = (lam > 0) & np.isfinite(col) & np.isfinite(row)
+            col = np.where(ok, col, np.float32(-1e6))
+            row = np.where(ok, row, np.float32(-1e6))
+            per_sample = _texels_per_sample(col, row)
+            ramp = np.float32(max(1.0, 1.5 * per_sample))
+            th, tw = tex.image.shape
+            half = np.float32(0.5)
+            alpha = _smoothstep((col + half) / ramp + half)
+            alpha *= _smoothstep((np.float32(tw) - half - col) / ramp + half)
+            alpha *= _smoothstep((row + half) / ramp + half)
+            alpha *= _smoothstep((np.float32(th) - half - row) / ramp + half)
+            if not alpha.any():
                 continue
-            col = np.where(hit, col, np.float32(-10))
-            row = np.where(hit, row, np.float32(-10))
-            value = cv2.remap(tex.image, col, row, cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_REPLICATE)
-            np.copyto(canvas.reflectance[r0:r1, c0:c1], value, where=hit)
-            np.copyto(canvas.depth_mm[r0:r1, c0:c1], lam, where=hit)
+            image = _prefiltered(tex, per_sample)
+            value = cv2.remap(image, np.clip(col, -3, tw + 2), np.clip(row, -3, th + 2),
+                              cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+            target = canvas.reflectance[r0:r1, c0:c1]
+            target += alpha * (value - target)
+            np.copyto(canvas.depth_mm[r0:r1, c0:c1], lam, where=alpha > 0.5)
         return canvas
 
     def finish(self, canvas: Canvas, effects: RenderEffects,
@@ -368,6 +413,43 @@ class SyntheticCamera:
         canvas = base.copy() if base is not None else self.blank_canvas(effects.background)
         return self.finish(self.paint(layers, canvas), effects, rng)
 
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """3x^2 - 2x^3 on [0, 1]: a ramp symmetric about 0.5 with no kinks at its ends (point
+    samples of a kinked linear ramp would still carry a phase-dependent bias)."""
+    x = np.clip(x, 0, 1)
+    return x * x * (np.float32(3) - np.float32(2) * x)
+
+
+def _texels_per_sample(col: np.ndarray, row: np.ndarray) -> float:
+    """Texture texels spanned by one sample step near the middle of the region (largest
+    of the four partial derivatives; 0 if unknown)."""
+    h, w = col.shape
+    if h < 3 or w < 3:
+        return 0.0
+    r, c = h // 2, w // 2
+    d = [col[r, c + 1] - col[r, c], col[r + 1, c] - col[r, c],
+         row[r, c + 1] - row[r, c], row[r + 1, c] - row[r, c]]
+    d = np.abs(np.asarray(d, dtype=np.float64))
+    d = d[np.isfinite(d) & (d < 1e5)]
+    return float(d.max()) if d.size else 0.0
+
+
+_MIP_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _prefiltered(tex: Texture, texels_per_sample: float) -> np.ndarray:
+    """The texture Gaussian-prefiltered so that its edges are smooth and span more than one
+    sample: sigma = max(0.5 texel, 1 sample). Interpolated lookup alone gives kinked ramps
+    about one texel wide, whose point samples carry a phase-dependent edge bias of up to
+    ~0.05 px; with the prefilter and bicubic lookup it stays below ~0.005 px."""
+    sigma = round(max(0.5, texels_per_sample), 1)
+    levels = _MIP_CACHE.setdefault(tex, {})
+    if sigma not in levels:
+        if len(levels) > 4:
+            levels.clear()
+        levels[sigma] = cv2.GaussianBlur(tex.image, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    return levels[sigma]
 
 def _shadow_field(shape: tuple[int, int], strength: float, scale_px: float,
                   rng: np.random.Generator) -> np.ndarray:
@@ -509,3 +591,81 @@ def uniform_texture(size_mm: tuple[float, float], value: float = 1.0,
     texel = 0.5 * (w / nx + h / ny)
     return Texture(np.full((ny, nx), value, np.float32), texel, origin_mm)
 
+
+
+# -- the ArUco map scene ------------------------------------------------------------------
+
+
+def _planar_pose(x_mm: float, y_mm: float, theta_deg: float, z_mm: float = 0.0) -> np.ndarray:
+    """``T_map_frame`` of a frame at (x, y, z) turned by theta about map z."""
+    t = np.deg2rad(theta_deg)
+    T = np.eye(4)
+    T[:2, :2] = [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]
+    T[:3, 3] = [x_mm, y_mm, z_mm]
+    return T
+
+
+def sheet_layers(aruco_map, T_cam_map: np.ndarray, texels_per_bit: int = 12,
+                 paper: float = 1.0) -> list[PlanarLayer]:
+    """The map's sheet (white paper) and its upright corner markers, back to front.
+
+    ``aruco_map`` is a :class:`seeprobe.vision.aruco_map.ArucoMap`; ``T_cam_map`` the map
+    frame's pose in the camera frame.
+    """
+    x0, y0, x1, y1 = aruco_map.sheet_extent_mm()
+    layers = [PlanarLayer(uniform_texture((x1 - x0, y1 - y0), paper, (x0, y0), 2.0),
+                          T_cam_map, "sheet")]
+    for mid, (cx, cy) in aruco_map.corner_markers.items():
+        tex = aruco_marker_texture(aruco_map.dictionary, mid, aruco_map.corner_marker_length_mm,
+                                   texels_per_bit)
+        layers.append(PlanarLayer(tex, T_cam_map @ _planar_pose(cx, cy, 0.0), f"marker {mid}"))
+    return layers
+
+
+def robot_layers(aruco_map, T_cam_map: np.ndarray, pose: tuple[float, float, float],
+                 texels_per_bit: int = 12, plate: float = 0.97) -> list[PlanarLayer]:
+    """The tracked object's top plate and markers at ``marker_height_mm``, for a robot-origin
+    pose ``(x_mm, y_mm, theta_deg)`` in the map frame."""
+    robot = aruco_map.robot
+    x, y, theta = pose
+    t = np.deg2rad(theta)
+    ox, oy = robot.origin_offset_mm
+    # origin-marker centre = robot origin - R(theta) * offset
+    mx = x - (np.cos(t) * ox - np.sin(t) * oy)
+    my = y - (np.sin(t) * ox + np.cos(t) * oy)
+    T_cam_top = T_cam_map @ _planar_pose(mx, my, theta, robot.marker_height_mm)
+    L = robot.marker_length_mm
+    fx, fy = robot.front_offset if robot.front_marker is not None else (0.0, 0.0)
+    lo = np.minimum([0.0, 0.0], [fx, fy]) - L / 2 - L / 4
+    hi = np.maximum([0.0, 0.0], [fx, fy]) + L / 2 + L / 4
+    if robot.plate_size_mm is not None:  # a declared plate, centred on the markers' span
+        mid = (lo + hi) / 2
+        half = np.maximum(np.asarray(robot.plate_size_mm) / 2, (hi - lo) / 2)
+        lo, hi = mid - half, mid + half
+    layers = [PlanarLayer(uniform_texture(tuple(hi - lo), plate, tuple(lo), 1.0), T_cam_top,
+                          "robot plate")]
+    layers.append(PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.origin_marker, L,
+                                                   texels_per_bit), T_cam_top, "origin marker"))
+    if robot.front_marker is not None:
+        layers.append(PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.front_marker,
+                                                       L, texels_per_bit),
+                                  translate(T_cam_top, [fx, fy, 0.0]), "front marker"))
+    return layers
+
+
+def overhead_camera_pose(aruco_map, camera: CameraModel, distance_mm: float,
+                         tilt_deg: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """``T_cam_map`` of a camera ``distance_mm`` above the sheet centre looking down.
+
+    The image's long side follows the sheet's long side (the camera turns 90° about its
+    axis when the sheet is taller than wide); ``tilt_deg`` (about map x, y) models a camera
+    that is not quite square to the sheet.
+    """
+    x0, y0, x1, y1 = aruco_map.sheet_extent_mm()
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    w, h = camera.image_size
+    up = (0, 1, 0) if (x1 - x0 >= y1 - y0) == (w >= h) else (1, 0, 0)
+    ax, ay = np.deg2rad(tilt_deg)
+    offset = np.array([np.sin(ay), -np.sin(ax), 1.0])
+    offset *= distance_mm / np.linalg.norm(offset)
+    return look_at(centre + offset, centre, up=up)

@@ -1,0 +1,620 @@
+"""ArUco map tracking: a robot's (x, y, heading) on a sheet carrying corner markers.
+
+Map frame (MAP.yaml): x right, y up on the sheet, z = x × y out of the sheet toward the
+camera; lengths in mm. Corner markers are printed upright (top edge toward +y), so a
+marker's OpenCV corner 0 (top-left) lies at ``centre + (-L/2, +L/2)``. Robot markers sit on
+a plane ``marker_height_mm`` above the sheet and are printed upright in the robot frame
+(x = heading, y = left).
+
+With a camera calibration (:class:`MapTracker` with ``camera``):
+
+1. detect markers (``cv2.aruco.ArucoDetector``), then refine every marker's four corners by
+   fitting straight lines to sub-pixel edge points along its whole border — in undistorted
+   (normalised) coordinates, where the printed edges are straight — and intersecting them;
+2. pose ``T_cam_map`` of the sheet plane from all corner-marker corners (IPPE + LM);
+3. intersect the rays of the robot-marker corners with the plane ``z = marker_height_mm``
+   (the parallax the NXT study could not correct); marker centres are the means of the
+   four intersected corners (float, never truncated);
+4. heading = direction origin→front marker, counter-clockwise from map +x (one-marker
+   objects: the marker's own x axis); robot origin = origin-marker centre + ``origin_offset_mm``
+   rotated into the heading;
+5. standard uncertainties ``u_x_mm, u_y_mm, u_theta_deg`` from the Jacobian of steps 2–4
+   with respect to all corner coordinates, with the corner noise estimated from the sheet's
+   PnP residuals (a type-B input for the GUM budget).
+
+Without a calibration, a homography on the sheet plane maps marker centres to the map and a
+warning says that the marker height (parallax) and lens distortion are not corrected.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+
+from seeprobe.vision.boards import aruco_dictionary
+from seeprobe.vision.camera_model import CameraModel
+
+__all__ = [
+    "RobotMarkers",
+    "ArucoMap",
+    "load_map",
+    "TrackResult",
+    "MapTracker",
+    "refine_marker_corners",
+    "marker_corners_local",
+]
+
+
+def marker_corners_local(length_mm: float) -> np.ndarray:
+    """OpenCV corner order (TL, TR, BR, BL) of an upright marker centred at 0 in a y-up
+    plane, shape (4, 2) mm."""
+    h = length_mm / 2.0
+    return np.array([[-h, h], [h, h], [h, -h], [-h, -h]], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class RobotMarkers:
+    """The markers that a tracked object carries (the ``robot`` section of MAP.yaml).
+
+    ``front_offset_mm`` (front-marker centre minus origin-marker centre, robot frame) is
+    needed only to render the robot; tracking uses only its direction (default along x).
+    """
+
+    origin_marker: int
+    marker_length_mm: float
+    marker_height_mm: float = 0.0
+    front_marker: int | None = None
+    origin_offset_mm: tuple[float, float] = (0.0, 0.0)
+    front_offset_mm: tuple[float, float] | None = None
+    plate_size_mm: tuple[float, float] | None = None
+
+    @property
+    def front_offset(self) -> tuple[float, float]:
+        if self.front_offset_mm is not None:
+            return self.front_offset_mm
+        return (1.75 * self.marker_length_mm, 0.0)
+
+    @property
+    def ids(self) -> tuple[int, ...]:
+        return (self.origin_marker,) if self.front_marker is None else (
+            self.origin_marker, self.front_marker)
+
+
+@dataclass(frozen=True)
+class ArucoMap:
+    """A MAP.yaml: dictionary, corner markers on the sheet, the robot's markers."""
+
+    dictionary: str
+    corner_markers: Mapping[int, tuple[float, float]]
+    corner_marker_length_mm: float
+    robot: RobotMarkers | None = None
+    sheet_size_mm: tuple[float, float] | None = None
+    sheet_origin_mm: tuple[float, float] = (0.0, 0.0)
+    path: str | None = None
+
+    @property
+    def marker_bits(self) -> int:
+        """Marker side in bits, black border included (6 for 4x4 dictionaries)."""
+        return aruco_dictionary(self.dictionary).markerSize + 2
+
+    def corner_object_points(self, marker_id: int) -> np.ndarray:
+        """The four corners (TL, TR, BR, BL) of a corner marker, map frame, shape (4, 3)."""
+        cx, cy = self.corner_markers[marker_id]
+        xy = marker_corners_local(self.corner_marker_length_mm) + [cx, cy]
+        return np.column_stack([xy, np.zeros(4)])
+
+    def sheet_extent_mm(self) -> tuple[float, float, float, float]:
+        """(x0, y0, x1, y1) of the sheet: declared, or the markers' hull plus a margin."""
+        if self.sheet_size_mm is not None:
+            x0, y0 = self.sheet_origin_mm
+            return (x0, y0, x0 + self.sheet_size_mm[0], y0 + self.sheet_size_mm[1])
+        c = np.array(list(self.corner_markers.values()), dtype=float)
+        m = self.corner_marker_length_mm * (0.5 + 1 / 6)
+        return (c[:, 0].min() - m, c[:, 1].min() - m, c[:, 0].max() + m, c[:, 1].max() + m)
+
+    def to_dict(self) -> dict[str, Any]:
+        doc: dict[str, Any] = {
+            "path": self.path,
+            "dictionary": self.dictionary,
+            "corner_markers": {int(k): list(v) for k, v in self.corner_markers.items()},
+            "corner_marker_length_mm": self.corner_marker_length_mm,
+            "sheet_size_mm": list(self.sheet_size_mm) if self.sheet_size_mm else None,
+        }
+        if self.robot is not None:
+            r = self.robot
+            doc["robot"] = {
+                "origin_marker": r.origin_marker, "front_marker": r.front_marker,
+                "marker_length_mm": r.marker_length_mm, "marker_height_mm": r.marker_height_mm,
+                "origin_offset_mm": list(r.origin_offset_mm),
+                "front_offset_mm": list(r.front_offset),
+            }
+        return doc
+
+
+def _num(value: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: expected a number, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{where}: must be positive, got {value!r}")
+    if nonneg and value < 0:
+        raise ValueError(f"{where}: must be >= 0, got {value!r}")
+    return float(value)
+
+
+def _pair(value: Any, where: str) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValueError(f"{where}: expected [x, y] in mm, got {value!r}")
+    return (_num(value[0], where), _num(value[1], where))
+
+
+def _int(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{where}: expected a marker id (integer >= 0), got {value!r}")
+    return value
+
+
+_ROBOT_KEYS = {"origin_marker", "front_marker", "marker_length_mm", "origin_offset_mm",
+               "marker_height_mm", "front_offset_mm", "plate_size_mm"}
+_MAP_KEYS = {"dictionary", "corner_markers", "corner_marker_length_mm", "robot",
+             "sheet_size_mm", "sheet_origin_mm", "title", "description"}
+
+
+def load_map(path: str | Path) -> ArucoMap:
+    """Load and check a MAP.yaml.
+
+    Raises
+    ------
+    ValueError
+        ``"FILE: field: message"`` for a missing file, bad YAML or a bad field.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such map file")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        raise ValueError(f"{path}{where}: not valid YAML") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot be read ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: expected a mapping with dictionary, corner_markers, ...")
+    p = str(path)
+    unknown = sorted(set(map(str, doc)) - _MAP_KEYS)
+    if unknown:
+        raise ValueError(f"{p}: {unknown[0]}: unknown field (expected one of "
+                         f"{', '.join(sorted(_MAP_KEYS))})")
+    for key in ("dictionary", "corner_markers", "corner_marker_length_mm"):
+        if key not in doc:
+            raise ValueError(f"{p}: {key}: missing")
+    try:
+        aruco_dictionary(str(doc["dictionary"]))
+    except ValueError as exc:
+        raise ValueError(f"{p}: dictionary: {exc}") from None
+    dictionary = str(doc["dictionary"]).upper()
+    if not dictionary.startswith("DICT_"):
+        dictionary = "DICT_" + dictionary
+    cm = doc["corner_markers"]
+    if not isinstance(cm, dict) or len(cm) < 1:
+        raise ValueError(f"{p}: corner_markers: expected {{id: [x_mm, y_mm], ...}}")
+    corners = {}
+    for k, v in cm.items():
+        mid = _int(k, f"{p}: corner_markers")
+        corners[mid] = _pair(v, f"{p}: corner_markers.{mid}")
+    if len(corners) < 2:
+        raise ValueError(f"{p}: corner_markers: need at least 2 markers (4 usual)")
+    length = _num(doc["corner_marker_length_mm"], f"{p}: corner_marker_length_mm", positive=True)
+    robot = None
+    if doc.get("robot") is not None:
+        r = doc["robot"]
+        if not isinstance(r, dict):
+            raise ValueError(f"{p}: robot: expected a mapping")
+        unknown = sorted(set(map(str, r)) - _ROBOT_KEYS)
+        if unknown:
+            raise ValueError(f"{p}: robot.{unknown[0]}: unknown field")
+        for key in ("origin_marker", "marker_length_mm"):
+            if key not in r:
+                raise ValueError(f"{p}: robot.{key}: missing")
+        origin = _int(r["origin_marker"], f"{p}: robot.origin_marker")
+        front = r.get("front_marker")
+        front = None if front is None else _int(front, f"{p}: robot.front_marker")
+        ids = {origin} | ({front} if front is not None else set())
+        if front == origin:
+            raise ValueError(f"{p}: robot.front_marker: must differ from origin_marker")
+        clash = ids & set(corners)
+        if clash:
+            raise ValueError(f"{p}: robot: marker {sorted(clash)[0]} is also a corner marker")
+        fo = r.get("front_offset_mm")
+        plate = r.get("plate_size_mm")
+        robot = RobotMarkers(
+            origin_marker=origin,
+            front_marker=front,
+            marker_length_mm=_num(r["marker_length_mm"], f"{p}: robot.marker_length_mm",
+                                  positive=True),
+            marker_height_mm=_num(r.get("marker_height_mm", 0.0), f"{p}: robot.marker_height_mm",
+                                  nonneg=True),
+            origin_offset_mm=_pair(r.get("origin_offset_mm", [0, 0]),
+                                   f"{p}: robot.origin_offset_mm"),
+            front_offset_mm=None if fo is None else _pair(fo, f"{p}: robot.front_offset_mm"),
+            plate_size_mm=None if plate is None else _pair(plate, f"{p}: robot.plate_size_mm"),
+        )
+        if robot.front_offset_mm is not None and np.hypot(*robot.front_offset_mm) == 0:
+            raise ValueError(f"{p}: robot.front_offset_mm: must not be [0, 0]")
+    size = doc.get("sheet_size_mm")
+    size = None if size is None else _pair(size, f"{p}: sheet_size_mm")
+    origin_xy = _pair(doc.get("sheet_origin_mm", [0, 0]), f"{p}: sheet_origin_mm")
+    return ArucoMap(dictionary, corners, length, robot, size, origin_xy, p)
+
+
+# -- results ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """One image's answer; ``to_dict`` is the JSON of ``seeprobe track``."""
+
+    image: str | None
+    ok: bool
+    x_mm: float | None = None
+    y_mm: float | None = None
+    theta_deg: float | None = None
+    error: str | None = None
+    u_x_mm: float | None = None
+    u_y_mm: float | None = None
+    u_theta_deg: float | None = None
+    method: str | None = None
+    sheet_rms_px: float | None = None
+    markers: dict[str, list[float]] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    time_s: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "image": self.image, "ok": self.ok, "x_mm": self.x_mm, "y_mm": self.y_mm,
+            "theta_deg": self.theta_deg, "error": self.error,
+            "u_x_mm": self.u_x_mm, "u_y_mm": self.u_y_mm, "u_theta_deg": self.u_theta_deg,
+            "method": self.method, "sheet_rms_px": self.sheet_rms_px,
+            "markers_mm": self.markers, "warnings": list(self.warnings),
+        }
+
+
+def _fail(image: str | None, reason: str, t0: float | None = None) -> TrackResult:
+    return TrackResult(image, False, error=reason,
+                       time_s=None if t0 is None else time.perf_counter() - t0)
+
+
+# -- corner refinement --------------------------------------------------------------------
+
+
+def _fit_line(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Total-least-squares line ``n . p = c`` (unit normal n) through points (N, 2)."""
+    mean = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
+    n = vt[1]
+    return n, float(n @ mean)
+
+
+def _intersect(l1: tuple[np.ndarray, float], l2: tuple[np.ndarray, float]) -> np.ndarray:
+    A = np.vstack([l1[0], l2[0]])
+    return np.linalg.solve(A, np.array([l1[1], l2[1]]))
+
+
+def refine_marker_corners(gray: np.ndarray, corners: np.ndarray, marker_bits: int,
+                          camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
+    """Refine one marker's corners (4, 2) px by fitting lines to its four outer edges.
+
+    Sub-pixel edge points come from the (signed) gradient centroid of short intensity profiles
+    across the border (half-width < half a bit, so the inner bits never enter), every pixel
+    along each side except near the corners. With a camera the points are undistorted
+    before the line fit (printed edges are straight in normalised coordinates); the corners
+    are the intersections of adjacent lines, returned distorted again in pixels.
+    Returns the input unchanged when a side is too short to refine (< 8 px).
+    """
+    img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
+    c = np.asarray(corners, dtype=np.float64).reshape(4, 2)
+    side_px = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+    if side_px.min() < 8:
+        return c
+    bit_px = side_px.mean() / marker_bits
+    half = float(np.clip(0.4 * bit_px, 1.5, 5.0))
+    step = 0.25
+    offsets = np.arange(-half - 1.0, half + 1.0 + 1e-9, step)
+    lines = [None] * 4
+    work = c.copy()
+    centre = c.mean(axis=0)
+    for _ in range(iterations):
+        for s in range(4):
+            p0, p1 = work[s], work[(s + 1) % 4]
+            length = np.linalg.norm(p1 - p0)
+            u = (p1 - p0) / length
+            nrm = np.array([u[1], -u[0]])
+            if nrm @ ((p0 + p1) / 2 - centre) < 0:
+                nrm = -nrm  # outward: from the black border to the white surround
+            margin = half + 2.0
+            n_along = max(int(length - 2 * margin), 4)
+            t = np.linspace(margin, length - margin, n_along)
+            base = p0 + t[:, None] * u  # (T, 2)
+            # Profiles along an axis-aligned edge would all share one sub-pixel phase and one
+            # discretisation bias; a golden-ratio dither of the offsets averages it out.
+            phase = ((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step
+            offs = offsets[None, :] + phase[:, None]  # (T, O)
+            pts = base[:, None, :] + offs[..., None] * nrm  # (T, O, 2)
+            vals = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
+                             cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            # Signed gradient centroid = the area estimate of the edge position: unbiased
+            # for any blur/anti-aliasing profile inside the window, and zero-mean noise
+            # stays zero-mean (no clipping, no squaring).
+            g = np.diff(vals.astype(np.float64), axis=1)  # rising dark -> light outward
+            mid = 0.5 * (offs[:, 1:] + offs[:, :-1])
+            wsum = g.sum(axis=1)
+            good = wsum > 0.25 * np.median(np.abs(wsum)) + 1e-6
+            if good.sum() < 4:
+                return c
+            off = (g[good] * mid[good]).sum(axis=1) / wsum[good]
+            edge = base[good] + off[:, None] * nrm
+            if camera is not None:
+                edge = camera.undistort_points(edge)
+            lines[s] = _fit_line(edge)
+        new = np.array([_intersect(lines[(s - 1) % 4], lines[s]) for s in range(4)])
+        if camera is not None:
+            new = camera.distort_normalized(new)
+        if not np.all(np.isfinite(new)) or np.abs(new - c).max() > max(3.0, 2 * half):
+            return c  # the fit wandered off: keep the detector's corners
+        work = new
+    return work
+
+
+# -- tracker ------------------------------------------------------------------------------
+
+
+def _wrap_deg(a: float) -> float:
+    return float((a + 180.0) % 360.0 - 180.0)
+
+
+class MapTracker:
+    """Tracks the robot of an :class:`ArucoMap` in images (see the module docstring).
+
+    Parameters
+    ----------
+    aruco_map : ArucoMap
+    camera : CameraModel or None
+        Without one, a homography on the sheet plane is used (warns: no parallax correction).
+    refine : {"edges", "subpix", "none"}
+        Corner refinement: line fits along the marker edges (default), OpenCV's
+        ``CORNER_REFINE_SUBPIX``, or none.
+    uncertainty : bool
+        Compute ``u_x_mm, u_y_mm, u_theta_deg`` (costs ~50 small PnP solves per image).
+    """
+
+    def __init__(self, aruco_map: ArucoMap, camera: CameraModel | None = None,
+                 refine: str = "edges", uncertainty: bool = True) -> None:
+        if aruco_map.robot is None:
+            raise ValueError(f"{aruco_map.path or 'map'}: robot: missing (nothing to track)")
+        if refine not in ("edges", "subpix", "none"):
+            raise ValueError(f"refine must be edges, subpix or none, got {refine!r}")
+        self.map = aruco_map
+        self.camera = camera
+        self.refine = refine
+        self.uncertainty = uncertainty
+        params = cv2.aruco.DetectorParameters()
+        if refine == "subpix":
+            params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        self.detector = cv2.aruco.ArucoDetector(aruco_dictionary(aruco_map.dictionary), params)
+        self._bits = aruco_map.marker_bits
+        ids = list(aruco_map.corner_markers)
+        self._corner_ids = ids
+        self._object = np.vstack([aruco_map.corner_object_points(i) for i in ids])
+
+    # -- detection -----------------------------------------------------------------------
+    def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
+        """Detected (and refined) marker corners {id: (4, 2) px} of the map's markers."""
+        corners, ids, _ = self.detector.detectMarkers(gray)
+        out: dict[int, np.ndarray] = {}
+        if ids is None:
+            return out
+        wanted = set(self._corner_ids) | set(self.map.robot.ids)
+        flat = ids.ravel().tolist()
+        img32 = None
+        for cnr, mid in zip(corners, flat, strict=True):
+            # An id seen twice is ambiguous (a reflection, a second print): keep neither.
+            if mid not in wanted or flat.count(mid) > 1:
+                continue
+            c = cnr.reshape(4, 2).astype(np.float64)
+            if self.refine == "edges":
+                if img32 is None:
+                    img32 = gray.astype(np.float32)
+                c = refine_marker_corners(img32, c, self._bits, self.camera)
+            out[int(mid)] = c
+        return out
+
+    def track(self, image: str | Path | np.ndarray, name: str | None = None) -> TrackResult:
+        """Track one image (a path or a grey/BGR array); failures are results, not errors."""
+        t0 = time.perf_counter()
+        if isinstance(image, (str, Path)):
+            name = str(image) if name is None else name
+            gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
+            if gray is None:
+                return _fail(name, "cannot be read as an image", t0)
+        else:
+            gray = np.asarray(image)
+            if gray.ndim == 3:
+                gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
+            if gray.dtype != np.uint8:
+                gray = np.clip(gray, 0, 255).astype(np.uint8)
+        if gray.size == 0 or float(gray.std()) < 1.0:
+            return _fail(name, "blank image (no contrast)", t0)
+        if self.camera is not None and self.camera.image_size is not None:
+            h, w = gray.shape[:2]
+            if (w, h) != tuple(self.camera.image_size):
+                return _fail(name, f"image is {w}x{h} but the camera calibration is for "
+                                   f"{self.camera.image_size[0]}x{self.camera.image_size[1]}", t0)
+        corners = self.detect(gray)
+        result = self.pose_from_corners(corners, name)
+        return _with_time(result, time.perf_counter() - t0)
+
+    # -- geometry ------------------------------------------------------------------------
+    def pose_from_corners(self, corners: Mapping[int, np.ndarray],
+                          name: str | None = None) -> TrackResult:
+        """Pose of the robot from marker corners {id: (4, 2) px} (OpenCV corner order)."""
+        missing = [i for i in self._corner_ids if i not in corners]
+        if missing:
+            return _fail(name, "corner marker" + ("s " if len(missing) > 1 else " ")
+                         + ", ".join(map(str, missing)) + " not found")
+        robot = self.map.robot
+        hidden = [i for i in robot.ids if i not in corners]
+        if hidden:
+            which = "origin" if hidden[0] == robot.origin_marker else "front"
+            return _fail(name, f"robot {which} marker {hidden[0]} not found (hidden?)")
+        sheet_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2)
+                              for i in self._corner_ids])
+        robot_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in robot.ids])
+        if self.camera is not None:
+            sheet_n = self.camera.undistort_points(sheet_px)
+            robot_n = self.camera.undistort_points(robot_px)
+            solved = self._solve_calibrated(sheet_n, robot_n)
+            if solved is None:
+                return _fail(name, "sheet pose (PnP on the corner markers) failed")
+            pose, centres, rms_n = solved
+            rms_px = rms_n * 0.5 * (self.camera.fx + self.camera.fy)
+            method, warnings = "pnp-ray", ()
+            sigma_in = rms_n * np.sqrt(2 * len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
+        else:
+            solved = self._solve_homography(sheet_px, robot_px)
+            if solved is None:
+                return _fail(name, "homography from the corner markers failed")
+            pose, centres, rms_px = solved
+            method = "homography"
+            warnings = ("no camera calibration: homography on the sheet plane; marker height "
+                        f"({robot.marker_height_mm:g} mm, parallax) and lens distortion are not "
+                        "corrected",) if robot.marker_height_mm > 0 else (
+                        "no camera calibration: homography on the sheet plane; lens distortion "
+                        "is not corrected",)
+            sigma_in = rms_px * np.sqrt(2 * len(sheet_px) / max(2 * len(sheet_px) - 8, 1))
+        u = (None, None, None)
+        if self.uncertainty:
+            u = self._uncertainty(sheet_n if self.camera is not None else sheet_px,
+                                  robot_n if self.camera is not None else robot_px,
+                                  pose, float(sigma_in))
+        markers = {str(i): [float(v) for v in centres[k]] for k, i in enumerate(robot.ids)}
+        return TrackResult(name, True, float(pose[0]), float(pose[1]), _wrap_deg(pose[2]),
+                           None, *u, method=method, sheet_rms_px=float(rms_px),
+                           markers=markers, warnings=warnings)
+
+    def _robot_pose(self, plane_corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y, theta_deg) and marker centres from robot corners on their plane (map mm)."""
+        robot = self.map.robot
+        quads = plane_corners.reshape(-1, 4, 2)
+        centres = quads.mean(axis=1)
+        if robot.front_marker is not None:
+            d = centres[1] - centres[0]
+            fo = robot.front_offset
+            theta = math.atan2(d[1], d[0]) - math.atan2(fo[1], fo[0])
+        else:
+            q = quads[0]  # TL, TR, BR, BL: x axis TL->TR, y axis BL->TL
+            ex = (q[1] - q[0]) + (q[2] - q[3])
+            ey = (q[0] - q[3]) + (q[1] - q[2])
+            v = ex + np.array([ey[1], -ey[0]])  # ey turned -90 deg onto ex
+            theta = math.atan2(v[1], v[0])
+        ox, oy = robot.origin_offset_mm
+        ct, st = math.cos(theta), math.sin(theta)
+        origin = centres[0] + [ct * ox - st * oy, st * ox + ct * oy]
+        return np.array([origin[0], origin[1], math.degrees(theta)]), centres
+
+    def _solve_calibrated(self, sheet_n: np.ndarray, robot_n: np.ndarray,
+                          rvec0: np.ndarray | None = None, tvec0: np.ndarray | None = None):
+        obj = self._object
+        I3 = np.eye(3)
+        if rvec0 is None:
+            ok, rvec, tvec = cv2.solvePnP(obj, sheet_n.reshape(-1, 1, 2), I3, None,
+                                          flags=cv2.SOLVEPNP_IPPE)
+            if not ok:
+                return None
+            rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None, rvec,
+                                              tvec, (cv2.TERM_CRITERIA_COUNT
+                                                     | cv2.TERM_CRITERIA_EPS, 50, 1e-12))
+        else:
+            rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None,
+                                              rvec0.copy(), tvec0.copy(),
+                                              (cv2.TERM_CRITERIA_COUNT
+                                               | cv2.TERM_CRITERIA_EPS, 20, 1e-12))
+        self._last_pnp = (rvec, tvec)
+        R = cv2.Rodrigues(rvec)[0]
+        t = tvec.reshape(3)
+        proj = (obj @ R.T + t)
+        proj = proj[:, :2] / proj[:, 2:3]
+        rms = float(np.sqrt(np.mean(np.sum((proj - sheet_n) ** 2, axis=1))))
+        # Rays of the robot corners, in the map frame, meet the plane z = h.
+        C = -R.T @ t
+        d = np.column_stack([robot_n, np.ones(len(robot_n))]) @ R  # rows: R^T (x, y, 1)
+        h = self.map.robot.marker_height_mm
+        if np.any(np.abs(d[:, 2]) < 1e-12):
+            return None
+        lam = (h - C[2]) / d[:, 2]
+        if np.any(lam <= 0):
+            return None
+        P = C + lam[:, None] * d
+        pose, centres = self._robot_pose(P[:, :2])
+        return pose, centres, rms
+
+    def _solve_homography(self, sheet_px: np.ndarray, robot_px: np.ndarray):
+        obj = self._object[:, :2]
+        H, _ = cv2.findHomography(sheet_px, obj, 0)
+        if H is None:
+            return None
+        self._last_H = H
+        back = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), np.linalg.inv(H)).reshape(-1, 2)
+        rms = float(np.sqrt(np.mean(np.sum((back - sheet_px) ** 2, axis=1))))
+        plane = cv2.perspectiveTransform(robot_px.reshape(-1, 1, 2), H).reshape(-1, 2)
+        pose, centres = self._robot_pose(plane)
+        return pose, centres, rms
+
+    def _uncertainty(self, sheet: np.ndarray, robot: np.ndarray, pose: np.ndarray,
+                     sigma: float) -> tuple[float | None, float | None, float | None]:
+        """Propagate an isotropic corner noise ``sigma`` (same units as the corners)
+        through the whole pipeline by a central-difference Jacobian."""
+        if not np.isfinite(sigma) or sigma <= 0:
+            return (None, None, None)
+        n_s = sheet.size
+        x0 = np.concatenate([sheet.ravel(), robot.ravel()])
+        step = sigma * 0.5
+        calibrated = self.camera is not None
+        if calibrated:
+            rvec0, tvec0 = self._last_pnp
+
+        def f(x: np.ndarray) -> np.ndarray | None:
+            s, r = x[:n_s].reshape(-1, 2), x[n_s:].reshape(-1, 2)
+            out = (self._solve_calibrated(s, r, rvec0, tvec0) if calibrated
+                   else self._solve_homography(s, r))
+            return None if out is None else out[0]
+
+        J = np.zeros((3, x0.size))
+        for k in range(x0.size):
+            xp, xm = x0.copy(), x0.copy()
+            xp[k] += step
+            xm[k] -= step
+            fp, fm = f(xp), f(xm)
+            if fp is None or fm is None:
+                return (None, None, None)
+            diff = fp - fm
+            diff[2] = _wrap_deg(diff[2])
+            J[:, k] = diff / (2 * step)
+        if calibrated:
+            self._last_pnp = (rvec0, tvec0)
+        cov = sigma ** 2 * J @ J.T
+        u = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        return (float(u[0]), float(u[1]), float(u[2]))
+
+
+def _with_time(result: TrackResult, dt: float) -> TrackResult:
+    from dataclasses import replace
+
+    return replace(result, time_s=dt)
