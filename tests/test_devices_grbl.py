@@ -309,3 +309,12 @@ def test_ctrl_c_mid_move_holds_and_resets_the_controller():
         assert not e.planner and e.state == "Idle"  # feed hold, then Ctrl-X: no ALARM:3
         assert 1.0 < e.machine_position()["X"] < 40.0
         assert e.lines.count("G1 X40.0000 F600") == 1
+
+
+def test_home_after_a_homing_connect_is_not_repeated():
+    with GrblEmulator(homing_enabled=True) as e, controller(e.port, homing=True) as c:
+        c.home()
+        assert e.lines.count("$H") == 1
+        c.move_to({"x": 2.0})
+        c.home()
+        assert e.lines.count("$H") == 2 and c.position()["x"] == 0.0

@@ -257,6 +257,7 @@ class GrblController:
         self.messages: list[str] = []
         self.unlocked_alarm = False
         self.homed = False
+        self._moved_since_home = False
         self.last_command: str | None = None
         self.last_status: GrblStatus | None = None
         #: Status reports read during the last move (``move_to``/``move_path``/``home``).
@@ -327,10 +328,17 @@ class GrblController:
         self._prime_wco()
 
     def home(self) -> None:
-        """Run the homing cycle ``$H`` (blocks until the controller answers ``ok``)."""
+        """Run the homing cycle ``$H`` (blocks until the controller answers ``ok``).
+
+        A no-op when the controller was homed (by :meth:`connect` with ``homing``) and has
+        not moved since: a second cycle would find the same switches.
+        """
+        if self.homed and not self._moved_since_home:
+            return
         self.status_trace = []
         self._stream(["$H"], poll=True, motion=True)
         self.homed = True
+        self._moved_since_home = False
         self._query_status()
 
     def move_to(self, target: Mapping[str, float]) -> dict[str, float]:
@@ -357,6 +365,7 @@ class GrblController:
                 lines.append(format_move(move, self.feed_mm_min))
                 final.update(move)
         self.status_trace = []
+        self._moved_since_home = True
         self._stream([*lines, "G4 P0"], poll=True, motion=True)
         status = self._wait_idle()
         position = self._position_of(status)
