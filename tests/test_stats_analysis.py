@@ -276,3 +276,17 @@ def test_rotation_vector_columns_use_the_rotation_mean():
     assert o["error_to_nominal_deg"] == pytest.approx(
         np.degrees((expected.inv() * centre).magnitude()), abs=1e-9)
     assert o["error_to_nominal_deg"] < 0.2 and o["deviation_deg"]["max"] < 2
+
+
+def test_same_nominal_pairs_compare_only_conditions_with_one_commanded_pose():
+    t = make_table(n=6)
+    d = analyze_table(t, pairs="same-nominal").to_dict()
+    # only the start samples share a nominal (0, 0, 0); the three end poses differ
+    assert {(c["a"], c["b"]) for c in d["comparisons"]} == {
+        ("straight/start", "left/start"), ("straight/start", "right/start"),
+        ("left/start", "right/start")}
+    assert d["family_size"] == 9
+    assert d["conditions"]["left/end"]["nominal"] == {"x_mm": 500.0, "y_mm": 10.0,
+                                                     "theta_deg": 25.8}
+    with pytest.raises(AnalysisError, match="pairs"):
+        analyze_table(t, pairs="some")

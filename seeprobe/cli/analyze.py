@@ -59,6 +59,7 @@ def analysis_document(
     metrics: Sequence[str] | None = None,
     outliers: str | None = None,
     alpha: float | None = None,
+    pairs: str = "all",
 ) -> dict[str, Any]:
     """What ``analyze --json`` prints for ``source`` (an existing table file, else a run id).
 
@@ -74,7 +75,7 @@ def analysis_document(
         except TableError as exc:
             raise UserError(str(exc)) from None
         chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
-        doc = _analyze(table, policy, level, chosen, str(path))
+        doc = _analyze(table, policy, level, chosen, str(path), pairs)
         doc["source"] = {"table": str(path)}
         return doc
     if path.is_dir():
@@ -98,7 +99,7 @@ def analysis_document(
             return analyze_platform_run(store, source, outliers=policy, alpha=level,
                                         metrics=chosen)
         table = samples_table(store, source)
-        doc = _analyze(table, policy, level, chosen, f"run {source}")
+        doc = _analyze(table, policy, level, chosen, f"run {source}", pairs)
         doc["source"] = {"run_id": source, "kind": run.kind, "status": run.status,
                          "protocol_hash": run.protocol_hash}
         if run.status != "completed":
@@ -109,12 +110,12 @@ def analysis_document(
         store.close()
 
 
-def _analyze(table, policy: str, level: float, chosen, source: str) -> dict:
+def _analyze(table, policy: str, level: float, chosen, source: str, pairs: str = "all") -> dict:
     from seeprobe.stats.analysis import AnalysisError, analyze_table
 
     try:
         result = analyze_table(table, outliers=policy, alpha=level, metrics=chosen,
-                               source=source)
+                               pairs=pairs, source=source)
     except AnalysisError as exc:
         raise UserError(str(exc)) from None
     return result.to_dict()
@@ -206,11 +207,15 @@ def analyze_cmd(
         " mahalanobis:ALPHA (default: the protocol's, else chebyshev:0.1,0.01)")] = None,
     alpha: Annotated[float | None, typer.Option(
         "--alpha", help="significance level (default: the protocol's, else 0.05)")] = None,
+    pairs: Annotated[str, typer.Option(
+        "--pairs", help="Welch pairs: all (every pair of conditions) | same-nominal (only"
+        " conditions with the same commanded pose)")] = "all",
     json_: Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
     = False,
 ) -> None:
     """Outliers, normality, Welch tests, ISO 9283 / 5725 / 230-2, GUM uncertainty."""
-    doc = analysis_document(source, store, metrics=metric, outliers=outliers, alpha=alpha)
+    doc = analysis_document(source, store, metrics=metric, outliers=outliers, alpha=alpha,
+                            pairs=pairs)
     for w in doc.get("warnings", []):
         warn(w)
     if json_:

@@ -57,6 +57,7 @@ __all__ = [
 ]
 
 _POSITION = re.compile(r"^(?:.*_)?([xyz])_(mm|um|m|px)$")
+PAIRS = ("all", "same-nominal")
 LABELS = {
     "seed_accuracy": f"|desired - mean| / |desired|, {SEED_LABEL}; lower is better,"
                      " undefined where desired = 0",
@@ -87,12 +88,13 @@ class GroupResult:
     std: dict
     normality: dict
     sections: dict = field(default_factory=dict)
+    nominal: dict = field(default_factory=dict)  # the group's commanded value per variable
 
     def to_dict(self) -> dict:
         d = {"condition": self.condition, "sample": self.sample, "n": self.n,
              "n_used": self.n_used, "n_failed": self.n_failed, "failed": list(self.failed),
              "outliers": list(self.outliers), "mean": self.mean, "std": self.std,
-             "normality": self.normality}
+             "normality": self.normality, "nominal": self.nominal}
         d.update(self.sections)
         return d
 
@@ -234,6 +236,7 @@ def analyze_table(
     outliers: str = DEFAULT_POLICY,
     alpha: float = 0.05,
     metrics: Sequence[str] | None = None,
+    pairs: str = "all",
     source: str = "table",
 ) -> AnalysisResult:
     """Analyse a long measurement table or an ISO 230-2 data set.
@@ -244,6 +247,10 @@ def analyze_table(
     outliers : outlier policy text (see :mod:`seeprobe.stats.outliers`).
     alpha : significance level of every test decision (reject iff p <= alpha).
     metrics : subset of :data:`ALL_METRICS`; None or empty = all that apply.
+    pairs : ``"all"``: Welch tests for every pair of groups sharing a sample name;
+        ``"same-nominal"``: only pairs that also share the commanded (nominal) pose, e.g.
+        the three masses at one pose (a test between different commanded poses answers
+        nothing and only enlarges the Holm family).
     source : name used in error messages (the file name).
 
     Raises
@@ -252,6 +259,8 @@ def analyze_table(
         Bad table, policy, alpha or metric name (one-line message).
     """
     policy, chosen = _check_inputs(outliers, alpha, metrics)
+    if pairs not in PAIRS:
+        raise AnalysisError(f"pairs {pairs!r}: expected one of {', '.join(PAIRS)}")
     alpha = float(alpha)
     try:
         df, spec = validate_table(table, source)
@@ -282,7 +291,11 @@ def analyze_table(
             used_values[name] = used
             excluded.extend({"group": name, "trial": o["trial"], "sample": o["sample"]}
                             for o in _unique_samples(result.outliers))
-    comparisons = _compare(groups, used_values, spec.value_columns, alpha)
+    if pairs == "same-nominal" and not spec.nominal:
+        warnings.append("pairs same-nominal: the table has no nominal_ columns; every pair"
+                        " compared")
+        pairs = "all"
+    comparisons = _compare(groups, used_values, spec.value_columns, alpha, pairs)
     family = sum(1 for c in comparisons if c.pvalue is not None)
     chi_skipped = [g for g in groups.values()
                    if any(v.get("chi2", {}).get("pvalue") is None and v.get("chi2", {}).get("note")
@@ -473,7 +486,9 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
         else:
             sections["hotelling"] = None
     return (GroupResult(name, condition, sample, n, n_used, len(failed), tuple(failed),
-                        tuple(outliers), mean, std, normal, sections), used)
+                        tuple(outliers), mean, std, normal, sections,
+                        {v: (float(wrap_deg(x)) if _is_angle(v) and x is not None else x)
+                         for v, x in nominal.items() if v in spec.nominal}), used)
 
 
 #: Column triplets read as a rotation vector in degrees (DESIGN.md: rx_deg, ry_deg, rz_deg).
@@ -509,13 +524,25 @@ def _orientation(rotvec_deg: np.ndarray, columns, nominal) -> dict:
     return out
 
 
-def _compare(groups: dict, used: dict, value_columns, alpha: float) -> list[Comparison]:
+def _same_nominal(ga: GroupResult, gb: GroupResult) -> bool:
+    keys = [v for v in ga.nominal if v in gb.nominal]
+    if not keys or any(ga.nominal[v] is None or gb.nominal[v] is None for v in keys):
+        return False
+    return all(abs(float(wrap_deg(ga.nominal[v] - gb.nominal[v])) if _is_angle(v)
+                   else ga.nominal[v] - gb.nominal[v]) <= 1e-9 * max(1.0, abs(ga.nominal[v]))
+               for v in keys)
+
+
+def _compare(groups: dict, used: dict, value_columns, alpha: float,
+             pairs: str = "all") -> list[Comparison]:
     """Welch tests for each pair of groups that share a sample name, each shared variable."""
     raw = []
     names = list(groups)
     for a, b in itertools.combinations(names, 2):
         ga, gb = groups[a], groups[b]
         if ga.sample != gb.sample:
+            continue
+        if pairs == "same-nominal" and not _same_nominal(ga, gb):
             continue
         for v in value_columns:
             if v not in used[a] or v not in used[b]:
