@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +28,8 @@ FILES = {"forward": "forward.txt", "right": "right.txt", "left": "left.txt"}
 
 
 @pytest.fixture(scope="module")
-def result(request):
-    data = request.getfixturevalue("nxt_data_dir")
-    return reproduce_see_nxt(data, figures=False)
+def result(nxt_data_dir):
+    return reproduce_see_nxt(nxt_data_dir, figures=False)
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +39,10 @@ def spec():
 
 @pytest.fixture(scope="module", name="nxt_data_dir")
 def _nxt_dir():
-    from tests.conftest import SHARED
-
-    path = SHARED / "data/see-nxt"
+    """Module-scoped twin of conftest's ``nxt_data_dir`` (same location rule)."""
+    shared = Path(os.environ.get("SEEPROBE_SHARED", Path(__file__).resolve().parents[1].parent
+                                 / "shared"))
+    path = shared / "data/see-nxt"
     if not path.is_dir():
         pytest.skip(f"real data folder {path} is absent")
     return path

@@ -25,7 +25,7 @@ from seeprobe.reproduce.nxt_sheet import load_nxt_data
 from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
 from seeprobe.reproduce.spec import StudySpec, load_spec
 from seeprobe.stats.circular import circular_mean_deg, circular_sample_std_deg, wrap_deg
-from seeprobe.stats.normality import chi2_normality
+from seeprobe.stats.normality import chi2_normality, shapiro_wilk
 from seeprobe.stats.outliers import chebyshev_mask, parse_outlier_policy
 from seeprobe.stats.pca import pca
 
@@ -534,6 +534,9 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
                 continue
             verdict_note = ("normality not rejected at 0.05" if t.pvalue > 0.05
                             else "normality rejected at 0.05")
+            sw = shapiro_wilk(values)
+            if sw.pvalue is not None:
+                verdict_note += f" (Shapiro-Wilk p = {sw.pvalue:.3f})"
             out.compare(id, round(float(t.statistic), 4), suffix=suffix,
                         note=(f"Pearson X^2 on counts, n = {n}, {t.extra.get('bins')} bins,"
                               f" dof = {t.dof}, p = {t.pvalue:.3f}: {verdict_note}"),
@@ -550,6 +553,14 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
         " not follow. Pearson's test on counts is given beside each (with so few runs it has"
         " one or two degrees of freedom and little power; Shapiro-Wilk is the better test).")
 
+    findings.append(
+        f"Start poses: {su.size} rows in start.txt ({len(sheet['start'])} in the sheet), not"
+        f" paired with the runs; mean heading {np.mean(sth):.2f} deg (sample std"
+        f" {np.std(sth, ddof=1):.2f}), so the robot left the template turned about"
+        f" {np.mean(sth):.1f} deg to the left, which is part of the forward runs' mean heading"
+        f" of {data['forward']['correct'].mean_theta:.2f} deg. Section 2.4.1's true poses"
+        " start along the template's axis; the published ones (e.g. straight y = 302 against a"
+        f" start at v = {start_v:.0f}) cannot come from its own ICC computation.")
     figs = tuple(_figures(data, true_pose, spec, start_u, start_v)) if figures else ()
     return ReproductionResult("see-nxt", tuple(out.rows), tuple(findings), figs, spec.title)
 
