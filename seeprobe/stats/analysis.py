@@ -418,6 +418,7 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
         warnings.append(f"{name}: no usable sample")
     sections: dict = {}
     nominal = {v: _group_nominal(ok, spec.nominal.get(v), name, v, warnings) for v in variables}
+    commanded = {v: nominal[v] for v in variables if v in spec.nominal}  # as the table says
     rot = _rotvec_columns(variables)
     if rot and n_used:
         sections["orientation"] = _orientation(ok[keep][list(rot)].to_numpy(dtype=float),
@@ -486,9 +487,7 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
         else:
             sections["hotelling"] = None
     return (GroupResult(name, condition, sample, n, n_used, len(failed), tuple(failed),
-                        tuple(outliers), mean, std, normal, sections,
-                        {v: (float(wrap_deg(x)) if _is_angle(v) and x is not None else x)
-                         for v, x in nominal.items() if v in spec.nominal}), used)
+                        tuple(outliers), mean, std, normal, sections, commanded), used)
 
 
 #: Column triplets read as a rotation vector in degrees (DESIGN.md: rx_deg, ry_deg, rz_deg).
