@@ -62,3 +62,19 @@ def test_without_the_five_axis_room_rows_say_why():
     row = r.row("position.before.mean")
     assert row.verdict == "not recomputable" and "not simulated" in row.note
     assert any("stands for" in f for f in r.findings)
+
+
+def test_simulated_platform_in_corner_mode_meets_the_paper():
+    pytest.importorskip("seeprobe.cli.platform")
+    from seeprobe.cli import platform as platform_cli
+
+    if not hasattr(platform_cli, "analyze_platform_run"):
+        pytest.skip("the five-axis room's analyze_platform_run is not available")
+    r = reproduce_five_axis(overrides=["measurement=corners"], figures=False)
+    rows = {x.id: x for x in r.rows}
+    for id in ("position.before.mean", "orientation.before.mean", "position.after.mean",
+               "orientation.after.mean", "reduction.position", "reduction.orientation",
+               "single_axis.X.max_abs_um", "single_axis.Y.max_abs_um"):
+        assert rows[id].recomputed is not None, rows[id]
+        assert rows[id].verdict == "reproduced", rows[id]
+    assert rows["reduction.position"].recomputed >= 79.46

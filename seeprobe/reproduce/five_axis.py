@@ -18,6 +18,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
 from seeprobe.reproduce.spec import ANALYSIS_DIR, StudySpec, load_spec
 
@@ -109,7 +111,10 @@ def five_axis_rows(
         mean_abs = _get(entry, ("mean_abs_um",))
         rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
                             note=(f"mean |d_e| {float(mean_abs):.2f} um; " if mean_abs is not None
-                                  else "") + "10 steps of 1 mm, d_e = d_m - d_a",
+                                  else "") + "10 steps of 1 mm, d_e = d_m - d_a"
+                            + ("; the Z steps move away from best focus, as in the paper's"
+                               " Fig. 6, whose 10 um claim assumes a well-focused Z"
+                               if axis == "Z" else ""),
                             why_differs="the simulated check exceeds the paper's bound"))
     return rows
 
@@ -170,8 +175,7 @@ def reproduce_five_axis(spec: StudySpec | None = None, *,
         except LookupError as exc:
             cal_reason = f"not simulated: {exc}"
         try:
-            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["distance_protocol"],
-                                        [o for o in ov if not o.startswith("measurement")] or ov)
+            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["distance_protocol"], ov)
             distance = doc.get("distance_check")
             dist_reason = None if distance else "the analysis JSON has no 'distance_check'"
         except LookupError as exc:
@@ -186,33 +190,45 @@ def reproduce_five_axis(spec: StudySpec | None = None, *,
         "What the simulation stands for: " + "; ".join(f"{k} = {v}" for k, v in stands.items())
         + ".",
     ]
+    if calibration:
+        ident = calibration.get("identification") or {}
+        cov = calibration.get("coverage") or {}
+        findings.append(
+            f"Simulated identification: {ident.get('n_poses', '?')} poses,"
+            f" {ident.get('method', '?')}, {ident.get('iterations', '?')} iterations; rank"
+            f" {calibration.get('rank')} of {calibration.get('n_parameters')} parameters,"
+            f" condition number {float(calibration.get('condition_number') or np.nan):.0f};"
+            f" identified parameters within 2 std of the hidden truth:"
+            f" {cov.get('within_2std_pct', float('nan')):.0f} %. The paper states neither its"
+            " number of poses, its parameter set's identifiability nor any uncertainty.")
     figs: list = []
     if figures and calibration:
-        figs.extend(_figures(calibration))
+        figs.extend(_figures(calibration, spec))
     return ReproductionResult("five-axis", tuple(rows), tuple(findings), tuple(figs), spec.title)
 
 
-def _figures(calibration: dict) -> list:
+def _figures(calibration: dict, spec: StudySpec) -> list:
+    """Before/after mean and max errors: the simulated platform beside the paper."""
     from matplotlib.figure import Figure
 
     v = calibration.get("validation") or {}
-    out = []
-    for key, label in (("position_error_um", "position error (um)"),
-                       ("orientation_error_deg", "orientation error (deg)")):
-        node = v.get(key) or {}
-        before = (node.get("before") or {}).get("values") or node.get("before_values")
-        after = (node.get("after") or {}).get("values") or node.get("after_values")
-        if not before or not after:
-            continue
-        fig = Figure(figsize=(7.0, 3.0))
-        ax = fig.add_subplot(1, 1, 1)
-        ax.plot(before, label="nominal parameters (before)")
-        ax.plot(after, label="identified parameters (after)")
-        ax.set_xlabel("pose on the validation circle")
-        ax.set_ylabel(label)
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        out.append((fig, f"Simulated platform: {label} on the 200-pose circle, before and after"
-                         " calibration (the paper's Figs. 12-13)"))
-    return out
+    fig = Figure(figsize=(7.0, 3.2))
+    for k, (what, key, unit) in enumerate((("position", "position_error_um", "um"),
+                                           ("orientation", "orientation_error_deg", "deg"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        labels = ["before mean", "before max", "after mean", "after max"]
+        paper = [float(spec.value(f"{what}.{w}.{s}")) for w in ("before", "after")
+                 for s in ("mean", "max")]
+        sim = [_get(v, (key, w, s)) for w in ("before", "after") for s in ("mean", "max")]
+        x = np.arange(4)
+        ax.bar(x - 0.2, paper, 0.4, label="paper")
+        ax.bar(x + 0.2, [np.nan if s is None else s for s in sim], 0.4,
+               label="simulated platform")
+        ax.set_xticks(x)
+        ax.set_xticklabels(labels, rotation=30, fontsize=7)
+        ax.set_ylabel(f"{what} error ({unit})", fontsize=8)
+        ax.legend(fontsize=6)
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return [(fig, "Validation circle (200 poses), before and after calibration: the paper's"
+                  " Figs. 12-13 means and maxima beside the simulated platform's")]
