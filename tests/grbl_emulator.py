@@ -128,6 +128,7 @@ class GrblEmulator:
         self.moves_received = 0
         self.lines: list[str] = []  # every line received, for assertions
         self.status_reports = 0
+        self.idle_reports: list[dict[str, float]] = []  # work positions of the Idle reports
         self.resets = 0
         self.planner: deque[_Block] = deque()
         self._waiting_line: str | None = None
@@ -227,6 +228,8 @@ class GrblEmulator:
         else:
             values, key = pos, "MPos"
         fields = [state, f"{key}:" + ",".join(f"{values[a]:.3f}" for a in self.axes)]
+        if state == "Idle":  # what a driver may record as the motor values
+            self.idle_reports.append({a.lower(): round(pos[a], 3) - self.wco[a] for a in self.axes})
         fields.append(f"Bf:{PLANNER_BLOCKS - len(self.planner)},{RX_RING + 1 - len(self.rx)}")
         feed = self.planner[0].feed if (self.planner and state == "Run") else 0
         fields.append(f"FS:{feed:g},0")

@@ -43,6 +43,9 @@ RX_BUFFER_BYTES = 128
 #: Grbl's line buffer: longer lines are refused with ``error:11``.
 MAX_LINE_CHARS = 80
 
+#: Dwell 0: its ``ok`` comes once the planner is empty (every move before it is done).
+SYNC_LINE = "G4 P0"
+
 STATUS_QUERY = b"?"
 FEED_HOLD = b"!"
 CYCLE_START = b"~"
@@ -366,7 +369,7 @@ class GrblController:
                 final.update(move)
         self.status_trace = []
         self._moved_since_home = True
-        self._stream([*lines, "G4 P0"], poll=True, motion=True)
+        self._stream([*lines, SYNC_LINE], poll=True, motion=True)
         status = self._wait_idle()
         position = self._position_of(status)
         tolerance = self._tolerances()
@@ -533,7 +536,8 @@ class GrblController:
                     line = ex.to_send.popleft()
                     self._write(line.encode("ascii") + b"\n")
                     ex.pending.append(_Pending(line, len(line) + 1))
-                    self.last_command = line
+                    if line != SYNC_LINE:  # the move under way is what a fault report names
+                        self.last_command = line
                 now = time.monotonic()
                 if poll and now >= next_poll:
                     self._write(STATUS_QUERY)

@@ -1,0 +1,131 @@
+"""The shipped five-axis protocols on "hardware": `--set device.driver=grbl --set
+device.port=PTY` against the GRBL emulator (grblHAL, X Y Z A B C) on a pseudo-terminal.
+
+The motor values stored are the ones the controller's status reports gave (a work offset and
+the step resolution make them differ from the commands). Each fault ends the run with exit 1
+and a one-line reason naming the port and the last command, keeps every sample recorded
+before it, and `--resume RUN --set device.port=NEWPORT` on a restarted controller completes
+the run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from seeprobe.cli.app import main
+
+sys.path.insert(0, str(Path(__file__).parent))
+from grbl_emulator import Fault, GrblEmulator  # noqa: E402
+
+pytest.importorskip("seeprobe.run.five_axis")
+
+REPO = Path(__file__).resolve().parents[1]
+SINGLE_AXIS = REPO / "protocols" / "single-axis-distance.yaml"
+CALIBRATION = REPO / "protocols" / "five-axis-calibration.yaml"
+MOTORS = ["x_mm", "y_mm", "z_mm", "a_deg", "c_deg"]
+
+
+def emulator(**kw) -> GrblEmulator:
+    kw.setdefault("time_scale", 400.0)
+    return GrblEmulator(axes="XYZABC", variant="grblhal", steps_per_mm=400.0,
+                        wco={"X": 0.001, "Y": -0.001}, **kw)
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, dict]:
+    code = main(args + ["--json"])
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    return code, doc
+
+
+def hardware(protocol: Path, store: Path, port: str, *extra: str) -> list[str]:
+    return ["run", str(protocol), "--store", str(store), "--set", "device.driver=grbl",
+            "--set", f"device.port={port}", *extra]
+
+
+def stored(store: Path, run_id: str, capsys) -> pd.DataFrame:
+    out = store.with_name(f"{run_id}.csv")
+    assert main(["export", run_id, "--store", str(store), "-o", str(out)]) == 0
+    capsys.readouterr()
+    return pd.read_csv(out)
+
+
+def assert_from_status_reports(table: pd.DataFrame, emu: GrblEmulator) -> None:
+    reports = {tuple(round(r[a[0]], 6) for a in MOTORS) for r in emu.idle_reports}
+    ok = table[table.status == "ok"]
+    assert len(ok) > 0
+    for _, row in ok.iterrows():
+        assert tuple(round(row[c], 6) for c in MOTORS) in reports
+    # the controller's reports, not the commands: the work offset shows through the 3-decimal
+    # machine positions (x by -0.001 mm at every target)
+    assert (ok.x_mm - ok.nominal_x_mm).abs().max() > 5e-4
+    assert (ok.x_mm - ok.nominal_x_mm).abs().max() < 0.01
+
+
+def test_single_axis_distance_runs_on_the_emulator(tmp_path, capsys):
+    store = tmp_path / "runs.sqlite"
+    with emulator() as emu:
+        code, doc = run_cli(hardware(SINGLE_AXIS, store, emu.port, "--set", "measurement=corners"),
+                            capsys)
+        assert code == 0, doc
+        assert doc["status"] == "completed" and doc["samples"] == doc["planned"] == 33
+        table = stored(store, doc["run_id"], capsys)
+        assert_from_status_reports(table, emu)
+        assert "G21 G90 G94" in emu.lines and "$I" in emu.lines
+    # the distance check itself ran on what was measured at those positions
+    assert table.t_x_mm.notna().all()
+
+
+def test_five_axis_calibration_runs_on_the_emulator(tmp_path, capsys):
+    store = tmp_path / "runs.sqlite"
+    with emulator() as emu:
+        code, doc = run_cli(hardware(CALIBRATION, store, emu.port, "--set", "measurement=corners",
+                                     "--set", "identification.poses=12",
+                                     "--set", "validation.poses=4"), capsys)
+        assert code == 0, doc
+        assert doc["samples"] == doc["planned"] and doc["failed"] == 0
+        table = stored(store, doc["run_id"], capsys)
+        assert_from_status_reports(table, emu)
+        assert (table.a_deg.abs() > 1).any() and (table.c_deg.abs() > 1).any()  # A and C moved
+        assert emu.moves_received >= doc["samples"]
+
+
+FAULTS = {
+    "error": (Fault("error", on_move=12, code=33), r"error:33 \(Invalid gcode ID:33\)"),
+    "alarm": (Fault("alarm", on_move=12, code=1), r"ALARM:1 \(Hard limit\)"),
+    "timeout": (Fault("mute", on_move=12), r"no answer within 0.5 s"),
+    "disconnect": (Fault("disconnect", on_move=12), r"serial line lost"),
+    "reset": (Fault("reset", on_move=12), r"reset unexpectedly"),
+}
+
+
+@pytest.mark.parametrize("name", list(FAULTS))
+def test_fault_exit_1_keeps_samples_and_resume_on_a_new_port_completes(name, tmp_path, capsys):
+    fault, reason = FAULTS[name]
+    store = tmp_path / "runs.sqlite"
+    extra = ("--set", "measurement=ideal", "--set", "device.timeout_s=0.5")
+    with emulator(faults=[fault]) as first, emulator() as restarted:
+        code, doc = run_cli(hardware(SINGLE_AXIS, store, first.port, *extra), capsys)
+        assert code == 1 and doc["exit_code"] == 1
+        message = doc["error"]
+        assert "\n" not in message
+        assert pytest.importorskip("re").search(reason, message), message
+        assert f"GRBL on {first.port}" in message and "last command 'G1 " in message
+        run_id = message.split("run ")[1].split()[0]
+        kept = stored(store, run_id, capsys)
+        assert 0 < len(kept) < 33 and (kept.status == "ok").all()
+
+        assert restarted.port != first.port
+        code, doc = run_cli(hardware(SINGLE_AXIS, store, restarted.port, *extra)
+                            + ["--resume", run_id], capsys)
+        assert code == 0, doc
+        assert doc["samples"] == 33 and doc["recorded_now"] == 33 - len(kept)
+        full = stored(store, run_id, capsys)
+    before = full.iloc[: len(kept)].reset_index(drop=True)
+    pd.testing.assert_frame_equal(before[kept.columns], kept)  # nothing recorded was lost
+    assert full[["condition", "trial", "sample"]].duplicated().sum() == 0
