@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import platform
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -19,7 +18,13 @@ from seeprobe.report.fiveaxis import (
     add_distance_check_section,
     add_iso230_section,
 )
-from seeprobe.report.formatting import format_number, humanize_key, is_finite_number, unit_of
+from seeprobe.report.formatting import (
+    column_decimals,
+    format_fixed,
+    format_number,
+    humanize_key,
+    unit_of,
+)
 from seeprobe.report.pose import add_pose_sections, value_columns
 from seeprobe.report.provenance import add_title_and_provenance, provenance_rows
 
@@ -108,9 +113,9 @@ def build_report(
         subtitle += f" — table {source}"
     settings: dict[str, Any] = {
         "Study kind": kind,
-        "Outlier policy": analysis.get("outlier_policy"),
-        "Significance level α": analysis.get("alpha"),
-        "Size of the test family (Holm)": analysis.get("family_size"),
+        "Outlier policy": analysis.get("outlier_policy") if analysis.get("conditions") else None,
+        "Significance level α": analysis.get("alpha") if analysis.get("conditions") else None,
+        "Size of the test family (Holm)": analysis.get("family_size") or None,
         "Groups analysed": len(analysis.get("conditions") or {}) or None,
         "Samples in the table": len(table) if table is not None else None,
         "Source table": source if not run else None,
@@ -143,30 +148,29 @@ def build_report(
 
 def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 400) -> None:
     """Appendix: the measured samples themselves (key columns and values), for audit."""
-    columns = [c for c in ("condition", "trial", "sample", "status") if c in table]
+    table = table.copy()
+    keys = [c for c in ("condition", "trial", "sample", "status", "axis", "direction", "cycle")
+            if c in table]
     values = value_columns(table)
+    if {"target_mm", "actual_mm"} <= set(table.columns):  # ISO 230-2: show x_ij itself
+        table["deviation_um"] = (table["actual_mm"] - table["target_mm"]) * 1e3
+        values = ["target_mm", "actual_mm", "deviation_um"]
     shown = values[:6]
     doc.heading("Appendix: measured samples")
     if len(table) > limit:
         doc.paragraph(f"The table has {len(table)} rows; the first {limit} are listed. The full "
-                      "table is available with 'seeprobe export'.", "note")
-    decimals = {c: _column_decimals(table[c]) for c in shown}
-    rows = []
-    for d in table.head(limit).to_dict("records"):
-        rows.append([str(d.get(c, "")) for c in columns]
-                    + [f"{d[c]:.{decimals[c]}f}".replace("-", "\u2212")
-                       if is_finite_number(d.get(c)) else "—" for c in shown])
+                      "table is available with 'seeprobe export'.", "note", intro=True)
+    iso = "deviation_um" in table
+    decimals = {c: (column_decimals(table[c], 4) if c == "deviation_um" else
+                    6 if iso else column_decimals(table[c], 6)) for c in shown}
+    rows = [[str(d.get(c, "")) for c in keys] + [format_fixed(d.get(c), decimals[c])
+                                                 for c in shown]
+            for d in table.head(limit).to_dict("records")]
     note = [f"Columns not listed: {', '.join(values[6:])}."] if len(values) > 6 else None
-    doc.table([c.capitalize() for c in columns] + [humanize_key(c) for c in shown], rows,
-              "Measured samples (frame means); failed samples have no values", notes=note)
-
-
-def _column_decimals(values: pd.Series, sig: int = 6) -> int:
-    """Decimals that give the column's largest magnitude ``sig`` significant digits."""
-    v = pd.to_numeric(values, errors="coerce").abs().max()
-    if not is_finite_number(v) or v == 0:
-        return 3
-    return int(min(max(sig - 1 - math.floor(math.log10(v)), 0), 8))
+    doc.table([c.capitalize() for c in keys] + [humanize_key(c) for c in shown], rows,
+              "Measured samples (frame means); failed samples have no values" if not iso else
+              "Measured approaches: target, actual position and deviation x_ij = P_ij − P_i",
+              notes=note)
 
 
 def normalise_table(table: pd.DataFrame) -> pd.DataFrame:

@@ -425,15 +425,18 @@ def write_atomically(path: Path, writer: PdfWriter) -> None:
 
 
 def _auto_widths(header: list[str], rows: list[list[Any]]) -> list[float]:
-    """Column widths from the longest text per column (capped), filling the text width."""
+    """Column widths from the longest text per column (capped), filling the text width.
+
+    Cell text counts 1.15 per character (digits of DejaVu Sans are wider than the average
+    letter); a header counts its longest word, since headers wrap between words.
+    """
     n = len(header)
     lengths = []
     for j in range(n):
-        texts = [str(header[j])] + [
-            "" if isinstance(r[j], Flowable) or r[j] is None else str(r[j]) for r in rows if j < len(r)
-        ]
-        longest = max(len(t) for t in texts)
-        head_words = max((len(w) for w in str(header[j]).split()), default=1)
-        lengths.append(min(max(longest, head_words, 3), 38))
+        cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
+                 for r in rows]
+        longest = max((len(t) for t in cells), default=0) * 1.15
+        head_words = max((len(w) for w in str(header[j]).split()), default=1) * 1.1
+        lengths.append(min(max(longest, head_words, 3), 38) + 1.5)  # + cell padding
     total = sum(lengths)
     return [TEXT_WIDTH * x / total for x in lengths]

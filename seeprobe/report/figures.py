@@ -65,6 +65,15 @@ class PoseGroup:
         return ok
 
 
+def _grid_margins(fig: plt.Figure, height_in: float, *, title_lines: int = 1,
+                  suptitle: bool = False) -> None:
+    """Fixed margins for a grid of panels (a constrained layout costs one extra draw)."""
+    top_in = 0.12 + 0.14 * title_lines + (0.2 if suptitle else 0)
+    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.45 / height_in,
+                        top=1 - top_in / height_in, wspace=0.52,
+                        hspace=(0.55 + 0.14 * title_lines) / 1.9)
+
+
 def ellipse_scale(n: int, *, level: float = 0.95, kind: str = "prediction", p: int = 2) -> float:
     """Squared Mahalanobis radius of a ``level`` region from a sample of ``n`` (F quantile).
 
@@ -97,7 +106,7 @@ def _arrows(ax, x, y, theta_deg, length, color, alpha=0.8, width=0.6) -> None:
 
 
 def pose_map(groups: Sequence[PoseGroup], *, map_size_mm: tuple[float, float] | None = None,
-             height_in: float = 4.6) -> plt.Figure:
+             height_in: float = 3.8) -> plt.Figure:
     """All poses on the map: samples, heading arrows, nominal poses and 95 % ellipses."""
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, height_in))
@@ -174,8 +183,10 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
     ncols = max(1, min(ncols, n))
     nrows = math.ceil(n / ncols)
     with plt.rc_context(RC):
-        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, 2.45 * nrows + 0.3),
-                                 squeeze=False)
+        height = 2.45 * nrows + 0.3
+        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
+                                 layout="none")
+        _grid_margins(fig, height, title_lines=2)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             color = COLORS[k % len(COLORS)]
@@ -216,16 +227,22 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
 
 
 def distribution_panels(group: str, variables: dict[str, np.ndarray],
-                        labels: dict[str, str]) -> plt.Figure:
-    """Per variable: histogram with the fitted normal density, and a normal Q-Q plot."""
+                        labels: dict[str, str], *, ncols: int = 3) -> plt.Figure:
+    """Per variable: histogram with the fitted normal density (upper row) and the normal
+    Q-Q plot below it; variables side by side, ``ncols`` per row pair."""
     names = list(variables)
+    ncols = max(1, min(ncols, len(names)))
+    pairs = math.ceil(len(names) / ncols)
     with plt.rc_context(RC):
-        fig, axes = plt.subplots(len(names), 2, figsize=(TEXT_WIDTH_IN, 1.9 * len(names) + 0.3),
-                                 squeeze=False)
+        height = 3.9 * pairs + 0.2
+        fig, axes = plt.subplots(2 * pairs, ncols, figsize=(TEXT_WIDTH_IN, height),
+                                 squeeze=False, layout="none")
+        _grid_margins(fig, height, title_lines=2, suptitle=True)
         for i, name in enumerate(names):
+            ax_h = axes[2 * (i // ncols)][i % ncols]
+            ax_q = axes[2 * (i // ncols) + 1][i % ncols]
             values = np.asarray(variables[name], dtype=float)
             values = values[np.isfinite(values)]
-            ax_h, ax_q = axes[i]
             if len(values) < 2:
                 ax_h.set_title(f"{labels[name]}: fewer than 2 values")
                 ax_q.set_visible(False)
@@ -237,22 +254,31 @@ def distribution_panels(group: str, variables: dict[str, np.ndarray],
             if sd > 0:
                 grid = np.linspace(min(values.min(), mu - 3.2 * sd),
                                    max(values.max(), mu + 3.2 * sd), 200)
-                ax_h.plot(grid, stats.norm.pdf(grid, mu, sd), color=COLORS[1],
-                          label=f"N({mu:.4g}, {sd:.2g}²)")
-                ax_h.legend(loc="upper right", frameon=False)
+                ax_h.plot(grid, stats.norm.pdf(grid, mu, sd), color=COLORS[1])
             ax_h.set_xlabel(labels[name])
-            ax_h.set_ylabel("density (1/unit)")
-            ax_h.set_title(f"{group}: {labels[name]}, n = {len(values)}")
+            ax_h.set_ylabel(f"density (1/{_unit_in(labels[name])})")
+            ax_h.set_title(f"{labels[name]}: n = {len(values)}\nx̄ = {mu:.5g}, s = {sd:.2g}",
+                           fontsize=7.5)
+            ax_h.tick_params(axis="x", labelrotation=30)
             (osm, osr), (slope, intercept, r) = stats.probplot(values, dist="norm")
-            ax_q.scatter(osm, osr, s=9, color=COLORS[0], zorder=3, linewidths=0)
+            ax_q.scatter(osm, osr, s=8, color=COLORS[0], zorder=3, linewidths=0)
             line = np.array([osm.min(), osm.max()])
-            ax_q.plot(line, slope * line + intercept, color=COLORS[1], lw=0.9,
-                      label=f"r = {r:.3f}")
-            ax_q.legend(loc="upper left", frameon=False)
-            ax_q.set_xlabel("theoretical normal quantile")
+            ax_q.plot(line, slope * line + intercept, color=COLORS[1], lw=0.9)
+            ax_q.set_title(f"normal Q-Q, r = {r:.3f}", fontsize=7.5)
+            ax_q.set_xlabel("normal quantile")
             ax_q.set_ylabel(f"ordered {labels[name]}")
-            ax_q.set_title(f"normal Q-Q plot: {labels[name]}")
+        for i in range(len(names), pairs * ncols):
+            axes[2 * (i // ncols)][i % ncols].set_visible(False)
+            axes[2 * (i // ncols) + 1][i % ncols].set_visible(False)
+        fig.suptitle(f"{group}", fontsize=8.5, y=1 - 0.06 / height)
         return fig
+
+
+def _unit_in(label_text: str) -> str:
+    """``"x (mm)"`` → ``"mm"``."""
+    if label_text.endswith(")") and "(" in label_text:
+        return label_text[label_text.rindex("(") + 1:-1]
+    return "unit"
 
 
 def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
@@ -262,8 +288,10 @@ def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
     ncols = max(1, min(ncols, n))
     nrows = math.ceil(n / ncols)
     with plt.rc_context(RC):
-        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, 2.35 * nrows + 0.3),
-                                 squeeze=False)
+        height = 2.35 * nrows + 0.3
+        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
+                                 layout="none")
+        _grid_margins(fig, height, title_lines=2)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             used = g.used
@@ -280,11 +308,10 @@ def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
                        linewidths=0, zorder=3)
             for j, style in enumerate(("-", "--")):
                 v = vectors[:, j] * 2 * math.sqrt(values[j])
-                ax.plot([-v[0], v[0]], [-v[1], v[1]], color="black", ls=style, lw=1.0,
-                        label=f"PC{j + 1}: {100 * share[j]:.1f} %")
+                ax.plot([-v[0], v[0]], [-v[1], v[1]], color="black", ls=style, lw=1.0)
             ax.set_aspect("equal", adjustable="datalim")
-            ax.legend(loc="upper left", frameon=False, fontsize=6.5)
-            ax.set_title(g.name)
+            ax.set_title(f"{g.name}\nPC1 {100 * share[0]:.1f} %, PC2 {100 * share[1]:.1f} %",
+                         fontsize=7.5)
             ax.set_xlabel(f"{g.labels[0]} − mean ({g.units[0]})")
             ax.set_ylabel(f"{g.labels[1]} − mean ({g.units[1]})")
         for k in range(n, nrows * ncols):

@@ -11,6 +11,8 @@ import pandas as pd
 from seeprobe.report import figures
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
+    column_decimals,
+    format_fixed,
     format_measurement,
     format_number,
     format_uncertainty,
@@ -249,15 +251,18 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
             keys = [k for k in _TARGET_KEYS if any(k in t for t in targets)]
             header = [humanize_key(k).replace("(mm)", "(µm)") if k != "target_mm"
                       else "target P_i (mm)" for k in keys]
+            scale = {k: (1.0 if k == "target_mm" else 1e3) for k in keys if k.endswith("_mm")}
+            decimals = {k: column_decimals([t.get(k) * scale[k] for t in targets
+                                            if is_finite_number(t.get(k))], 3 if k != "target_mm"
+                                           else 6) for k in scale}
             body = []
             for t in targets:
                 row = []
                 for k in keys:
                     v = t.get(k)
-                    if k == "target_mm":
-                        row.append(format_number(v, 6))
-                    elif k.endswith("_mm") and is_finite_number(v):
-                        row.append(format_number(v * 1e3, 3))
+                    if k in scale:
+                        row.append(format_fixed(v * scale[k] if is_finite_number(v) else None,
+                                                decimals[k]))
                     else:
                         row.append(format_number(v))
                 body.append(row)

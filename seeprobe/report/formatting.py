@@ -155,8 +155,8 @@ def format_value(value: Any, u: Any, sig: int = 2) -> str:
 
 def format_measurement(value: Any, u: Any, sig: int = 2, unit: str | None = None) -> str:
     """``"765.8 ± 1.2"`` (and the unit when given): value to the digits of ``u``."""
-    if not is_finite_number(u):
-        text = format_number(value)
+    if not is_finite_number(u) or not is_finite_number(value) or float(u) == 0:
+        text = format_number(value)  # a zero uncertainty is not stated as "± 0"
     else:
         text = f"{format_value(value, u, sig)} ± {format_uncertainty(u, sig)}"
     return f"{text} {unit}" if unit and text != "—" else text
@@ -168,7 +168,7 @@ def format_pvalue(p: Any) -> str:
         return "—"
     p = float(p)
     if p < 1e-4:
-        return "< 0.0001"
+        return "<\u00a00.0001"  # no-break space: never wrapped inside a table cell
     return format_number(p, 3)
 
 
@@ -186,3 +186,20 @@ def humanize_key(key: str) -> str:
     if len(parts) > 1 and any(len(p) > 2 for p in parts[1:]):
         text = " ".join(parts)  # words (mean_abs), not a subscript (AP_x)
     return f"{text} ({u})" if u else text
+
+
+def column_decimals(values: Any, sig: int = 4, max_decimals: int = 8) -> int:
+    """Decimals that give a column's largest magnitude ``sig`` significant digits, so that a
+    column of a table is written with one number of decimals."""
+    finite = [abs(float(v)) for v in values if is_finite_number(v)]
+    top = max(finite, default=0.0)
+    if top == 0:
+        return min(sig - 1, max_decimals)
+    return int(min(max(sig - 1 - math.floor(math.log10(top)), 0), max_decimals))
+
+
+def format_fixed(value: Any, decimals: int) -> str:
+    """``value`` with exactly ``decimals`` decimals (typographic minus); ``—`` when missing."""
+    if not is_finite_number(value):
+        return "—"
+    return _fixed(float(value), decimals)

@@ -416,15 +416,17 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
                 doc.figure(figures.distribution_panels(name, variables,
                                                        {c: label(c) for c in columns}),
                            f"Group {name}: histogram of each variable with the fitted normal "
-                           "density N(x̄, s²), and the normal Q-Q plot (samples used in the "
-                           "statistics; outliers and failed samples left out).")
+                           "density N(x̄, s²) (upper row) and its normal Q-Q plot with the "
+                           "probability-plot correlation r (lower row); samples used in the "
+                           "statistics only (outliers and failed samples left out).")
 
     # PCA -------------------------------------------------------------------------------
     if pgroups and any(g.used.sum() >= 3 for g in pgroups):
         doc.heading("Principal components of the position scatter")
         doc.figure(figures.pca_panels(pgroups),
                    "Centred position scatter per group with its principal axes (solid: PC1, "
-                   "dashed: PC2; half-length 2·√λ) and the share of variance each explains.")
+                   "dashed: PC2; half-length 2·√λ) and the share of variance each explains "
+                   "(in the panel title).")
 
     # comparisons -----------------------------------------------------------------------
     comparisons = analysis.get("comparisons") or []
@@ -448,7 +450,7 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
                   f"Welch t-tests of equal means, every pair of groups and variable; Holm-"
                   f"adjusted over the family of {analysis.get('family_size', len(comparisons))}"
                   f" tests; H0 rejected iff p (Holm) ≤ α = {alpha}",
-                  col_widths=[0.1, 0.14, 0.14, 0.08, 0.08, 0.09, 0.09, 0.15, 0.13])
+                  )
 
     # frames: single vs mean -----------------------------------------------------------
     if frames is not None and len(frames) and "frame" in frames:
