@@ -107,6 +107,7 @@ class GrblEmulator:
     max_rate_mm_min: float = 5000.0
     faults: list[Fault] = field(default_factory=list)
     boot_delay_s: float = 0.0
+    reply_latency_s: float = 0.0  # delay of every answer (FTDI's default latency timer: 16 ms)
 
     def __post_init__(self) -> None:
         self.axes = self.axes.upper()
@@ -133,6 +134,7 @@ class GrblEmulator:
         self.planner: deque[_Block] = deque()
         self._waiting_line: str | None = None
         self._out = bytearray()
+        self._delayed: deque[tuple[float, bytes]] = deque()
         self._wco_counter = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -169,10 +171,19 @@ class GrblEmulator:
             self._out.extend(text.encode("ascii") + b"\r\n")
 
     def _flush(self) -> None:
-        if self._out and self.connected and not self.closed:
+        if self._out and self.reply_latency_s > 0:  # a USB-serial bridge's latency timer
+            self._delayed.append((time.monotonic() + self.reply_latency_s, bytes(self._out)))
+            self._out.clear()
+        data = bytearray()
+        while self._delayed and self._delayed[0][0] <= time.monotonic():
+            data.extend(self._delayed.popleft()[1])
+        data.extend(self._out)
+        self._out.clear()
+        if data and self.connected and not self.closed:
             try:
-                n = os.write(self.master, bytes(self._out))
-                del self._out[:n]
+                n = os.write(self.master, bytes(data))
+                if n < len(data):
+                    self._out.extend(data[n:])
             except OSError:
                 pass
 

@@ -64,6 +64,7 @@ def test_parse_status_rejects_wrong_axis_count_and_garbage():
 
 def test_format_move():
     assert format_move({"x": 1, "a": -2.5}, 600) == "G1 X1.0000 A-2.5000 F600"
+    assert format_move({"z": -1e-9}, 600) == "G1 Z0.0000 F600"
 
 
 def test_from_config_reads_the_device_section_and_needs_a_port():

@@ -169,7 +169,9 @@ def parse_status(
 
 def format_move(target: Mapping[str, float], feed_mm_min: float) -> str:
     """The G-code line of a feed move, e.g. ``G1 X10.0000 A-5.0000 F600``."""
-    words = " ".join(f"{axis.upper()}{float(value):.4f}" for axis, value in target.items())
+    # + 0.0 turns -0.0 into 0.0: "Z0.0000", not "Z-0.0000"
+    words = " ".join(f"{axis.upper()}{round(float(value), 4) + 0.0:.4f}"
+                     for axis, value in target.items())
     return f"G1 {words} F{feed_mm_min:g}"
 
 
