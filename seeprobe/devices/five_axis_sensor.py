@@ -1,0 +1,299 @@
+"""Measuring ``T_cam_target`` of the five-axis platform's checkerboard, one frame at a time.
+
+Three sensors behind one call, ``measure(T_true, T_prior, rng) -> frame dict``:
+
+- ``ideal``: the true pose plus Gaussian noise of the given standard deviations;
+- ``corners``: the board's corners projected through the camera model with the true pose,
+  plus Gaussian pixel noise (matched to what the image pipeline achieves), then PnP;
+- ``camera``: a synthetic image (anti-aliasing, sensor noise, thin-lens depth of field about
+  the best-focus distance) rendered with the true pose, the checkerboard found in it and its
+  pose estimated, the model's pose as the prior that fixes the labelling.
+
+Only the region of interest around the prior's board is rendered and searched (a crop is the
+same camera with its principal point shifted), which keeps image mode fast; the margin covers
+far more than any model error.
+
+Every frame carries the pose (``t_*_mm``, rotation vector ``r*_deg``), its standard
+uncertainties ``u_*`` from the PnP Jacobian, the reprojection RMS, and the 6×6 covariance of
+``[t (mm), δ (rad)]`` with ``R = exp([δ]×)·R_est`` (the residual convention of the
+identification) under ``cov``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from seeprobe.vision.boards import CheckerboardSpec
+from seeprobe.vision.camera_model import CameraModel
+
+POSE_COLUMNS = ("t_x_mm", "t_y_mm", "t_z_mm", "rx_deg", "ry_deg", "rz_deg")
+
+
+def pose_values(T: np.ndarray) -> dict[str, float]:
+    """``{"t_x_mm", ..., "rx_deg", ...}`` of a 4x4 pose (rotation vector in degrees)."""
+    rv = Rotation.from_matrix(T[:3, :3]).as_rotvec(degrees=True)
+    return dict(zip(POSE_COLUMNS, [*map(float, T[:3, 3]), *map(float, rv)], strict=True))
+
+
+def pose_from_values(values: dict[str, float]) -> np.ndarray:
+    """Inverse of :func:`pose_values`."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(
+        [values["rx_deg"], values["ry_deg"], values["rz_deg"]], degrees=True
+    ).as_matrix()
+    T[:3, 3] = [values["t_x_mm"], values["t_y_mm"], values["t_z_mm"]]
+    return T
+
+
+def _project(camera: CameraModel, obj: np.ndarray, T: np.ndarray) -> np.ndarray:
+    rvec, _ = cv2.Rodrigues(T[:3, :3])
+    px, _ = cv2.projectPoints(obj, rvec, T[:3, 3], camera.camera_matrix, camera.dist_coeffs)
+    return px.reshape(-1, 2)
+
+
+def pose_covariance(
+    camera: CameraModel, obj: np.ndarray, T: np.ndarray, sigma_px: float
+) -> np.ndarray:
+    """Covariance of ``[t (mm), δ (rad)]`` of a PnP pose: ``σ²·(AᵀA)⁻¹``, A = ∂px/∂[t, δ]."""
+    A = np.zeros((obj.shape[0] * 2, 6))
+    for k in range(6):
+        h = 1e-4 if k < 3 else 1e-6
+        Tp, Tm = T.copy(), T.copy()
+        if k < 3:
+            Tp[k, 3] += h
+            Tm[k, 3] -= h
+        else:
+            d = np.zeros(3)
+            d[k - 3] = h
+            Tp[:3, :3] = Rotation.from_rotvec(d).as_matrix() @ T[:3, :3]
+            Tm[:3, :3] = Rotation.from_rotvec(-d).as_matrix() @ T[:3, :3]
+        A[:, k] = (_project(camera, obj, Tp) - _project(camera, obj, Tm)).ravel() / (2 * h)
+    return sigma_px**2 * np.linalg.inv(A.T @ A)
+
+
+def _labellings(rows: int, cols: int) -> list[np.ndarray]:
+    """Index maps of the grid symmetries (4 turns × flip for a square board, else 4)."""
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    out = []
+    for flip in (False, True):
+        g = idx.T if flip else idx
+        for k in range(4):
+            r = np.rot90(g, k)
+            if r.shape == (rows, cols):
+                out.append(r.ravel())
+    return out
+
+
+def label_by_prior(corners_px: np.ndarray, board: CheckerboardSpec, camera: CameraModel,
+                   T_prior: np.ndarray) -> tuple[np.ndarray, float]:
+    """Reorder detected grid corners ``(rows*cols, 2)`` to the board's labelling nearest the
+    prior's projection; returns the corners and the mean distance (px) to the prediction."""
+    pred = _project(camera, board.object_points(), T_prior)
+    best, best_d = corners_px, np.inf
+    for perm in _labellings(board.rows, board.cols):
+        cand = corners_px[perm]
+        d = float(np.mean(np.linalg.norm(cand - pred, axis=1)))
+        if d < best_d:
+            best, best_d = cand, d
+    return best, best_d
+
+
+def solve_pose(corners_px: np.ndarray, board: CheckerboardSpec, camera: CameraModel,
+               T_prior: np.ndarray) -> tuple[np.ndarray, float]:
+    """PnP (Levenberg–Marquardt on the reprojection error, from the prior); pose and RMS px."""
+    obj = board.object_points()
+    rvec, _ = cv2.Rodrigues(T_prior[:3, :3])
+    tvec = T_prior[:3, 3].reshape(3, 1).copy()
+    ok, rvec, tvec = cv2.solvePnP(obj, corners_px.reshape(-1, 1, 2), camera.camera_matrix,
+                                  camera.dist_coeffs, rvec, tvec, useExtrinsicGuess=True,
+                                  flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        raise RuntimeError("PnP failed")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, corners_px.reshape(-1, 1, 2), camera.camera_matrix,
+                                      camera.dist_coeffs, rvec, tvec)
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(rvec)[0]
+    T[:3, 3] = tvec.ravel()
+    rms = float(np.sqrt(np.mean(np.sum((_project(camera, obj, T) - corners_px) ** 2, axis=1))))
+    return T, rms
+
+
+def _frame(T: np.ndarray, cov: np.ndarray, rms_px: float, extra: dict | None = None) -> dict:
+    values = pose_values(T)
+    u = np.sqrt(np.diag(cov))
+    for k, col in enumerate(("u_t_x_mm", "u_t_y_mm", "u_t_z_mm")):
+        values[col] = float(u[k])
+    for k, col in enumerate(("u_rx_deg", "u_ry_deg", "u_rz_deg")):
+        values[col] = float(np.degrees(u[3 + k]))
+    values["reprojection_rms_px"] = rms_px
+    out = {"status": "ok", "reason": None, **values, "cov": cov.tolist()}
+    if extra:
+        out.update(extra)
+    return out
+
+
+def failed_frame(reason: str) -> dict[str, Any]:
+    return {"status": "failed", "reason": reason}
+
+
+@dataclass(frozen=True)
+class IdealPoseSensor:
+    """True pose plus Gaussian noise: σ of t (mm, per camera axis) and of δ (rad)."""
+
+    sigma_t_mm: tuple[float, float, float] = (0.0003, 0.0003, 0.0015)
+    sigma_r_rad: float = 5e-6
+
+    def measure(self, T_true: np.ndarray, T_prior: np.ndarray, rng: np.random.Generator) -> dict:
+        T = T_true.copy()
+        T[:3, 3] += rng.normal(size=3) * np.asarray(self.sigma_t_mm)
+        T[:3, :3] = Rotation.from_rotvec(rng.normal(size=3) * self.sigma_r_rad).as_matrix() @ T[:3, :3]
+        cov = np.diag([*(np.asarray(self.sigma_t_mm) ** 2), *([self.sigma_r_rad**2] * 3)])
+        return _frame(T, cov, 0.0)
+
+    def describe(self) -> dict[str, Any]:
+        return {"sensor": "ideal", "sigma_t_mm": list(self.sigma_t_mm),
+                "sigma_r_rad": self.sigma_r_rad}
+
+
+@dataclass(frozen=True)
+class CornerPoseSensor:
+    """Projected corners with Gaussian pixel noise, then PnP from the prior."""
+
+    camera: CameraModel
+    board: CheckerboardSpec
+    sigma_px: float = 0.02
+
+    def measure(self, T_true: np.ndarray, T_prior: np.ndarray, rng: np.random.Generator) -> dict:
+        obj = self.board.object_points()
+        px = _project(self.camera, obj, T_true)
+        w, h = self.camera.image_size or (np.inf, np.inf)
+        if np.any(px < 0) or np.any(px[:, 0] > w - 1) or np.any(px[:, 1] > h - 1):
+            return failed_frame("board partly outside the image")
+        px = px + rng.normal(size=px.shape) * self.sigma_px
+        T, rms = solve_pose(px, self.board, self.camera, T_prior)
+        sigma = max(rms * np.sqrt(px.size / max(px.size - 6, 1)), 1e-6)
+        return _frame(T, pose_covariance(self.camera, obj, T, sigma), rms)
+
+    def describe(self) -> dict[str, Any]:
+        return {"sensor": "corners", "sigma_px": self.sigma_px, "board": self.board.spec(),
+                "camera": self.camera.to_dict()}
+
+
+@dataclass(frozen=True)
+class ImagePoseSensor:
+    """Render the board with the true pose, detect it, estimate its pose.
+
+    Parameters
+    ----------
+    noise_sigma : sensor noise, grey levels.
+    blur_sigma_px : optics blur.
+    focus_distance_mm : best-focus distance along the optical axis (thin lens).
+    aperture_mm : entrance pupil (depth of field strength).
+    roi_margin_px : margin around the prior's board in the rendered/searched crop.
+    """
+
+    camera: CameraModel
+    board: CheckerboardSpec
+    noise_sigma: float = 2.0
+    blur_sigma_px: float = 0.0
+    focus_distance_mm: float | None = 200.0
+    aperture_mm: float = 4.0
+    roi_margin_px: int = 48
+    supersample: int = 1  # the renderer biases corners by ~0.03 px at 2 (see report)
+
+    def crop(self, T_prior: np.ndarray) -> tuple[int, int, int, int] | None:
+        """``(u0, v0, w, h)`` of the region of interest around the prior's board."""
+        from seeprobe.vision.synthetic import checkerboard_texture
+
+        outline = checkerboard_texture(self.board, margin_mm=self.board.pitch_mm,
+                                       texels_per_square=4).corners_mm()
+        px = _project(self.camera, outline, T_prior)
+        W, H = self.camera.image_size
+        m = self.roi_margin_px
+        u0, v0 = np.floor(px.min(axis=0)) - m
+        u1, v1 = np.ceil(px.max(axis=0)) + m
+        u0, v0 = int(max(u0, 0)), int(max(v0, 0))
+        u1, v1 = int(min(u1, W)), int(min(v1, H))
+        if u1 - u0 < 32 or v1 - v0 < 32:
+            return None
+        return u0, v0, u1 - u0, v1 - v0
+
+    def render(self, T_true: np.ndarray, T_prior: np.ndarray, rng: np.random.Generator,
+               ) -> tuple[np.ndarray, CameraModel, tuple[int, int]]:
+        """The crop image, the crop's camera and its offset in the full image."""
+        from seeprobe.vision.synthetic import (
+            PlanarLayer,
+            RenderEffects,
+            checkerboard_texture,
+            render,
+        )
+
+        roi = self.crop(T_prior)
+        if roi is None:
+            raise ValueError("board outside the image")
+        u0, v0, w, h = roi
+        K = self.camera.camera_matrix.copy()
+        K[0, 2] -= u0
+        K[1, 2] -= v0
+        cam = CameraModel(K, self.camera.dist_coeffs, (w, h))
+        tex = checkerboard_texture(self.board, margin_mm=self.board.pitch_mm)
+        effects = RenderEffects(supersample=self.supersample, noise_sigma=self.noise_sigma,
+                                blur_sigma_px=self.blur_sigma_px,
+                                focus_distance_mm=self.focus_distance_mm,
+                                aperture_mm=self.aperture_mm if self.focus_distance_mm else 0.0)
+        img = render(cam, [PlanarLayer(tex, T_true)], effects, rng=rng)
+        return img, cam, (u0, v0)
+
+    def measure(self, T_true: np.ndarray, T_prior: np.ndarray, rng: np.random.Generator) -> dict:
+        try:
+            img, cam, (u0, v0) = self.render(T_true, T_prior, rng)
+        except ValueError as exc:
+            return failed_frame(str(exc))
+        return measure_image(img, cam, self.board, T_prior, offset=(u0, v0),
+                             full_camera=self.camera)
+
+    def describe(self) -> dict[str, Any]:
+        return {"sensor": "camera", "noise_sigma": self.noise_sigma,
+                "blur_sigma_px": self.blur_sigma_px, "focus_distance_mm": self.focus_distance_mm,
+                "aperture_mm": self.aperture_mm, "roi_margin_px": self.roi_margin_px,
+                "board": self.board.spec(), "camera": self.camera.to_dict()}
+
+
+def measure_image(image: np.ndarray, camera: CameraModel, board: CheckerboardSpec,
+                  T_prior: np.ndarray, *, offset: tuple[int, int] = (0, 0),
+                  full_camera: CameraModel | None = None) -> dict:
+    """Pose of the board in one image (``camera`` is the image's camera; ``offset`` its place
+    in ``full_camera``'s frame, reported corners are in full-frame pixels)."""
+    try:
+        from seeprobe.vision.target_pose import estimate_target_pose
+    except ImportError:  # until the target-pose room lands: the robust detector + PnP here
+        estimate_target_pose = None
+    obj = board.object_points()
+    if estimate_target_pose is not None:
+        res = estimate_target_pose(image, camera, board, detector="robust",
+                                   prior=(T_prior[:3, :3], T_prior[:3, 3]))
+        if not res.ok:
+            return failed_frame(res.error or "no board found")
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(res.R)
+        T[:3, 3] = np.asarray(res.t_mm).ravel()
+        rms = float(res.reprojection_rms_px)
+    else:
+        from seeprobe.vision.cbdetect import detect_checkerboard
+
+        det = detect_checkerboard(image, board.pattern_size)
+        if not det.ok:
+            return failed_frame(det.reason or "no board found")
+        corners, dist = label_by_prior(np.asarray(det.corners_px, float).reshape(-1, 2), board,
+                                       camera, T_prior)
+        if dist > 20.0:
+            return failed_frame(f"board {dist:.1f} px away from where the model expects it")
+        T, rms = solve_pose(corners, board, camera, T_prior)
+    sigma = max(rms * np.sqrt(2 * len(obj) / max(2 * len(obj) - 6, 1)), 1e-4)
+    cov = pose_covariance(camera, obj, T, sigma)
+    return _frame(T, cov, rms, {"roi_u0_px": offset[0], "roi_v0_px": offset[1]})
