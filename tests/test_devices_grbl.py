@@ -76,6 +76,9 @@ def test_from_config_reads_the_device_section_and_needs_a_port():
     assert isinstance(c, MotionController)
     with pytest.raises(ValueError, match="device.port"):
         GrblController.from_config({"driver": "grbl", "port": None})
+    assert GrblController.check_config({"port": "/dev/ttyACM0"}) == []
+    assert GrblController.check_config({"port": "x", "streaming": "bulk"})[0].startswith(
+        "device.streaming: must be")
 
 
 # ---------------------------------------------------------------- connecting
@@ -107,6 +110,12 @@ def test_no_banner_is_a_fault_naming_the_port():
 def test_missing_port_is_a_device_fault():
     with pytest.raises(DeviceFault, match="/dev/nonexistent-tty: cannot open the port"):
         controller("/dev/nonexistent-tty").connect()
+
+
+def test_a_port_in_use_by_another_run_is_refused(emu):
+    with controller(emu.port):
+        with pytest.raises(DeviceFault, match="cannot open the port"):
+            controller(emu.port).connect()
 
 
 def test_locked_controller_is_unlocked_with_dollar_x():

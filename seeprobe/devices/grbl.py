@@ -217,6 +217,9 @@ class GrblController:
         Period of the ``?`` status polls while waiting.
     rx_buffer_bytes : int, optional
         Receive-buffer size; default from ``$I``'s ``[OPT:..]``, else 128.
+    homing_timeout_s : float
+        Longest silence tolerated during ``$H`` (some builds do not report status while
+        homing, and a long machine takes a while to find its switches).
     """
 
     driver = "grbl"
@@ -234,11 +237,13 @@ class GrblController:
         boot_wait_s: float = 2.5,
         poll_interval_s: float = 0.02,
         rx_buffer_bytes: int | None = None,
+        homing_timeout_s: float = 120.0,
     ) -> None:
         if streaming not in ("send-response", "character-counting"):
-            raise ValueError(f"streaming must be 'send-response' or 'character-counting', not {streaming!r}")
+            raise ValueError(f"device.streaming: must be 'send-response' or 'character-counting', "
+                             f"not {streaming!r}")
         if feed_mm_min <= 0:
-            raise ValueError(f"feed_mm_min must be > 0, not {feed_mm_min}")
+            raise ValueError(f"device.feed_mm_min: must be > 0, not {feed_mm_min}")
         self.port = str(port)
         self.baud = int(baud)
         self.timeout_s = float(timeout_s)
@@ -247,6 +252,7 @@ class GrblController:
         self.streaming: Streaming = streaming
         self.boot_wait_s = float(boot_wait_s)
         self.poll_interval_s = float(poll_interval_s)
+        self.homing_timeout_s = float(homing_timeout_s)
         self._axes_given = tuple(a.lower() for a in axes) if axes else None
         self.axes: tuple[str, ...] = self._axes_given or ("x", "y", "z")
         self._rx_given = rx_buffer_bytes
@@ -291,18 +297,31 @@ class GrblController:
         optional = {
             key: section[key]
             for key in ("baud", "timeout_s", "homing", "feed_mm_min", "streaming", "axes",
-                        "boot_wait_s", "poll_interval_s", "rx_buffer_bytes")
+                        "boot_wait_s", "poll_interval_s", "rx_buffer_bytes", "homing_timeout_s")
             if section.get(key) is not None
         }
         return cls(str(port), **optional)
+
+    @staticmethod
+    def check_config(device_section: Mapping[str, Any]) -> list[str]:
+        """Problems of a ``device`` section for this driver (``field: message`` lines), for an
+        experiment's ``plan()`` to raise as a protocol error (exit 2) before any motion."""
+        try:
+            GrblController.from_config(device_section)
+        except (ValueError, TypeError) as exc:
+            return [str(exc)]
+        return []
 
     # ------------------------------------------------------------------ MotionController
     def connect(self) -> None:
         """Open the port, wait for the banner (soft-reset if none), read ``$I`` and ``$$``,
         unlock or home, and set ``G21 G90 G94``."""
         try:
+            # exclusive: a second run on the same controller fails to open instead of
+            # interleaving its G-code with ours
             self._serial = serial.serial_for_url(
-                self.port, baudrate=self.baud, timeout=0.005, write_timeout=self.timeout_s
+                self.port, baudrate=self.baud, timeout=0.005, write_timeout=self.timeout_s,
+                exclusive=True,
             )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceFault(f"GRBL on {self.port}: cannot open the port ({_reason(exc)})") from None
@@ -341,7 +360,8 @@ class GrblController:
         if self.homed and not self._moved_since_home:
             return
         self.status_trace = []
-        self._stream(["$H"], poll=True, motion=True)
+        silence_s = max(self.timeout_s, self.homing_timeout_s)
+        self._stream(["$H"], poll=True, motion=True, silence_s=silence_s)
         self.homed = True
         self._moved_since_home = False
         self._query_status()
@@ -519,7 +539,8 @@ class GrblController:
         in_buffer = sum(p.n_bytes for p in ex.pending)
         return in_buffer + n_bytes <= self.rx_buffer_bytes - 1
 
-    def _stream(self, lines: Sequence[str], *, poll: bool = False, motion: bool = False) -> list[str]:
+    def _stream(self, lines: Sequence[str], *, poll: bool = False, motion: bool = False,
+                silence_s: float | None = None) -> list[str]:
         """Send ``lines``, wait for every ``ok``; return the informational replies.
 
         While waiting, poll ``?`` when ``poll``; raise :class:`DeviceFault` on ``error:N``,
@@ -547,9 +568,10 @@ class GrblController:
                 reply = self._readline(self.poll_interval_s if poll else 0.05)
                 now = time.monotonic()
                 if reply is None:
-                    if now - last_heard > self.timeout_s:
+                    limit = self.timeout_s if silence_s is None else silence_s
+                    if now - last_heard > limit:
                         self._stop_after_fault()
-                        raise self._fault(f"no answer within {self.timeout_s:g} s")
+                        raise self._fault(f"no answer within {limit:g} s")
                     continue
                 last_heard = now
                 if reply == "ok":
