@@ -141,6 +141,8 @@ def reproduce_cmd(
     options = {}
     if set_ and study != "see-nxt":
         options["overrides"] = list(set_)
+    elif set_:
+        stderr_console.print(f"[yellow]warning:[/yellow] {study} runs no protocol; --set ignored")
     stderr_console.print(f"reproducing {study} ...", highlight=False)
     try:
         result = reproduce(study, data_dir, figures=output is not None, **options)
