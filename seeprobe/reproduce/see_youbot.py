@@ -234,14 +234,14 @@ def reproduce_see_youbot(spec: StudySpec | None = None, *, simulate: bool = True
                       f" p <= {a:g}, p in [{_fmt_p(c.p_min)}, {_fmt_p(c.p_max)}]; the correct"
                       f" rule on the printed p would "
                       f"{'reject' if printed_rule else 'retain'}")))
-        a = alphas[-1]
-        adjusted, reject = holm_by_alpha[a]
         k = ids.index(i)
-        rows.append(_decision_row(
-            f"{i}.decision_holm_{a:g}", f"decision with Holm over the {len(ids)} tests at"
-            f" alpha = {a:g}, {spec[i].quantity}", seed_dec[i],
-            "reject H0" if reject[k] else "retain H0",
-            note=f"Holm-adjusted p = {_fmt_p(float(adjusted[k]))} (from p at df {n - 1})"))
+        for a in alphas:
+            adjusted, reject = holm_by_alpha[a]
+            rows.append(_decision_row(
+                f"{i}.decision_holm_{a:g}", f"decision with Holm over the {len(ids)} tests at"
+                f" alpha = {a:g}, {spec[i].quantity}", seed_dec[i],
+                "reject H0" if reject[k] else "retain H0",
+                note=f"Holm-adjusted p = {_fmt_p(float(adjusted[k]))} (from p at df {n - 1})"))
     for a in alphas:
         n_seed = sum(d == "reject H0" for d in seed_dec.values())
         n_right = sum(decide(checks[i].p_min, checks[i].p_max, a) == "reject H0" for i in ids)
