@@ -108,13 +108,13 @@ def test_no_banner_is_a_fault_naming_the_port():
 
 
 def test_missing_port_is_a_device_fault():
-    with pytest.raises(DeviceFault, match="/dev/nonexistent-tty: cannot open the port"):
+    with pytest.raises(DeviceFault, match="/dev/nonexistent-tty: cannot open the port .No such file"):
         controller("/dev/nonexistent-tty").connect()
 
 
 def test_a_port_in_use_by_another_run_is_refused(emu):
     with controller(emu.port):
-        with pytest.raises(DeviceFault, match="cannot open the port"):
+        with pytest.raises(DeviceFault, match=r"cannot open the port \(in use by another program"):
             controller(emu.port).connect()
 
 

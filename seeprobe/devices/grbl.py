@@ -736,5 +736,15 @@ def _report_kind(settings: Mapping[int, float]) -> str:
 
 
 def _reason(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
+    """A short reason from pyserial's nested ``[Errno N] could not open port X: [Errno N] ...``."""
+    text = (str(exc).strip() or type(exc).__name__).splitlines()[0]
+    if "exclusively lock" in text:
+        return "in use by another program (a sender, a serial monitor, another run)"
+    errors = re.findall(r"\[Errno (\d+)\] ([^:\[]+)", text)
+    if not errors:
+        return text
+    errno_text, reason = errors[-1]
+    reason = reason.strip()
+    if errno_text == "13":
+        reason += " (on Linux: add your user to the 'dialout' group, then log in again)"
+    return reason
