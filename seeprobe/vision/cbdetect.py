@@ -366,6 +366,38 @@ def _gradient_condition(gx_w, gy_w, pts, w) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([cx, cy], 1), ok
 
 
+def _intensity_score(img_w, s1, s2, dist, r):
+    """Prototype contrast of windows (K, P) split by the lines with signed distances s1, s2."""
+    gauss = np.exp(-(dist**2) / (2.0 * (r / 2.0) ** 2)) * (dist <= r)
+    sums = []
+    for sector in ((s1 <= -0.1) & (s2 <= -0.1), (s1 >= 0.1) & (s2 >= 0.1),
+                   (s1 <= -0.1) & (s2 >= 0.1), (s1 >= 0.1) & (s2 <= -0.1)):
+        wk = sector * gauss
+        sums.append(np.sum(wk * img_w, 1) / np.maximum(wk.sum(1), 1e-12))
+    a1, a2, b1, b2 = sums
+    mu = 0.25 * (a1 + a2 + b1 + b2)
+    s_1 = np.minimum(np.minimum(a1, a2) - mu, mu - np.maximum(b1, b2))
+    s_2 = np.minimum(mu - np.maximum(a1, a2), np.minimum(b1, b2) - mu)
+    return np.maximum(np.maximum(s_1, s_2), 0.0)
+
+
+def _window_geometry(points, v1, v2, r):
+    offs = _offsets(r)
+    n1 = np.stack([-v1[:, 1], v1[:, 0]], 1)
+    n2 = np.stack([-v2[:, 1], v2[:, 0]], 1)
+    ox, oy = offs[None, :, 0], offs[None, :, 1]
+    s1 = ox * n1[:, :1] + oy * n1[:, 1:]
+    s2 = ox * n2[:, :1] + oy * n2[:, 1:]
+    dist = np.hypot(ox, oy)
+    return points[:, None, :] + offs[None], s1, s2, dist
+
+
+def contrast_scores(gray01, points, v1, v2, radius) -> np.ndarray:
+    """Intensity part of the corner score alone (contrast of an aligned prototype)."""
+    pts, s1, s2, dist = _window_geometry(points, v1, v2, int(radius))
+    return _intensity_score(_sample(gray01, pts), s1, s2, dist, int(radius))
+
+
 def score_corners(
     gray01: np.ndarray,
     gx: np.ndarray,
@@ -385,35 +417,18 @@ def score_corners(
     best = np.zeros(K)
     if K == 0:
         return best
-    n1 = np.stack([-v1[:, 1], v1[:, 0]], 1)
-    n2 = np.stack([-v2[:, 1], v2[:, 0]], 1)
     mag_img = np.hypot(gx, gy)
     for r in radii:
-        offs = _offsets(r)
-        pts = points[:, None, :] + offs[None]
+        pts, s1, s2, dist = _window_geometry(points, v1, v2, r)
         img_w = _sample(gray01, pts)
         mag_w = _sample(mag_img, pts)
-        ox, oy = offs[None, :, 0], offs[None, :, 1]
-        s1 = ox * n1[:, :1] + oy * n1[:, 1:]
-        s2 = ox * n2[:, :1] + oy * n2[:, 1:]
-        dist = np.hypot(ox, oy)
         pattern = np.where((np.abs(s1) <= 1) | (np.abs(s2) <= 1), 1.0, -1.0)
-        pattern = pattern * np.ones((K, 1))
-        zf = (pattern - pattern.mean(1, keepdims=True)) / np.maximum(pattern.std(1, keepdims=True, ddof=1), 1e-12)
-        zw = (mag_w - mag_w.mean(1, keepdims=True)) / np.maximum(mag_w.std(1, keepdims=True, ddof=1), 1e-12)
-        score_grad = np.maximum(np.sum(zf * zw, 1) / (offs.shape[0] - 1), 0.0)
-        gauss = np.exp(-(dist**2) / (2.0 * (r / 2.0) ** 2)) * (dist <= r)
-        sums = []
-        for sector in ((s1 <= -0.1) & (s2 <= -0.1), (s1 >= 0.1) & (s2 >= 0.1),
-                       (s1 <= -0.1) & (s2 >= 0.1), (s1 >= 0.1) & (s2 <= -0.1)):
-            wk = sector * gauss
-            sums.append(np.sum(wk * img_w, 1) / np.maximum(wk.sum(1), 1e-12))
-        a1, a2, b1, b2 = sums
-        mu = 0.25 * (a1 + a2 + b1 + b2)
-        s_1 = np.minimum(np.minimum(a1, a2) - mu, mu - np.maximum(b1, b2))
-        s_2 = np.minimum(mu - np.maximum(a1, a2), np.minimum(b1, b2) - mu)
-        score_int = np.maximum(np.maximum(s_1, s_2), 0.0)
-        best = np.maximum(best, score_grad * score_int)
+        zf = (pattern - pattern.mean(1, keepdims=True)) / np.maximum(
+            pattern.std(1, keepdims=True, ddof=1), 1e-12)
+        zw = (mag_w - mag_w.mean(1, keepdims=True)) / np.maximum(
+            mag_w.std(1, keepdims=True, ddof=1), 1e-12)
+        score_grad = np.maximum(np.sum(zf * zw, 1) / (pts.shape[1] - 1), 0.0)
+        best = np.maximum(best, score_grad * _intensity_score(img_w, s1, s2, dist, r))
     return best
 
 
@@ -499,8 +514,12 @@ def refine_corners_subpixel(
 # ----------------------------------------------------------------------------------------
 def _energy(grid: np.ndarray, p: np.ndarray) -> float:
     """Structure energy of a grid of corner indices (libcbdetect's chessboardEnergy)."""
-    P = p[grid]
-    n = grid.size
+    return _energy_pts(p[grid])
+
+
+def _energy_pts(P: np.ndarray) -> float:
+    """Structure energy ``-N + N max_triples |a + c - 2b| / |a - c|`` of a grid (R, C, 2)."""
+    n = P.shape[0] * P.shape[1]
     e = 0.0
     for Q in (P, P.transpose(1, 0, 2)):
         if Q.shape[1] >= 3:
@@ -545,14 +564,18 @@ def _init_board(p, v1, v2, seed) -> np.ndarray | None:
     return grid
 
 
-def _predict(p1, p2, p3):
-    """Next corner beyond p3 from the spacing and bending of p1, p2, p3 (libcbdetect)."""
+def _predict(p1, p2, p3, reach: float = 0.75):
+    """Next corner beyond p3 from the spacing and bending of p1, p2, p3 (libcbdetect).
+
+    ``reach`` 0.75 is libcbdetect's (a short guess, then the nearest candidate is taken);
+    1 predicts the corner itself.
+    """
     v1, v2 = p2 - p1, p3 - p2
     a1, a2 = np.arctan2(v1[:, 1], v1[:, 0]), np.arctan2(v2[:, 1], v2[:, 0])
     a3 = 2 * a2 - a1
     s1, s2 = np.linalg.norm(v1, axis=1), np.linalg.norm(v2, axis=1)
     s3 = 2 * s2 - s1
-    return p3 + 0.75 * np.stack([s3 * np.cos(a3), s3 * np.sin(a3)], 1)
+    return p3 + reach * np.stack([s3 * np.cos(a3), s3 * np.sin(a3)], 1)
 
 
 def _grow_right(grid, p, used):
@@ -784,7 +807,9 @@ def detect_checkerboard(
             if b.shape == (cols, rows):
                 grid = b.T
                 break
-        if grid is None:
+    if grid is None:
+        grid_pts = _complete_board(boards, pts, pattern_size, gx, gy, small_s)
+        if grid_pts is None:
             biggest = max(boards, key=lambda b: b.size)
             what = "partial board" if biggest.size < cols * rows else "board of another size"
             return CheckerboardDetection(
@@ -792,13 +817,84 @@ def detect_checkerboard(
                 f"{what}: found a {biggest.shape[1]}x{biggest.shape[0]} grid, "
                 f"expected {cols}x{rows} inner corners",
                 n_cand, sizes, noise_full, scale)
+    else:
+        grid_pts = pts[grid]
     # to full resolution, then Eq. 3-5 with a window fitted to the local grid spacing
-    P = (pts[grid] + 0.5) / scale - 0.5
+    P = (grid_pts + 0.5) / scale - 0.5
     corners, ok = _refine_grid(full, P, noise_full)
     if not np.all(ok):
         return CheckerboardDetection(False, None, f"sub-pixel refinement failed at {int((~ok).sum())} corners",
                                      n_cand, sizes, noise_full, scale)
     return CheckerboardDetection(True, corners, None, n_cand, sizes, noise_full, scale)
+
+
+def _fits(shape: tuple[int, int], pattern: tuple[int, int]) -> bool:
+    (r, c), (cols, rows) = shape, pattern
+    return (r <= rows and c <= cols) or (r <= cols and c <= rows)
+
+
+def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
+    """Grow the largest partial grid to the expected size by searching at predicted corners.
+
+    Corners that a shadow or noise pushed below the candidate thresholds are looked for
+    where the grid predicts them: Eq. 5 runs there with the edge directions the grid itself
+    gives, and a new row or column is accepted only if each of its corners shows a corner's
+    contrast (at least ``min_contrast_ratio`` of the grid's median) and the structure energy
+    decreases -- the growing rule of libcbdetect.
+    """
+    cols, rows = pattern_size
+    fitting = [b for b in boards if _fits(b.shape, pattern_size)]
+    if not fitting:
+        return None
+    P = pts[max(fitting, key=lambda b: b.size)]
+    h, w = img.shape
+    while True:
+        R, C = P.shape[:2]
+        if (R, C) == (rows, cols):
+            return P
+        if (R, C) == (cols, rows):
+            return P.transpose(1, 0, 2)
+        e_col, e_row, spacing = _grid_directions(P)
+        r_c = int(np.clip(0.4 * np.median(spacing), 3, 15))
+        ref = np.median(contrast_scores(img, P.reshape(-1, 2), _unit(e_col.reshape(-1, 2)),
+                                        _unit(e_row.reshape(-1, 2)), r_c))
+        best = (_energy_pts(P), None)
+        for side in range(4):
+            new_shape = (R, C + 1) if side in (0, 2) else (R + 1, C)
+            if not _fits(new_shape, pattern_size):
+                continue
+            Q = _side_view(P, side)
+            pred = (_predict(Q[:, -3], Q[:, -2], Q[:, -1], reach=1.0) if Q.shape[1] >= 3
+                    else 2 * Q[:, -1] - Q[:, -2])
+            along = Q[:, -1] - Q[:, -2]
+            across = np.gradient(pred, axis=0)
+            step = np.linalg.norm(along, axis=1)
+            margin = r_c + 2
+            if np.any((pred < margin) | (pred > np.array([w, h]) - 1 - margin)):
+                continue
+            found, ok = refine_corners_subpixel(gx, gy, pred, np.clip(0.45 * step, 3, 40),
+                                                directions=(along, across))
+            if not ok.all() or np.any(np.linalg.norm(found - pred, axis=1) > 0.3 * step):
+                continue
+            contrast = contrast_scores(img, found, _unit(along), _unit(across), r_c)
+            if contrast.min() < min_contrast_ratio * ref:
+                continue
+            grown = _side_unview(np.concatenate([Q, found[:, None, :]], 1), side)
+            e = _energy_pts(grown)
+            if e < best[0]:
+                best = (e, grown)
+        if best[1] is None:
+            return None
+        P = best[1]
+
+
+def _side_view(P, side):
+    """View of grid P (R, C, 2) in which ``side`` (0 right, 1 bottom, 2 left, 3 top) is the last column."""
+    return {0: P, 1: P.transpose(1, 0, 2), 2: P[:, ::-1], 3: P.transpose(1, 0, 2)[:, ::-1]}[side]
+
+
+def _side_unview(Q, side):
+    return {0: Q, 1: Q.transpose(1, 0, 2), 2: Q[:, ::-1], 3: Q[:, ::-1].transpose(1, 0, 2)}[side]
 
 
 def _grid_directions(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
