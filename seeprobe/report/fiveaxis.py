@@ -63,14 +63,21 @@ def _values(node: Any) -> list[float] | None:
 def per_pose_errors(validation: dict, quantity: str) -> tuple[list[float], list[float]] | None:
     """Before/after per-pose errors of ``quantity`` if the document carries them.
 
-    Accepted layouts: ``validation[quantity]["before"]["values"]`` (or a bare list), and
-    ``validation["per_pose"][quantity]["before"]``.
+    Accepted layouts: ``validation[quantity]["before"]["values"]`` (or a bare list),
+    ``validation["per_pose"][quantity]["before"]`` and
+    ``validation["per_pose"]["position_before_um"]``.
     """
-    for node in (validation.get(quantity), (validation.get("per_pose") or {}).get(quantity)):
+    per_pose = validation.get("per_pose") or {}
+    for node in (validation.get(quantity), per_pose.get(quantity)):
         if isinstance(node, dict):
             before, after = _values(node.get("before")), _values(node.get("after"))
             if before and after:
                 return before, after
+    stem, unit = quantity.rsplit("_error_", 1)  # kinematics' layout: position_before_um
+    before = _values(per_pose.get(f"{stem}_before_{unit}"))
+    after = _values(per_pose.get(f"{stem}_after_{unit}"))
+    if before and after:
+        return before, after
     poses = validation.get("poses")
     if isinstance(poses, list) and poses and isinstance(poses[0], dict):
         b = [p.get(f"{quantity}_before") for p in poses]
@@ -115,16 +122,22 @@ def add_calibration_section(doc: ReportDocument, calibration: dict) -> None:
         header.append("Status")
         widths.append(0.11)
         kind = {"mm": "lengths", "µm": "lengths", "°": "angles"}.get(unit, unit)
-        doc.table(header, rows, f"Identified geometric parameters: {kind} ({unit}); fixed and "
-                  "merged parameters are not identifiable from the mounts and keep their value",
-                  col_widths=widths, first_col_bold=True)
+        notes = [f"{parameter_unit(p)[0]}: {p.get('status')} — {p.get('merged_into') or p.get('note')}"
+                 for p in group if p.get("merged_into") or p.get("note")]
+        doc.table(header, rows, f"Geometric parameters: {kind} ({unit}); fixed and merged "
+                  "parameters cannot be separated from the mounts and keep their nominal value",
+                  col_widths=widths, first_col_bold=True, notes=notes)
 
-    ident = [(k, calibration.get(k)) for k in ("method", "iterations", "converged", "n_poses",
-                                             "rank", "condition_number", "observability_o1",
-                                             "sigma0_squared") if k in calibration]
+    source = {**(calibration.get("identification") or {}), **calibration}
+    ident = [(k, source.get(k)) for k in ("method", "iterations", "converged", "n_poses",
+                                          "n_parameters", "rank", "condition_number",
+                                          "observability_o1", "sigma0_squared")
+             if k in source and not isinstance(source.get(k), (dict, list))]
     for key in ("residual_rms_before", "residual_rms_after"):
-        for sub, v in (calibration.get(key) or {}).items():
+        for sub, v in (source.get(key) or {}).items():
             ident.append((f"{key.replace('_', ' ')} {sub}", v))
+    for key, v in (calibration.get("coverage") or {}).items():
+        ident.append((f"truth coverage {key}", v))
     if ident:
         rows = [[humanize_key(k) if " " not in k else _rms_label(k),
                  format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
@@ -155,12 +168,16 @@ def add_calibration_section(doc: ReportDocument, calibration: dict) -> None:
 
 
 def _rms_label(key: str) -> str:
+    if key.startswith("truth coverage "):
+        return "simulated truth: " + humanize_key(key.removeprefix("truth coverage "))
     head, sub = key.rsplit(" ", 1)
     stem, unit = split_unit(sub)
     return f"{head} {stem}" + (f" ({unit})" if unit else "")
 
 
 def validation_summary_rows(validation: dict) -> list[list[str]]:
+    """This run's validation figures beside the paper's (the document's own, else seed 000)."""
+    paper_doc = validation.get("paper") or PAPER_VALIDATION
     rows = []
     for quantity, label_text in (("position_error_um", "position error ΔT (µm)"),
                                  ("orientation_error_deg", "orientation error ΔR (°)")):
@@ -170,7 +187,7 @@ def validation_summary_rows(validation: dict) -> list[list[str]]:
             a = (node.get("after") or {}).get(stat)
             if b is None and a is None:
                 continue
-            p = PAPER_VALIDATION[quantity]
+            p = paper_doc.get(quantity) or PAPER_VALIDATION[quantity]
             rows.append([f"{stat} {label_text}", format_number(b, 4),
                          format_number(p["before"][stat], 4), format_number(a, 4),
                          format_number(p["after"][stat], 4)])
@@ -178,8 +195,9 @@ def validation_summary_rows(validation: dict) -> list[list[str]]:
     for key, text in (("position", "reduction of the mean position error (%)"),
                       ("orientation", "reduction of the mean orientation error (%)")):
         if key in red:
+            paper_red = (paper_doc.get("reduction_pct") or PAPER_VALIDATION["reduction_pct"])
             rows.append([text, "", "", format_number(red[key], 4),
-                         format_number(PAPER_VALIDATION["reduction_pct"][key], 4)])
+                         format_number(paper_red.get(key), 4)])
     return rows
 
 

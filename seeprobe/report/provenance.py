@@ -66,6 +66,13 @@ def calibration_rms(run: dict | None) -> list[tuple[str, Any]]:
     return [(k, v) for k, v in flatten(run.get("provenance") or {}) if "rms" in k.lower()]
 
 
+#: Long provenance key prefixes and how the configuration table writes them.
+_ABBREVIATIONS = (
+    ("simulation.true_errors.", "true Φ: "),
+    ("simulation.unmodelled.", "unmodelled: "),
+    ("platform_doc.", "platform: "),
+)
+
 #: Provenance sub-trees laid out as a compact configuration table (device and camera).
 _CONFIG_ROOTS = ("devices", "device", "camera", "sensor", "resumes")
 
@@ -99,6 +106,9 @@ def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
             root = key.split(".")[0].split("[")[0]
             if root in _CONFIG_ROOTS:
                 short = key.split(".", 1)[1] if key.startswith("devices.") else key
+                for prefix, abbreviation in _ABBREVIATIONS:
+                    if short.startswith(prefix):
+                        short = abbreviation + short[len(prefix):]
                 config.append((short, _text(value, 60)))
             elif root == "analysis":
                 continue  # the analysis settings are the report's own table
@@ -129,4 +139,4 @@ def add_title_and_provenance(doc: ReportDocument, *, title: str, subtitle: str,
         body = [[*left[i], *(right[i] if i < len(right) else ("", ""))] for i in range(half)]
         doc.table(["Setting", "Value", "Setting", "Value"], body,
                   "Device and camera configuration read back when the run opened its devices",
-                  col_widths=[0.27, 0.23, 0.27, 0.23])
+                  col_widths=[0.29, 0.21, 0.29, 0.21])
