@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import os
 import select
+import shutil
 import subprocess
 import sys
 import time
@@ -125,3 +126,33 @@ def test_operator_in_a_terminal_and_with_piped_stdin(stdin_is_tty):
         assert proc.wait(timeout=20) == 0
     finally:
         os.close(master)
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
+def test_operator_under_tmux(tmp_path):
+    """The operator answers in a tmux pane (keys sent with tmux send-keys)."""
+    out = tmp_path / "answers.txt"
+    script = tmp_path / "child.py"
+    script.write_text(CHILD.replace('file=sys.stderr', f'file=open({str(out)!r}, "w")'))
+    sock = f"seeprobe-test-{os.getpid()}"
+    tmux = ["tmux", "-L", sock]
+    env = {**os.environ, "TERM": os.environ.get("TERM", "xterm")}
+    subprocess.run([*tmux, "new-session", "-d", "-s", "op", "-x", "160", "-y", "40",
+                    f"{sys.executable} {script}"], check=True, env=env)
+    try:
+        for i, keys in enumerate((["Enter"], ["s", "Enter"], ["r", "Enter"])):
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                pane = subprocess.run([*tmux, "capture-pane", "-p", "-t", "op"], env=env,
+                                      capture_output=True, text=True).stdout
+                if pane.count(">>> place the robot") > i:
+                    break
+                time.sleep(0.1)
+            assert pane.count(">>> place the robot") > i, pane
+            subprocess.run([*tmux, "send-keys", "-t", "op", *keys], check=True, env=env)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not (out.exists() and out.read_text().strip()):
+            time.sleep(0.1)
+        assert out.read_text().strip() == "go,skip,redo"
+    finally:
+        subprocess.run([*tmux, "kill-server"], env=env, capture_output=True)

@@ -129,3 +129,29 @@ def test_fault_exit_1_keeps_samples_and_resume_on_a_new_port_completes(name, tmp
     before = full.iloc[: len(kept)].reset_index(drop=True)
     pd.testing.assert_frame_equal(before[kept.columns], kept)  # nothing recorded was lost
     assert full[["condition", "trial", "sample"]].duplicated().sum() == 0
+
+
+def test_synthetic_camera_renders_at_the_reported_positions(tmp_path, capsys):
+    """Image mode: the checkerboard is rendered where the controller says the axes are, and
+    the pose measured from those images follows the 1 mm steps."""
+    store = tmp_path / "runs.sqlite"
+    with emulator() as emu:
+        code, doc = run_cli(hardware(SINGLE_AXIS, store, emu.port, "--set", "measurement=camera",
+                                     "--set", "distance.steps=1"), capsys)
+        assert code == 0, doc
+        table = stored(store, doc["run_id"], capsys)
+    assert (table.status == "ok").all() and len(table) == 6
+    x = table[table.condition == "X"].sort_values("sample")
+    moved = abs(x.t_x_mm.iloc[1] - x.t_x_mm.iloc[0])  # the target moves 1 mm in the image
+    assert abs(moved - abs(x.x_mm.iloc[1] - x.x_mm.iloc[0])) < 0.02
+
+
+def test_five_axis_repeats_runs_on_the_emulator(tmp_path, capsys):
+    store = tmp_path / "runs.sqlite"
+    with emulator() as emu:
+        code, doc = run_cli(hardware(REPO / "protocols" / "five-axis-repeats.yaml", store, emu.port,
+                                     "--set", "measurement=ideal", "--set", "repeats=2",
+                                     "--set", "bidirectional.runs=1"), capsys)
+        assert code == 0, doc
+        assert doc["samples"] == doc["planned"] == 26
+        assert_from_status_reports(stored(store, doc["run_id"], capsys), emu)
