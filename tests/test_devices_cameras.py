@@ -116,8 +116,10 @@ class FakeCapture:
     def release(self):
         pass
 
+    backend: str = "V4L2"
+
     def getBackendName(self):  # noqa: N802
-        return "FAKE"
+        return self.backend
 
 
 def test_settings_are_applied_and_read_back_into_provenance():
@@ -128,7 +130,10 @@ def test_settings_are_applied_and_read_back_into_provenance():
     assert d["read_back"]["image_size"] == [1280, 720]
     assert d["read_back"]["autofocus"] == 0.0
     assert d["read_back"]["auto_exposure"] == 1.0 and d["read_back"]["exposure"] == 50.0
-    assert d["warnings"] == [] and d["backend"] == "FAKE"
+    assert d["warnings"] == [] and d["backend"] == "V4L2"
+    dshow = FakeCapture(honours_autofocus=True, backend="DSHOW")
+    OpenCVCamera(0, exposure=-6.0, capture_factory=lambda *a: dshow)
+    assert dshow.props[cv2.CAP_PROP_AUTO_EXPOSURE] == 0.25
 
 
 def test_a_camera_refusing_autofocus_off_or_a_size_says_so():

@@ -125,9 +125,15 @@ class OpenCVCamera:
             self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, float(image_size[1]))
         self._cap.set(cv2.CAP_PROP_AUTOFOCUS, 1.0 if autofocus else 0.0)
         if exposure is not None:
-            # V4L2 takes 1 for manual exposure; DirectShow/MSMF take 0.25. Try V4L2's first.
-            if not self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 1.0):
-                self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 0.25)
+            # Manual exposure is backend-specific: V4L2 takes its menu value 1
+            # (V4L2_EXPOSURE_MANUAL), DirectShow/MSMF the legacy 0.25.
+            try:
+                backend = self._cap.getBackendName()
+            except Exception:  # noqa: BLE001 - fakes and old builds lack it
+                backend = ""
+            manual = 1.0 if backend == "V4L2" else 0.25
+            if not self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, manual):
+                self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 0.25 if manual == 1.0 else 1.0)
             self._cap.set(cv2.CAP_PROP_EXPOSURE, float(exposure))
         got = self.read_back()
         if image_size is not None and got["image_size"] != [int(image_size[0]), int(image_size[1])]:
