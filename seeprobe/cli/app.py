@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import typer
@@ -68,6 +69,15 @@ def main(argv: list[str] | None = None) -> int:
         code = _fail("interrupted", 130, as_json)
     except BrokenPipeError:
         code = 0
+    except Exception as exc:  # a bug: one line by default, the traceback on request
+        if os.environ.get("SEEPROBE_DEBUG"):
+            raise
+        code = _fail(
+            f"internal error: {type(exc).__name__}: {exc} (set SEEPROBE_DEBUG=1 for the traceback;"
+            " please report it)",
+            1,
+            as_json,
+        )
     else:
         code = result if isinstance(result, int) else 0
     if argv is None:

@@ -177,16 +177,16 @@ class Runner:
             status, message = "failed", str(exc)
         except StoreError as exc:
             status, message = "failed", str(exc)
+        except Exception as exc:
+            # A bug, not a device: still leave the run failed (resumable), then let it surface.
+            self._finish(run_id, "failed", f"internal error: {type(exc).__name__}: {exc}")
+            raise
         finally:
             try:
                 self.experiment.close()
             except Exception as exc:  # noqa: BLE001 - closing must not hide the run's end
                 message = message or f"closing the devices failed: {exc}"
-        try:
-            self.store.set_status(run_id, status, message)
-            run = self.store.get_run(run_id)
-        except (StoreError, RunNotFound):
-            run = None
+        run = self._finish(run_id, status, message)
         return RunOutcome(
             run_id=run_id,
             status=status,
@@ -196,6 +196,14 @@ class Runner:
             recorded_now=recorded,
             message=message,
         )
+
+
+    def _finish(self, run_id: str, status: str, message: str):
+        try:
+            self.store.set_status(run_id, status, message)
+            return self.store.get_run(run_id)
+        except (StoreError, RunNotFound):
+            return None
 
 
 def _now() -> str:
