@@ -328,3 +328,20 @@ def test_home_after_a_homing_connect_is_not_repeated():
         c.move_to({"x": 2.0})
         c.home()
         assert e.lines.count("$H") == 2 and c.position()["x"] == 0.0
+
+
+def test_a_move_held_longer_than_the_timeout_is_a_fault():
+    from seeprobe.devices.grbl import FEED_HOLD
+
+    with GrblEmulator(time_scale=2.0) as e, controller(e.port, timeout_s=0.3) as c:
+        def press_hold(status):
+            if status.state == "Run" and e.hold is False and status.work["x"] > 0.5:
+                c._write(FEED_HOLD)  # someone pressed the feed-hold button
+
+        c.on_status = press_hold
+        t0 = time.monotonic()
+        with pytest.raises(DeviceFault, match=r"held in state Hold:0 for more than 0.3 s .*'G1 X30"):
+            c.move_to({"x": 30.0})
+        assert time.monotonic() - t0 < 5
+        time.sleep(0.05)
+        assert not e.planner and e.state == "Idle"

@@ -262,6 +262,7 @@ class GrblController:
         self._wco: dict[str, float] | None = None
         self._inches = False
         self._in_motion = False
+        self._held_since: float | None = None
         self.banner: str | None = None
         self.build_info: dict[str, str] = {}
         self.settings: dict[int, float] = {}
@@ -606,6 +607,7 @@ class GrblController:
             self.status_trace.append(status)
             if self.on_status is not None:
                 self.on_status(status)
+            self._check_held(status)
             return status
         if _BANNER.match(reply):
             self._in_motion = False
@@ -615,6 +617,21 @@ class GrblController:
         elif ex is not None:
             ex.replies.append(reply)
         return None
+
+    def _check_held(self, status: GrblStatus) -> None:
+        """A move held (feed hold button, safety door) longer than timeout_s is a fault:
+        nobody is there to resume it and the run must not wait for ever."""
+        if not self._in_motion or status.state not in ("Hold", "Door", "Sleep"):
+            self._held_since = None
+            return
+        if self._held_since is None:
+            self._held_since = status.t_s
+        elif status.t_s - self._held_since > self.timeout_s:
+            self._held_since = None
+            state = status.raw[1:].split("|")[0]
+            self._stop_after_fault()
+            raise self._fault(f"held in state {state} for more than {self.timeout_s:g} s "
+                              "(feed hold or safety door)")
 
     def _stop_after_fault(self) -> None:
         """Feed hold + soft reset when motion may still be queued; keeps the original fault."""
@@ -640,7 +657,6 @@ class GrblController:
 
     def _wait_idle(self) -> GrblStatus:
         """Poll until Idle; fault on Alarm, or when held (``Hold``/``Door``) beyond timeout_s."""
-        held_since: float | None = None
         self._in_motion = True
         try:
             while True:
@@ -651,16 +667,6 @@ class GrblController:
                 if status.state == "Alarm":
                     self._in_motion = False
                     raise self._fault("controller in Alarm state")
-                if status.state in ("Hold", "Door", "Sleep"):
-                    held_since = held_since or status.t_s
-                    if status.t_s - held_since > self.timeout_s:
-                        self._stop_after_fault()
-                        raise self._fault(
-                            f"held in state {status.raw[1:].split('|')[0]} for more than "
-                            f"{self.timeout_s:g} s"
-                        )
-                else:
-                    held_since = None
                 time.sleep(self.poll_interval_s)
         except KeyboardInterrupt:
             self.abort()
