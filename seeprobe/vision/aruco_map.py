@@ -312,26 +312,40 @@ def refine_marker_corners(gray: np.ndarray, corners: np.ndarray, marker_bits: in
                           camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
     """Refine one marker's corners (4, 2) px by fitting lines to its four outer edges.
 
-    Sub-pixel edge points come from the (signed) gradient centroid of short intensity profiles
-    across the border (half-width < half a bit, so the inner bits never enter), every pixel
-    along each side except near the corners. With a camera the points are undistorted
-    before the line fit (printed edges are straight in normalised coordinates); the corners
-    are the intersections of adjacent lines, returned distorted again in pixels.
-    Returns the input unchanged when a side is too short to refine (< 8 px).
+    Sub-pixel edge points come from the signed gradient centroid (the area estimate) of
+    short intensity profiles across the border — half-width below half a bit, so the inner
+    bits never enter — at every pixel along each side except near the corners. With a
+    camera the points are undistorted before the line fit (printed edges are straight in
+    normalised coordinates); the corners are the intersections of adjacent lines, returned
+    distorted again, in pixels. Returns the input unchanged when a side is shorter than
+    8 px or the fit wanders off.
     """
-    img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
     c = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     side_px = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
     if side_px.min() < 8:
         return c
     bit_px = side_px.mean() / marker_bits
-    half = float(np.clip(0.4 * bit_px, 1.5, 5.0))
+    # Profile half-width: wide enough for the blurred edge, no wider (illumination
+    # gradients and noise enter with the window's size), and never into the inner bits.
+    max_half = 0.4 * bit_px
+    half = float(np.clip(2.5, 1.5, max_half))
     step = 0.25
-    offsets = np.arange(-half - 1.0, half + 1.0 + 1e-9, step)
-    lines = [None] * 4
-    work = c.copy()
+    # Work on a float crop around the marker (remap of uint8 would round the profiles).
+    pad = max_half + 4.0
+    x0, y0 = np.floor(c.min(axis=0) - pad).astype(int)
+    x1, y1 = np.ceil(c.max(axis=0) + pad).astype(int)
+    h, w = gray.shape[:2]
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+    if x1 - x0 < 8 or y1 - y0 < 8:
+        return c
+    crop = gray[y0:y1 + 1, x0:x1 + 1].astype(np.float32)
+    origin = np.array([x0, y0], dtype=np.float64)
     centre = c.mean(axis=0)
+    work = c.copy()
     for _ in range(iterations):
+        offsets = np.arange(-half - 1.0, half + 1.0 + 1e-9, step)
+        margin = half + 2.0
+        bases, normals, sides, phases = [], [], [], []
         for s in range(4):
             p0, p1 = work[s], work[(s + 1) % 4]
             length = np.linalg.norm(p1 - p0)
@@ -339,31 +353,49 @@ def refine_marker_corners(gray: np.ndarray, corners: np.ndarray, marker_bits: in
             nrm = np.array([u[1], -u[0]])
             if nrm @ ((p0 + p1) / 2 - centre) < 0:
                 nrm = -nrm  # outward: from the black border to the white surround
-            margin = half + 2.0
             n_along = max(int(length - 2 * margin), 4)
             t = np.linspace(margin, length - margin, n_along)
-            base = p0 + t[:, None] * u  # (T, 2)
-            # Profiles along an axis-aligned edge would all share one sub-pixel phase and one
-            # discretisation bias; a golden-ratio dither of the offsets averages it out.
-            phase = ((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step
-            offs = offsets[None, :] + phase[:, None]  # (T, O)
-            pts = base[:, None, :] + offs[..., None] * nrm  # (T, O, 2)
-            vals = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
-                             cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            # Signed gradient centroid = the area estimate of the edge position: unbiased
-            # for any blur/anti-aliasing profile inside the window, and zero-mean noise
-            # stays zero-mean (no clipping, no squaring).
-            g = np.diff(vals.astype(np.float64), axis=1)  # rising dark -> light outward
-            mid = 0.5 * (offs[:, 1:] + offs[:, :-1])
-            wsum = g.sum(axis=1)
-            good = wsum > 0.25 * np.median(np.abs(wsum)) + 1e-6
-            if good.sum() < 4:
+            bases.append(p0 + t[:, None] * u)
+            normals.append(np.broadcast_to(nrm, (n_along, 2)))
+            sides.append(np.full(n_along, s))
+            # Profiles along an axis-aligned edge would all share one sub-pixel phase (and
+            # its discretisation bias); a golden-ratio dither averages it out.
+            phases.append(((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step)
+        base = np.vstack(bases)
+        nrm = np.vstack(normals)
+        side = np.concatenate(sides)
+        offs = offsets[None, :] + np.concatenate(phases)[:, None]  # (T, O)
+        pts = base[:, None, :] + offs[..., None] * nrm[:, None, :] - origin  # (T, O, 2)
+        vals = cv2.remap(crop, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
+                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        # Signed gradient centroid = area estimate of the edge position: unbiased for any
+        # symmetric blur inside the window; zero-mean noise stays zero-mean (no clipping).
+        g = np.diff(vals.astype(np.float64), axis=1)  # rising dark -> light outward
+        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])
+        # Illumination gradients (shadows, vignetting) tilt the plateaus and would pull the
+        # centroid off the edge; subtract the mean plateau gradient, measured at both ends
+        # and averaged along each side (it varies slowly; only a constant is removed, since
+        # a fitted slope would feed noise back in with the window's second moment).
+        k = 3
+        for s in range(4):
+            sel = side == s
+            g[sel] -= 0.5 * (g[sel, :k].mean() + g[sel, -k:].mean())
+        contrast = g.sum(axis=1)
+        good = contrast > 0.25 * np.abs(contrast).mean() + 1e-6
+        off = (g * mid).sum(axis=1) / np.where(good, contrast, 1.0)
+        edge = base + off[:, None] * nrm
+        # Edge spread (second moment of the gradient) sets the next window: 2.5 sigma.
+        spread2 = (g * (mid - off[:, None]) ** 2).sum(axis=1) / np.where(good, contrast, 1.0)
+        spread = float(np.sqrt(max(np.median(spread2[good]), 0.0))) if good.any() else 1.0
+        half = float(np.clip(2.5 * spread, 1.5, max(max_half, 1.5)))
+        if camera is not None:
+            edge = camera.undistort_points(edge)
+        lines = []
+        for s in range(4):
+            sel = good & (side == s)
+            if sel.sum() < 4:
                 return c
-            off = (g[good] * mid[good]).sum(axis=1) / wsum[good]
-            edge = base[good] + off[:, None] * nrm
-            if camera is not None:
-                edge = camera.undistort_points(edge)
-            lines[s] = _fit_line(edge)
+            lines.append(_fit_line(edge[sel]))
         new = np.array([_intersect(lines[(s - 1) % 4], lines[s]) for s in range(4)])
         if camera is not None:
             new = camera.distort_normalized(new)
@@ -423,16 +455,13 @@ class MapTracker:
             return out
         wanted = set(self._corner_ids) | set(self.map.robot.ids)
         flat = ids.ravel().tolist()
-        img32 = None
         for cnr, mid in zip(corners, flat, strict=True):
             # An id seen twice is ambiguous (a reflection, a second print): keep neither.
             if mid not in wanted or flat.count(mid) > 1:
                 continue
             c = cnr.reshape(4, 2).astype(np.float64)
             if self.refine == "edges":
-                if img32 is None:
-                    img32 = gray.astype(np.float32)
-                c = refine_marker_corners(img32, c, self._bits, self.camera)
+                c = refine_marker_corners(gray, c, self._bits, self.camera)
             out[int(mid)] = c
         return out
 
@@ -450,7 +479,7 @@ class MapTracker:
                 gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
             if gray.dtype != np.uint8:
                 gray = np.clip(gray, 0, 255).astype(np.uint8)
-        if gray.size == 0 or float(gray.std()) < 1.0:
+        if gray.size == 0 or float(cv2.meanStdDev(gray[::4, ::4])[1][0, 0]) < 1.0:
             return _fail(name, "blank image (no contrast)", t0)
         if self.camera is not None and self.camera.image_size is not None:
             h, w = gray.shape[:2]
@@ -486,7 +515,8 @@ class MapTracker:
             pose, centres, rms_n = solved
             rms_px = rms_n * 0.5 * (self.camera.fx + self.camera.fy)
             method, warnings = "pnp-ray", ()
-            sigma_in = rms_n * np.sqrt(2 * len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
+            # Per-coordinate corner noise from the PnP residuals (2N equations, 6 unknowns).
+            sigma_in = rms_n * np.sqrt(len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
         else:
             solved = self._solve_homography(sheet_px, robot_px)
             if solved is None:
@@ -498,7 +528,7 @@ class MapTracker:
                         "corrected",) if robot.marker_height_mm > 0 else (
                         "no camera calibration: homography on the sheet plane; lens distortion "
                         "is not corrected",)
-            sigma_in = rms_px * np.sqrt(2 * len(sheet_px) / max(2 * len(sheet_px) - 8, 1))
+            sigma_in = rms_px * np.sqrt(len(sheet_px) / max(2 * len(sheet_px) - 8, 1))
         u = (None, None, None)
         if self.uncertainty:
             u = self._uncertainty(sheet_n if self.camera is not None else sheet_px,
@@ -529,31 +559,30 @@ class MapTracker:
         origin = centres[0] + [ct * ox - st * oy, st * ox + ct * oy]
         return np.array([origin[0], origin[1], math.degrees(theta)]), centres
 
-    def _solve_calibrated(self, sheet_n: np.ndarray, robot_n: np.ndarray,
-                          rvec0: np.ndarray | None = None, tvec0: np.ndarray | None = None):
+    def _solve_calibrated(self, sheet_n: np.ndarray, robot_n: np.ndarray):
+        """PnP of the sheet from normalised corner coordinates, then the robot on its plane."""
         obj = self._object
         I3 = np.eye(3)
-        if rvec0 is None:
-            ok, rvec, tvec = cv2.solvePnP(obj, sheet_n.reshape(-1, 1, 2), I3, None,
-                                          flags=cv2.SOLVEPNP_IPPE)
-            if not ok:
-                return None
-            rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None, rvec,
-                                              tvec, (cv2.TERM_CRITERIA_COUNT
-                                                     | cv2.TERM_CRITERIA_EPS, 50, 1e-12))
-        else:
-            rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None,
-                                              rvec0.copy(), tvec0.copy(),
-                                              (cv2.TERM_CRITERIA_COUNT
-                                               | cv2.TERM_CRITERIA_EPS, 20, 1e-12))
-        self._last_pnp = (rvec, tvec)
-        R = cv2.Rodrigues(rvec)[0]
-        t = tvec.reshape(3)
-        proj = (obj @ R.T + t)
-        proj = proj[:, :2] / proj[:, 2:3]
+        ok, rvec, tvec = cv2.solvePnP(obj, sheet_n.reshape(-1, 1, 2), I3, None,
+                                      flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            return None
+        rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None, rvec, tvec,
+                                          (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
+                                           50, 1e-12))
+        proj = cv2.projectPoints(obj, rvec, tvec, I3, None)[0].reshape(-1, 2)
         rms = float(np.sqrt(np.mean(np.sum((proj - sheet_n) ** 2, axis=1))))
-        # Rays of the robot corners, in the map frame, meet the plane z = h.
-        C = -R.T @ t
+        out = self._robot_on_plane(rvec, tvec, robot_n)
+        if out is None:
+            return None
+        self._last_pnp = (rvec, tvec)
+        return out[0], out[1], rms
+
+    def _robot_on_plane(self, rvec: np.ndarray, tvec: np.ndarray, robot_n: np.ndarray):
+        """Intersect the robot-corner rays with the plane z = marker height (map frame)."""
+        R = cv2.Rodrigues(rvec)[0]
+        t = np.asarray(tvec, dtype=np.float64).reshape(3)
+        C = -R.T @ t  # camera centre in the map frame
         d = np.column_stack([robot_n, np.ones(len(robot_n))]) @ R  # rows: R^T (x, y, 1)
         h = self.map.robot.marker_height_mm
         if np.any(np.abs(d[:, 2]) < 1e-12):
@@ -562,8 +591,7 @@ class MapTracker:
         if np.any(lam <= 0):
             return None
         P = C + lam[:, None] * d
-        pose, centres = self._robot_pose(P[:, :2])
-        return pose, centres, rms
+        return self._robot_pose(P[:, :2])
 
     def _solve_homography(self, sheet_px: np.ndarray, robot_px: np.ndarray):
         obj = self._object[:, :2]
@@ -579,37 +607,69 @@ class MapTracker:
 
     def _uncertainty(self, sheet: np.ndarray, robot: np.ndarray, pose: np.ndarray,
                      sigma: float) -> tuple[float | None, float | None, float | None]:
-        """Propagate an isotropic corner noise ``sigma`` (same units as the corners)
-        through the whole pipeline by a central-difference Jacobian."""
+        """Standard uncertainties of (x, y, theta) for isotropic corner noise ``sigma``
+        (normalised units with a camera, else pixels).
+
+        Calibrated: the sheet pose covariance ``sigma^2 (J^T J)^-1`` from the PnP Jacobian
+        (``cv2.projectPoints``), carried through the ray intersection together with the
+        robot corners' own noise (central differences). Homography: central differences of
+        the whole homography pipeline.
+        """
         if not np.isfinite(sigma) or sigma <= 0:
             return (None, None, None)
-        n_s = sheet.size
-        x0 = np.concatenate([sheet.ravel(), robot.ravel()])
-        step = sigma * 0.5
-        calibrated = self.camera is not None
-        if calibrated:
-            rvec0, tvec0 = self._last_pnp
 
-        def f(x: np.ndarray) -> np.ndarray | None:
-            s, r = x[:n_s].reshape(-1, 2), x[n_s:].reshape(-1, 2)
-            out = (self._solve_calibrated(s, r, rvec0, tvec0) if calibrated
-                   else self._solve_homography(s, r))
-            return None if out is None else out[0]
+        def diff(fp, fm, step):
+            d = fp - fm
+            d[2] = _wrap_deg(d[2])
+            return d / (2 * step)
 
-        J = np.zeros((3, x0.size))
-        for k in range(x0.size):
-            xp, xm = x0.copy(), x0.copy()
-            xp[k] += step
-            xm[k] -= step
-            fp, fm = f(xp), f(xm)
-            if fp is None or fm is None:
+        if self.camera is not None:
+            rvec, tvec = self._last_pnp
+            jac = cv2.projectPoints(self._object, rvec, tvec, np.eye(3), None)[1][:, :6]
+            try:
+                cov_pose = sigma ** 2 * np.linalg.inv(jac.T @ jac)
+            except np.linalg.LinAlgError:
                 return (None, None, None)
-            diff = fp - fm
-            diff[2] = _wrap_deg(diff[2])
-            J[:, k] = diff / (2 * step)
-        if calibrated:
-            self._last_pnp = (rvec0, tvec0)
-        cov = sigma ** 2 * J @ J.T
+            p0 = np.concatenate([rvec.ravel(), tvec.ravel()])
+            steps = np.array([1e-6] * 3 + [1e-3] * 3)
+            J_pose = np.zeros((3, 6))
+            for k in range(6):
+                pp, pm = p0.copy(), p0.copy()
+                pp[k] += steps[k]
+                pm[k] -= steps[k]
+                fp = self._robot_on_plane(pp[:3], pp[3:], robot)
+                fm = self._robot_on_plane(pm[:3], pm[3:], robot)
+                if fp is None or fm is None:
+                    return (None, None, None)
+                J_pose[:, k] = diff(fp[0], fm[0], steps[k])
+            x0 = robot.ravel()
+            step = 1e-7
+            J_c = np.zeros((3, x0.size))
+            for k in range(x0.size):
+                xp, xm = x0.copy(), x0.copy()
+                xp[k] += step
+                xm[k] -= step
+                fp = self._robot_on_plane(rvec, tvec, xp.reshape(-1, 2))
+                fm = self._robot_on_plane(rvec, tvec, xm.reshape(-1, 2))
+                if fp is None or fm is None:
+                    return (None, None, None)
+                J_c[:, k] = diff(fp[0], fm[0], step)
+            cov = J_pose @ cov_pose @ J_pose.T + sigma ** 2 * J_c @ J_c.T
+        else:
+            n_s = sheet.size
+            x0 = np.concatenate([sheet.ravel(), robot.ravel()])
+            step = 0.01
+            J = np.zeros((3, x0.size))
+            for k in range(x0.size):
+                xp, xm = x0.copy(), x0.copy()
+                xp[k] += step
+                xm[k] -= step
+                fp = self._solve_homography(xp[:n_s].reshape(-1, 2), xp[n_s:].reshape(-1, 2))
+                fm = self._solve_homography(xm[:n_s].reshape(-1, 2), xm[n_s:].reshape(-1, 2))
+                if fp is None or fm is None:
+                    return (None, None, None)
+                J[:, k] = diff(fp[0], fm[0], step)
+            cov = sigma ** 2 * J @ J.T
         u = np.sqrt(np.maximum(np.diag(cov), 0.0))
         return (float(u[0]), float(u[1]), float(u[2]))
 

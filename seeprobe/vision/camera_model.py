@@ -43,6 +43,30 @@ __all__ = [
 STD_KEYS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 
 
+def _distort(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """OpenCV's 5-coefficient distortion of normalised coordinates, shape (N, 2)."""
+    k1, k2, p1, p2, k3 = d[:5]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.column_stack([xd, yd])
+
+
+def _distort_jacobian(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """d(xd, yd)/d(x, y) of :func:`_distort`, shape (N, 2, 2)."""
+    k1, k2, p1, p2, k3 = d[:5]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    dr = 2 * k1 + r2 * (4 * k2 + 6 * k3 * r2)  # d(radial)/dx = dr * x
+    J = np.empty((x.size, 2, 2))
+    J[:, 0, 0] = radial + dr * x * x + 2 * p1 * y + 6 * p2 * x
+    J[:, 0, 1] = dr * x * y + 2 * p1 * x + 2 * p2 * y
+    J[:, 1, 0] = dr * x * y + 2 * p1 * x + 2 * p2 * y
+    J[:, 1, 1] = radial + dr * y * y + 6 * p1 * y + 2 * p2 * x
+    return J
+
+
 def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     """4x4 homogeneous pose from an OpenCV rotation vector (rad) and translation (mm)."""
     T = np.eye(4)
@@ -157,16 +181,54 @@ class CameraModel:
         return px
 
     def undistort_points(self, pixels: np.ndarray) -> np.ndarray:
-        """Normalised image coordinates (N, 2) (``x/z, y/z``) of distorted pixels (N, 2)."""
-        px = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+        """Normalised image coordinates (N, 2) (``x/z, y/z``) of distorted pixels (N, 2).
+
+        Damped Newton iterations on the 5-coefficient model with its analytic Jacobian,
+        converged to ~1e-15. (``cv2.undistortPoints``' fixed-point iteration diverges
+        towards the corners for strong higher-order terms such as the NXT camera's
+        k2 = 0.34, k3 = -0.71, by tens of pixels.) Pixels beyond the fold of the model
+        (where ``r_d(r)`` stops growing: such a calibration is over-fitted there) get the
+        closest point the iteration reaches.
+        """
+        px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        K = self.camera_matrix
+        fx, fy, cx, cy, skew = K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]
+        yd = (px[:, 1] - cy) / fy
+        xd = (px[:, 0] - cx - skew * yd) / fx
         if not self.has_distortion:
-            K = self.camera_matrix
-            out = (px.reshape(-1, 2) - [K[0, 2], K[1, 2]]) / [K[0, 0], K[1, 1]]
-            return out
-        # Iterate to convergence (the default is 5 fixed iterations, visibly off in corners).
-        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-13)
-        out = cv2.undistortPoints(px, self.camera_matrix, self.dist_coeffs, criteria=crit)
-        return out.reshape(-1, 2)
+            return np.column_stack([xd, yd])
+        d = self.dist_coeffs
+        x, y = xd.copy(), yd.copy()
+        active = np.arange(x.size)
+        for _ in range(40):
+            xa, ya = x[active], y[active]
+            err = _distort(xa, ya, d) - np.column_stack([xd[active], yd[active]])
+            norm0 = np.hypot(err[:, 0], err[:, 1])
+            todo = norm0 > 1e-15
+            if not todo.any():
+                break
+            active, xa, ya, err, norm0 = active[todo], xa[todo], ya[todo], err[todo], norm0[todo]
+            J = _distort_jacobian(xa, ya, d)
+            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+            det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+            dx = (J[:, 1, 1] * err[:, 0] - J[:, 0, 1] * err[:, 1]) / det
+            dy = (-J[:, 1, 0] * err[:, 0] + J[:, 0, 0] * err[:, 1]) / det
+            # Backtracking: halve the step where it would grow the residual.
+            step = np.ones_like(xa)
+            for _ in range(6):
+                res = _distort(xa - step * dx, ya - step * dy, d) - np.column_stack(
+                    [xd[active], yd[active]])
+                worse = np.hypot(res[:, 0], res[:, 1]) > norm0
+                if not worse.any():
+                    break
+                step = np.where(worse, step * 0.5, step)
+            stuck = worse & (step < 0.03)
+            x[active] = np.where(stuck, xa, xa - step * dx)
+            y[active] = np.where(stuck, ya, ya - step * dy)
+            active = active[~stuck]
+            if active.size == 0:
+                break
+        return np.column_stack([x, y])
 
     def distort_normalized(self, normalized: np.ndarray) -> np.ndarray:
         """Pixels (N, 2) of normalised image coordinates (N, 2) (inverse of undistort)."""

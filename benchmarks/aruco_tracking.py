@@ -1,0 +1,180 @@
+"""ArUco map tracking: accuracy and speed on renders of the NXT study's A0 sheet.
+
+Scene (issue 3): the 952.5 x 685.8 mm sheet with four 60 mm corner markers, seen from
+1.1 m by a 1920x1080 camera with f = 1500 px (mild distortion, 1.5°/1° tilt, 0.5 px blur,
+a 20 % shadow field, Gaussian noise sigma = 2 and 4 grey levels); the robot's two 40 mm
+markers 95 mm above the sheet at random poses. Side by side on the same frames:
+
+- ``seeprobe``: :class:`seeprobe.vision.aruco_map.MapTracker` (edge-line corners, IPPE+LM
+  on all corner-marker corners, rays intersected at marker height);
+- ``opencv``: the plain OpenCV pipeline — ``CORNER_REFINE_SUBPIX`` corners,
+  ``cv2.solvePnP`` on the corner markers, ``cv2.undistortPoints`` rays intersected at the
+  marker height, centres = mean of the four intersected corners;
+- ``opencv-no-height``: the same, intersected with the sheet plane (z = 0);
+- ``homography``: seeprobe without a calibration (sheet-plane homography).
+
+Speed: per-frame time of ``MapTracker.track(path)`` against ``cv2.imread`` +
+``ArucoDetector.detectMarkers`` alone, on the same PNG files, interleaved.
+
+Run: ``python benchmarks/aruco_tracking.py [--frames N]`` (writes
+``benchmarks/results/aruco_tracking.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from seeprobe.vision.aruco_map import MapTracker, load_map
+from seeprobe.vision.boards import aruco_dictionary
+from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.synthetic import (
+    RenderEffects,
+    overhead_camera_pose,
+    robot_layers,
+    sheet_layers,
+    synthetic_camera,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+MAP = REPO / "protocols" / "maps" / "nxt-a0.yaml"
+
+
+def opencv_pipeline(gray, aruco_map, camera, detector, height_mm):
+    """The plain OpenCV pipeline of the issue; returns (x, y, theta_deg) or None."""
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None:
+        return None
+    found = {int(i): c.reshape(4, 2) for c, i in zip(corners, ids.ravel(), strict=True)}
+    robot = aruco_map.robot
+    if not all(i in found for i in list(aruco_map.corner_markers) + list(robot.ids)):
+        return None
+    obj = np.vstack([aruco_map.corner_object_points(i) for i in aruco_map.corner_markers])
+    img = np.vstack([found[i] for i in aruco_map.corner_markers]).astype(np.float64)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, camera.camera_matrix, camera.dist_coeffs)
+    if not ok:
+        return None
+    R = cv2.Rodrigues(rvec)[0]
+    C = -R.T @ tvec.ravel()
+    centres = []
+    for mid in robot.ids:
+        n = cv2.undistortPoints(found[mid].reshape(-1, 1, 2).astype(np.float64),
+                                camera.camera_matrix, camera.dist_coeffs).reshape(-1, 2)
+        d = np.column_stack([n, np.ones(4)]) @ R
+        lam = (height_mm - C[2]) / d[:, 2]
+        centres.append((C + lam[:, None] * d)[:, :2].mean(axis=0))
+    v = centres[1] - centres[0]
+    return (*centres[0], math.degrees(math.atan2(v[1], v[0])))
+
+
+def errors(est, pose):
+    if est is None:
+        return None
+    return (math.hypot(est[0] - pose[0], est[1] - pose[1]),
+            abs((est[2] - pose[2] + 180) % 360 - 180))
+
+
+def summarise(errs):
+    good = [e for e in errs if e is not None]
+    if not good:
+        return {"n_ok": 0, "n_failed": len(errs)}
+    pos = np.array([e[0] for e in good])
+    ang = np.array([e[1] for e in good])
+    return {"n_ok": len(good), "n_failed": len(errs) - len(good),
+            "mean_position_error_mm": float(pos.mean()),
+            "median_position_error_mm": float(np.median(pos)),
+            "max_position_error_mm": float(pos.max()),
+            "mean_heading_error_deg": float(ang.mean()),
+            "median_heading_error_deg": float(np.median(ang))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/aruco_tracking.json")
+    args = ap.parse_args()
+
+    amap = load_map(MAP)
+    camera = CameraModel.from_focal(1500.0, (1920, 1080),
+                                    dist_coeffs=(-0.06, 0.03, 0.0005, -0.0003, 0.0))
+    T_cam_map = overhead_camera_pose(amap, camera, 1100.0, tilt_deg=(1.5, -1.0))
+    sc = synthetic_camera(camera, 2)
+    base = sc.paint(sheet_layers(amap, T_cam_map), sc.blank_canvas())
+    h = amap.robot.marker_height_mm
+
+    ours = MapTracker(amap, camera)
+    homog = MapTracker(amap, None, uncertainty=False)
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    cv_det = cv2.aruco.ArucoDetector(aruco_dictionary(amap.dictionary), params)
+    plain_det = cv2.aruco.ArucoDetector(aruco_dictionary(amap.dictionary),
+                                        cv2.aruco.DetectorParameters())
+
+    results = {"scene": {"map": str(MAP.relative_to(REPO)), "image_size": [1920, 1080],
+                         "focal_px": 1500.0, "distance_mm": 1100.0,
+                         "dist_coeffs": camera.dist_coeffs.tolist(), "tilt_deg": [1.5, -1.0],
+                         "marker_height_mm": h, "blur_sigma_px": 0.5, "shadow_strength": 0.2,
+                         "frames_per_noise_level": args.frames},
+               "accuracy": {}, "speed": {}}
+    rng = np.random.default_rng(2019)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for sigma in (2.0, 4.0):
+            eff = RenderEffects(noise_sigma=sigma, blur_sigma_px=0.5, shadow_strength=0.2)
+            e_ours, e_cv, e_cv0, e_h, u_pos, u_ang = [], [], [], [], [], []
+            for k in range(args.frames):
+                pose = (rng.uniform(180, 770), rng.uniform(170, 515), rng.uniform(-180, 180))
+                img = sc.render(robot_layers(amap, T_cam_map, pose), eff, rng, base=base)
+                path = Path(tmp) / f"s{sigma:g}_{k:03d}.png"
+                cv2.imwrite(str(path), img)
+                paths.append(path)
+                r = ours.track(img)
+                e_ours.append(errors((r.x_mm, r.y_mm, r.theta_deg) if r.ok else None, pose))
+                if r.ok and r.u_x_mm is not None:
+                    u_pos.append(math.hypot(r.u_x_mm, r.u_y_mm))
+                    u_ang.append(r.u_theta_deg)
+                e_cv.append(errors(opencv_pipeline(img, amap, camera, cv_det, h), pose))
+                e_cv0.append(errors(opencv_pipeline(img, amap, camera, cv_det, 0.0), pose))
+                rh = homog.track(img)
+                e_h.append(errors((rh.x_mm, rh.y_mm, rh.theta_deg) if rh.ok else None, pose))
+            results["accuracy"][f"noise_sigma_{sigma:g}"] = {
+                "seeprobe": summarise(e_ours) | {
+                    "median_reported_u_position_mm": float(np.median(u_pos)) if u_pos else None,
+                    "median_reported_u_theta_deg": float(np.median(u_ang)) if u_ang else None},
+                "opencv": summarise(e_cv),
+                "opencv-no-height": summarise(e_cv0),
+                "homography-uncalibrated": summarise(e_h),
+            }
+            print(sigma, json.dumps(results["accuracy"][f"noise_sigma_{sigma:g}"], indent=1))
+
+        # Speed: interleave baseline and ours on the same files, twice over.
+        t_base, t_ours = [], []
+        for _ in range(2):
+            for path in paths:
+                t0 = time.perf_counter()
+                g = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+                plain_det.detectMarkers(g)
+                t1 = time.perf_counter()
+                ours.track(path)
+                t2 = time.perf_counter()
+                t_base.append(t1 - t0)
+                t_ours.append(t2 - t1)
+        tb, to = float(np.median(t_base)), float(np.median(t_ours))
+        results["speed"] = {"frames": len(t_base),
+                            "median_imread_detect_s": tb, "median_track_s": to,
+                            "ratio": to / tb, "target_ratio": 1.5,
+                            "track_frames_per_s": 1.0 / to}
+        print(json.dumps(results["speed"], indent=1))
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
