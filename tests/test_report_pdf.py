@@ -301,3 +301,35 @@ def test_reproduction_report(tmp_path):
     assert "published (mm)" in text and "765.83" in text and "765.12" in text
     assert "Figure 1: re-derived end poses" in text and "deadbeef" in text
     assert info.figures == ("Figure 1: re-derived end poses",)
+
+
+FIVE_AXIS = str(REPO / "protocols" / "five-axis-calibration.yaml")
+
+
+def test_five_axis_calibration_run_report_plots_the_circle(tmp_path, capsys):
+    """A small simulated calibration (projected corners): parameters with their std, the
+    circle before/after (Figs. 12-13) and the summary against the paper's numbers."""
+    db = tmp_path / "fa.sqlite"
+    assert main(["run", FIVE_AXIS, "--store", str(db), "--set", "measurement=corners",
+                 "--set", "identification.poses=25", "--set", "validation.poses=40",
+                 "--set", "device.unmodelled_errors=false", "--yes", "--json"]) == 0
+    run_id = json.loads(capsys.readouterr().out)["run_id"]
+    out = tmp_path / "fa.pdf"
+    assert main(["report", run_id, "--store", str(db), "-o", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    text, _ = pdf_text(out)
+    cal = analysis_document(run_id, db)["calibration"]
+    identified = [p for p in cal["parameters"] if p["status"] == "identified"]
+    assert identified
+    for p in identified:
+        assert format_measurement(p["identified"], p["std"]) in text, p["name"]
+    v = cal["validation"]
+    for q in ("position_error_um", "orientation_error_deg"):
+        for when in ("before", "after"):
+            assert format_number(v[q][when]["mean"], 4) in text
+    assert format_number(v["reduction_pct"]["position"], 4) in text
+    assert format_number(cal["condition_number"], 4) in text
+    assert "108.7" in text and "22.33" in text  # the paper beside this run
+    captions = " ".join(info["figures"])
+    assert "Fig. 12" in captions and "Fig. 13" in captions
+    assert "at the 40 validation poses" in captions

@@ -25,7 +25,7 @@ from seeprobe.report.formatting import (
     humanize_key,
     unit_of,
 )
-from seeprobe.report.pose import add_pose_sections, value_columns
+from seeprobe.report.pose import add_iso9283_poses_section, add_pose_sections, value_columns
 from seeprobe.report.provenance import add_title_and_provenance, provenance_rows
 
 Progress = Callable[[str], None]
@@ -138,6 +138,10 @@ def build_report(
     if isinstance(analysis.get("distance_check"), dict):
         say("distance checks")
         add_distance_check_section(doc, analysis["distance_check"])
+    poses_9283 = analysis.get("iso9283")
+    if isinstance(poses_9283, dict) and poses_9283 and not analysis.get("conditions"):
+        say("ISO 9283 section")
+        add_iso9283_poses_section(doc, poses_9283)
     if isinstance(analysis.get("iso230_2"), dict) and analysis["iso230_2"]:
         say("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
@@ -152,7 +156,8 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 4
     keys = [c for c in ("condition", "trial", "sample", "status", "axis", "direction", "cycle")
             if c in table]
     values = value_columns(table)
-    if {"target_mm", "actual_mm"} <= set(table.columns):  # ISO 230-2: show x_ij itself
+    iso = {"target_mm", "actual_mm"} <= set(table.columns)
+    if iso:  # ISO 230-2: show x_ij itself
         table["deviation_um"] = (table["actual_mm"] - table["target_mm"]) * 1e3
         values = ["target_mm", "actual_mm", "deviation_um"]
     shown = values[:6]
@@ -160,8 +165,7 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 4
     if len(table) > limit:
         doc.paragraph(f"The table has {len(table)} rows; the first {limit} are listed. The full "
                       "table is available with 'seeprobe export'.", "note", intro=True)
-    iso = "deviation_um" in table
-    decimals = {c: (column_decimals(table[c], 4) if c == "deviation_um" else
+    decimals = {c: (column_decimals(table[c], 4) if iso and c == "deviation_um" else
                     6 if iso else column_decimals(table[c], 6)) for c in shown}
     rows = [[str(d.get(c, "")) for c in keys] + [format_fixed(d.get(c), decimals[c])
                                                  for c in shown]

@@ -424,19 +424,32 @@ def write_atomically(path: Path, writer: PdfWriter) -> None:
         raise
 
 
-def _auto_widths(header: list[str], rows: list[list[Any]]) -> list[float]:
-    """Column widths from the longest text per column (capped), filling the text width.
-
-    Cell text counts 1.15 per character (digits of DejaVu Sans are wider than the average
-    letter); a header counts its longest word, since headers wrap between words.
-    """
-    n = len(header)
-    lengths = []
-    for j in range(n):
+def _auto_widths(header: list[str], rows: list[list[Any]], font_size: float = 7.6
+                 ) -> list[float]:
+    """Column widths as a browser lays out a table: every column at least as wide as its
+    longest word (numbers never break), the rest of the text width shared in proportion to
+    how much more each column would need to fit its longest cell on one line."""
+    pad = 6.5  # left + right cell padding and a little air
+    mins, naturals = [], []
+    for j, head in enumerate(header):
         cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
                  for r in rows]
-        longest = max((len(t) for t in cells), default=0) * 1.15
-        head_words = max((len(w) for w in str(header[j]).split()), default=1) * 1.1
-        lengths.append(min(max(longest, head_words, 3), 38) + 1.5)  # + cell padding
-    total = sum(lengths)
-    return [TEXT_WIDTH * x / total for x in lengths]
+
+        def width(text: str, font: str = FONT) -> float:
+            return pdfmetrics.stringWidth(text, font, font_size)
+
+        words = [w for t in cells for w in t.split()] or [""]
+        min_w = max(max(width(w) for w in words),
+                    max((width(w, FONT_BOLD) for w in str(head).split()), default=0.0))
+        nat_w = max(max((width(t) for t in cells), default=0.0), width(str(head), FONT_BOLD))
+        mins.append(min(min_w, TEXT_WIDTH * 0.45) + pad)
+        naturals.append(min(max(nat_w, min_w), TEXT_WIDTH) + pad)
+    total_nat, total_min = sum(naturals), sum(mins)
+    if total_nat <= TEXT_WIDTH:
+        return [w * TEXT_WIDTH / total_nat for w in naturals]
+    if total_min >= TEXT_WIDTH:
+        return [w * TEXT_WIDTH / total_min for w in mins]
+    extra = TEXT_WIDTH - total_min
+    want = [n - m for n, m in zip(naturals, mins, strict=True)]
+    total_want = sum(want) or 1.0
+    return [m + extra * w / total_want for m, w in zip(mins, want, strict=True)]

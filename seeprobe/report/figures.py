@@ -369,34 +369,34 @@ def distance_check_plot(d_e_um: dict[str, Sequence[float]], *, bound_um: float |
         return fig
 
 
-def iso230_deviation_plot(target_mm: np.ndarray, direction: np.ndarray, deviation_um: np.ndarray,
-                          *, axis: str | None = None) -> plt.Figure:
-    """ISO 230-2 deviation plot: every run's positioning deviation x_ij (µm) at each target,
-    the mean bidirectional deviations x̄↑, x̄↓ and their x̄ ± 2s bands."""
-    target_mm = np.asarray(target_mm, dtype=float)
-    deviation_um = np.asarray(deviation_um, dtype=float)
-    direction = np.asarray(direction).astype(str)
+def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = None,
+                          axis: str | None = None) -> plt.Figure:
+    """ISO 230-2 deviation plot from the per-target figures of the analysis: the mean
+    unidirectional deviations x̄↑, x̄↓ (µm) with their x̄ ± 2s bands, and every approach's
+    deviation when ``points`` = (target_mm, direction, deviation_um) is given."""
+    t = np.array([float(d["target_mm"]) for d in targets])
+    order = np.argsort(t)
+    t = t[order]
+
+    def col(key: str) -> np.ndarray:
+        v = np.array([np.nan if d.get(key) is None else float(d[key]) for d in targets])
+        return v[order] * 1e3  # mm -> µm
+
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.0))
-        targets = np.unique(target_mm)
         for d, color, marker, name in (("up", COLORS[0], "^", "↑"), ("down", COLORS[1], "v", "↓")):
-            sel = direction == d
-            if not sel.any():
-                continue
-            ax.scatter(target_mm[sel], deviation_um[sel], s=10, marker=marker, color=color,
-                       alpha=0.6, linewidths=0, label=f"runs {name}")
-            means, sds = [], []
-            for t in targets:
-                v = deviation_um[sel & (target_mm == t)]
-                means.append(np.mean(v) if len(v) else np.nan)
-                sds.append(np.std(v, ddof=1) if len(v) > 1 else np.nan)
-            means, sds = np.array(means), np.array(sds)
-            ax.plot(targets, means, color=color, lw=1.1, label=f"x̄{name}")
-            ax.plot(targets, means + 2 * sds, color=color, lw=0.6, ls="--")
-            ax.plot(targets, means - 2 * sds, color=color, lw=0.6, ls="--",
-                    label=f"x̄{name} ± 2s")
+            if points is not None:
+                pt, pd_, pv = (np.asarray(points[0], float), np.asarray(points[1]).astype(str),
+                               np.asarray(points[2], float))
+                sel = pd_ == d
+                ax.scatter(pt[sel], pv[sel], s=10, marker=marker, color=color, alpha=0.6,
+                           linewidths=0, label=f"approaches {name}")
+            mean, s = col(f"mean_{d}_mm"), col(f"s_{d}_mm")
+            ax.plot(t, mean, color=color, lw=1.1, marker=marker, ms=3.5, label=f"x̄{name}")
+            ax.plot(t, mean + 2 * s, color=color, lw=0.6, ls="--")
+            ax.plot(t, mean - 2 * s, color=color, lw=0.6, ls="--", label=f"x̄{name} ± 2s")
         ax.axhline(0, color="black", lw=0.5)
-        ax.set_xlabel(f"target position P_j{f' ({axis} axis)' if axis else ''} (mm)")
+        ax.set_xlabel(f"target position P_i{f' ({axis})' if axis else ''} (mm)")
         ax.set_ylabel("positioning deviation x_ij (µm)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
         return fig

@@ -257,7 +257,8 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
     """ISO 230-2 axis figures, per-target table (µm) and the deviation plot."""
     doc.heading("ISO 230-2: accuracy and repeatability of positioning")
     for axis, res in _iso_axes(iso).items():
-        name = f"axis {axis}" if axis else "the axis"
+        name = ("the axis" if not axis else str(axis) if "axis" in str(axis).lower()
+                else f"axis {axis}")
         rows = [[text, symbol_key(key), format_number(res[key] * 1e3, 4)]
                 for key, text in _ISO230_KEYS if is_finite_number(res.get(key))]
         if rows:
@@ -288,16 +289,18 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
                       "unidirectional deviations x̄↑, x̄↓, reversal B_i, s_i, repeatability R_i")
         for w in res.get("warnings") or []:
             doc.paragraph(f"Warning: {w}", "warning")
-        if table is not None and {"target_mm", "direction", "actual_mm"} <= set(table.columns):
-            t = table if axis is None or "axis" not in table else table[
-                table["axis"].astype(str) == str(axis)]
-            if len(t):
+        if targets and all(is_finite_number(t.get("target_mm")) for t in targets):
+            points = None
+            if table is not None and {"target_mm", "direction", "actual_mm"} <= set(table.columns):
+                t = table if axis is None or "axis" not in table else table[
+                    table["axis"].astype(str) == str(axis)]
                 target = pd.to_numeric(t["target_mm"], errors="coerce").to_numpy(dtype=float)
                 actual = pd.to_numeric(t["actual_mm"], errors="coerce").to_numpy(dtype=float)
-                doc.figure(figures.iso230_deviation_plot(target, t["direction"].to_numpy(),
-                                                         (actual - target) * 1e3, axis=axis),
-                           f"ISO 230-2 positioning deviations of {name}: every approach (▲ up, "
-                           "▼ down), the mean unidirectional deviations and x̄ ± 2s.")
+                points = (target, t["direction"].to_numpy(), (actual - target) * 1e3)
+            doc.figure(figures.iso230_deviation_plot(targets, points=points, axis=axis),
+                       f"ISO 230-2 positioning deviations of {name}: mean unidirectional "
+                       "deviations x̄↑ (▲) and x̄↓ (▼) at each target with x̄ ± 2s (dashed)"
+                       + ("; dots: every approach." if points is not None else "."))
 
 
 def symbol_key(key: str) -> str:

@@ -293,6 +293,25 @@ def hotelling_rows(conditions: dict[str, dict]) -> list[list[str]]:
     return out
 
 
+def _iso9283_tables(doc: ReportDocument, conditions: dict[str, dict], what: str) -> None:
+    iso_groups, iso_rows = iso9283_rows(conditions)
+    for start in range(0, len(iso_groups), 5):
+        chunk = iso_groups[start:start + 5]
+        doc.table(["ISO 9283 quantity (unit)", *chunk],
+                  [[r[0], *r[1 + start:1 + start + len(chunk)]] for r in iso_rows],
+                  "ISO 9283 pose accuracy AP and repeatability RP (RP_l = l̄ + 3 S_l about "
+                  "the barycentre)" + (f", {what} {start + 1}–{start + len(chunk)}"
+                                       if len(iso_groups) > 5 else ""),
+                  col_widths=[0.3, *[0.7 / len(chunk)] * len(chunk)], first_col_bold=True)
+
+
+def add_iso9283_poses_section(doc: ReportDocument, poses: dict[str, dict]) -> None:
+    """ISO 9283 figures of commanded poses (five-axis repeatability runs)."""
+    doc.heading("ISO 9283 pose accuracy and repeatability")
+    _iso9283_tables(doc, {p: {"iso9283": d} for p, d in poses.items() if isinstance(d, dict)},
+                    "poses")
+
+
 def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFrame,
                       frames: pd.DataFrame | None, progress: Any = None) -> None:
     """Every section of a pose study whose data the analysis and table provide."""
@@ -371,16 +390,7 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
                       col_widths=[0.3, *[0.7 / len(cols)] * len(cols)], first_col_bold=True,
                       notes=[f"[{i + 1}] {n}" for i, n in enumerate(notes)])
 
-    iso_groups, iso_rows = iso9283_rows(conditions)
-    if iso_rows:
-        for start in range(0, len(iso_groups), 4):
-            chunk = iso_groups[start:start + 4]
-            doc.table(["ISO 9283 quantity (unit)", *chunk],
-                      [[r[0], *r[1 + start:1 + start + len(chunk)]] for r in iso_rows],
-                      "ISO 9283 pose accuracy AP and repeatability RP (RP_l = l̄ + 3 S_l about "
-                      "the barycentre)" + (f", groups {start + 1}–{start + len(chunk)}"
-                                           if len(iso_groups) > 4 else ""),
-                      col_widths=[0.32, *[0.68 / len(chunk)] * len(chunk)], first_col_bold=True)
+    _iso9283_tables(doc, conditions, "groups")
 
     rows5725 = iso5725_rows(conditions)
     if rows5725:
