@@ -372,9 +372,12 @@ def _analyze_calibration(run, ok: list) -> dict:
 
     Q, T, cov = arrays(ident)
     truth = _truth(run)
+    device = _protocol_doc(run).get("device") or {}
+    q_sigma = _encoder_sigma(device.get("encoder_noise_um", 0.5),
+                             device.get("encoder_noise_deg", 0.0003))
     try:
         cal = calibrate(platform.geometry, Q, T, covariance=cov, method=method, fix=fix,
-                        truth=truth)
+                        truth=truth, q_sigma=q_sigma)
     except IdentificationError as exc:
         raise UserError(f"run {run.run_id}: {len(ident)} identification poses measured: "
                         f"{exc}") from None
@@ -395,24 +398,42 @@ def _analyze_calibration(run, ok: list) -> dict:
     return out
 
 
+def _encoder_sigma(linear_um: float, rotary_deg: float) -> np.ndarray:
+    """Standard uncertainty of the motor values (x, y, z in mm; a, c in degrees)."""
+    return np.array([linear_um * 1e-3] * 3 + [rotary_deg] * 2, float)
+
+
 def _analyze_distance(ok: list) -> dict:
     groups: dict[str, dict[int, list]] = {}
     for r in ok:
         groups.setdefault(r.condition, {}).setdefault(r.trial, []).append(r)
     out: dict[str, Any] = {}
     for axis, trials in groups.items():
-        d_a, d_m = [], []
+        d_a, d_m, d_true = [], [], []
+        t_cols = ("t_x_mm", "t_y_mm", "t_z_mm")
         for recs in trials.values():
             recs = sorted(recs, key=lambda r: r.sample_index)
             for prev, cur in zip(recs, recs[1:], strict=False):
                 if cur.sample_index != prev.sample_index + 1:
                     continue  # a failed sample in between: that step is not measured
                 qa = np.array([cur.values[c] - prev.values[c] for c in MOTOR_COLUMNS[:3]])
-                tm = np.array([cur.values[c] - prev.values[c] for c in
-                               ("t_x_mm", "t_y_mm", "t_z_mm")])
+                tm = np.array([cur.values[c] - prev.values[c] for c in t_cols])
                 d_a.append(float(np.linalg.norm(qa)))
                 d_m.append(float(np.linalg.norm(tm)))
+                if cur.truth and prev.truth and all(c in cur.truth for c in t_cols):
+                    tt = np.array([cur.truth[c] - prev.truth[c] for c in t_cols])
+                    d_true.append(float(np.linalg.norm(tt)))
         d_e = (np.array(d_m) - np.array(d_a)) * 1e3
+        extra: dict[str, Any] = {}
+        if d_true and len(d_true) == len(d_m):
+            # simulated truth splits d_e into the vision's own error and the axis' error
+            # (periodic/scale errors and encoder noise, which the encoders cannot see)
+            vis = (np.array(d_m) - np.array(d_true)) * 1e3
+            ax = (np.array(d_true) - np.array(d_a)) * 1e3
+            extra = {"vision_error_um": vis.tolist(),
+                     "vision_max_abs_um": float(np.max(np.abs(vis))),
+                     "axis_error_um": ax.tolist(),
+                     "axis_max_abs_um": float(np.max(np.abs(ax)))}
         out[axis] = {
             "d_e_um": d_e.tolist(),
             "mean_abs_um": float(np.mean(np.abs(d_e))) if d_e.size else None,
@@ -420,6 +441,7 @@ def _analyze_distance(ok: list) -> dict:
             "d_a_mm": d_a,
             "d_m_mm": d_m,
             "paper_bound_um": 5.0 if axis in ("X", "Y") else None,
+            **extra,
         }
     return out
 

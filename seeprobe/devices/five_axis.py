@@ -47,9 +47,9 @@ TRUE_ERROR_SIGMA: dict[str, float] = {
     "T_C_target.t_x": 0.035,
     "T_C_target.t_y": 0.035,
     "T_C_target.t_z": 0.035,
-    "T_C_target.r_x": 0.10,
-    "T_C_target.r_y": 0.10,
-    "T_C_target.r_z": 0.10,
+    "T_C_target.r_x": 0.15,
+    "T_C_target.r_y": 0.15,
+    "T_C_target.r_z": 0.15,
 }
 
 

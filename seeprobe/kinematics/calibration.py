@@ -52,11 +52,13 @@ def calibrate(
     fix: tuple[str, ...] | list[str] = (),
     truth: np.ndarray | None = None,
     max_iterations: int = 50,
+    q_sigma: np.ndarray | None = None,
 ) -> Calibration:
     """Identify Φ (Eq. 15–20) from ``Q`` (N, 5) and ``T_measured`` (N, 4, 4).
 
     ``fix`` names parameters held at nominal (``E_B0A`` or ``E_B0A_deg``); they are reported
-    with status ``fixed``. Raises ``IdentificationError`` for a pose set that cannot work.
+    with status ``fixed``; ``q_sigma`` is the standard uncertainty of the motor values (mm, deg).
+    Raises ``IdentificationError`` for a pose set that cannot work.
     """
     names = [f.rsplit("_", 1)[0] if f not in NAMES and f.rsplit("_", 1)[0] in NAMES else f
              for f in fix]
@@ -66,7 +68,7 @@ def calibrate(
         if status[n] == "identified":
             status[n] = "fixed"
     result = identify(Q, T_measured, geometry, free=free, covariance=covariance, method=method,
-                      max_iterations=max_iterations)
+                      max_iterations=max_iterations, q_sigma=q_sigma)
     table = parameter_table(result, geometry, status=status, truth=truth)
     return Calibration(result, table, status)
 

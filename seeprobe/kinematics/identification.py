@@ -70,6 +70,21 @@ def jacobian(
     return J
 
 
+def motor_covariance(Q: np.ndarray, geometry: PlatformGeometry, phi: np.ndarray,
+                     q_sigma: np.ndarray) -> np.ndarray:
+    """Pose covariance ``J_Q·Σ_Q·J_Qᵀ`` (N, 6, 6) caused by motor-value uncertainty."""
+    Q = np.asarray(Q, float)
+    sig = np.asarray(q_sigma, float)
+    JQ = np.zeros((Q.shape[0], 6, 5))
+    for k in range(5):
+        h = 1e-3
+        dq = np.zeros(5)
+        dq[k] = h
+        JQ[:, :, k] = pose_residual(forward(Q + dq, geometry, phi),
+                                    forward(Q - dq, geometry, phi)) / (2 * h)
+    return np.einsum("nik,k,njk->nij", JQ, sig**2, JQ)
+
+
 def whitening(cov: np.ndarray | None, sigma: np.ndarray | None, n: int) -> np.ndarray:
     """Per-pose whitening matrices ``L⁻¹`` (N, 6, 6) from covariances or standard deviations."""
     if cov is not None:
@@ -239,6 +254,7 @@ def identify(
     method: str = "gauss-newton",
     max_iterations: int = 50,
     tol: float = 1e-10,
+    q_sigma: np.ndarray | None = None,
 ) -> IdentificationResult:
     """Identify the error vector Φ from motor values and measured ``T_cam_target``.
 
@@ -252,6 +268,9 @@ def identify(
     covariance : (N, 6, 6) measurement covariance of ``[t (mm), r (rad)]`` per pose; when
         ``None`` the per-component scatter is estimated from a first unweighted fit.
     method : ``"gauss-newton"`` (Eq. 19–20) or ``"lm"`` (Levenberg–Marquardt).
+    q_sigma : standard uncertainty of the motor values (x, y, z in mm; a, c in degrees); its
+        effect ``J_Q·Σ_Q·J_Qᵀ`` is added to each pose's covariance (the model is evaluated at
+        the encoder values, which scatter about where the axes are).
 
     Raises
     ------
@@ -279,7 +298,10 @@ def identify(
         W = whitening(None, sigma, n)
         phi = first[0]
     else:
-        W = whitening(covariance, None, n)
+        cov = np.asarray(covariance, float).reshape(n, 6, 6)
+        if q_sigma is not None:
+            cov = cov + motor_covariance(Q, geometry, phi, q_sigma)
+        W = whitening(cov, None, n)
     phi, iterations, converged, history = _solve(
         Q, T_measured, geometry, phi, free, W, method, max_iterations, tol
     )

@@ -331,6 +331,10 @@ class _FiveAxisExperiment(Experiment):
         """Kind-specific values computed from the measured pose (none by default)."""
         return {}
 
+    def _board_centre(self) -> np.ndarray:
+        b = self.board
+        return np.array([(b.cols - 1) * b.pitch_mm / 2, (b.rows - 1) * b.pitch_mm / 2, 0.0])
+
     def _finish_plan(self, steps: list[Step]) -> list[Step]:
         self._check_commands(steps)
         self._steps_by_key = {s.key: s for s in steps}
@@ -403,10 +407,6 @@ class FiveAxisCalibration(_FiveAxisExperiment):
                     Q[i, 4] += k
         return Q
 
-    def _board_centre(self) -> np.ndarray:
-        b = self.board
-        return np.array([(b.cols - 1) * b.pitch_mm / 2, (b.rows - 1) * b.pitch_mm / 2, 0.0])
-
 
 @register("five-axis-repeats")
 class FiveAxisRepeats(_FiveAxisExperiment):
@@ -437,7 +437,7 @@ class FiveAxisRepeats(_FiveAxisExperiment):
             return np.array(sorted(b.targets_mm), float)
         # ISO 230-2: irregular spacing so that periodic errors are not sampled in phase
         rng = np.random.default_rng(np.random.SeedSequence([self.protocol.seed, 0x2302]))
-        base = np.linspace(-40.0, 40.0, 8)
+        base = np.linspace(-30.0, 30.0, 8)
         jitter = rng.uniform(-0.3, 0.3, base.size) * (base[1] - base[0])
         jitter[[0, -1]] = 0.0
         return np.round(base + jitter, 3)
@@ -445,7 +445,9 @@ class FiveAxisRepeats(_FiveAxisExperiment):
     def _bidirectional(self, ci: int) -> list[Step]:
         b = self.protocol.bidirectional
         j = "xyz".index(b.axis)
-        q0 = plan_focus_poses([0.0], [0.0], self.geometry, self.focus)[0]
+        # the board's centre at the focus point, so that it stays in view over the travel
+        q0 = plan_focus_poses([0.0], [0.0], self.geometry, self.focus,
+                              point_target_mm=self._board_centre())[0]
         targets = self._targets()
         self._axis = (b.axis, j, q0)
         steps = []
@@ -475,20 +477,19 @@ class FiveAxisRepeats(_FiveAxisExperiment):
         return {"position_mm": pos, "deviation_um": (pos - step.params["target_mm"]) * 1e3}
 
 
-def _camera_in_target(T_cam_target: np.ndarray) -> np.ndarray:
-    R, t = T_cam_target[:3, :3], T_cam_target[:3, 3]
-    return -R.T @ t
-
-
 def _axis_position(T_measured: np.ndarray, q: np.ndarray, j: int, geometry, phi) -> float:
-    """Axis position from vision: the commanded value plus the camera's measured offset from
-    where the model puts it, along the axis' direction in the target frame."""
-    p_nom = _camera_in_target(forward(q, geometry, phi)[0])
+    """Axis position from vision: the commanded value plus how far the measured target origin
+    sits from where the model puts it, along the image of the axis' motion.
+
+    The camera only translates with X, Y, Z, so the target origin in the camera frame (the
+    well-measured part of the pose) moves by ``−R_camᵀ·d_axis`` per mm of axis travel.
+    """
+    t_nom = forward(q, geometry, phi)[0][:3, 3]
     q1 = q.copy()
     q1[j] += 1.0
-    d = _camera_in_target(forward(q1, geometry, phi)[0]) - p_nom  # per mm of axis travel
+    d = t_nom - forward(q1, geometry, phi)[0][:3, 3]  # camera +1 mm: origin moves by −d
     d /= np.linalg.norm(d)
-    return float(q[j] + d @ (_camera_in_target(T_measured) - p_nom))
+    return float(q[j] + d @ (t_nom - T_measured[:3, 3]))
 
 
 @register("single-axis-distance")

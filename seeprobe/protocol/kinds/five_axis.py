@@ -115,7 +115,7 @@ class Bidirectional(StrictModel):
 
     axis: LinearAxis = "x"
     targets_mm: list[float] | None = Field(
-        None, description="target positions; default 8 irregularly spaced over ±40 mm"
+        None, description="target positions; default 8 irregularly spaced over ±30 mm (the board in view)"
     )
     runs: Annotated[StrictInt, Field(ge=1)] = 5
     overrun_mm: PositiveFloat = 1.0

@@ -1,0 +1,127 @@
+"""Five-axis runs end to end through the CLI (corner mode, fast): calibration, coverage over
+10 hidden platforms, distance checks, repeatability, image mode with parallel workers."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from seeprobe.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+CAL = str(REPO / "protocols" / "five-axis-calibration.yaml")
+REP = str(REPO / "protocols" / "five-axis-repeats.yaml")
+DIST = str(REPO / "protocols" / "single-axis-distance.yaml")
+FAST = ["--set", "measurement=corners", "--set", "device.unmodelled_errors=false"]
+
+
+def cli(capsys, *args: str) -> tuple[int, dict | list | None, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, (json.loads(out) if out.strip() else None), err
+
+
+def run_and_analyze(capsys, db: Path, protocol: str, *sets: str) -> dict:
+    code, doc, err = cli(capsys, "run", protocol, "--store", str(db), *sets, "--json")
+    assert code == 0, err
+    assert doc["status"] == "completed"
+    code, analysis, err = cli(capsys, "analyze", doc["run_id"], "--store", str(db), "--json")
+    assert code == 0, err
+    return analysis
+
+
+def test_calibration_run_document(capsys, tmp_path):
+    doc = run_and_analyze(capsys, tmp_path / "s.sqlite", CAL, *FAST,
+                          "--set", "identification.poses=30", "--set", "validation.poses=40")
+    cal = doc["calibration"]
+    names = [p["name"] for p in cal["parameters"]]
+    assert len(names) == 25 and "E_B0A_deg" in names and "T_Z_cam.t_z_mm" in names
+    by = {p["name"]: p for p in cal["parameters"]}
+    assert by["T_Z_cam.t_z_mm"]["nominal"] == 200.0
+    assert {by[n]["status"] for n in ("E_Y0A_mm", "E_Z0A_mm", "E_X0C_mm", "E_A0A_deg",
+                                      "E_C0C_deg")} == {"merged"}
+    assert all("true" in p and {"nominal", "identified", "std", "status"} <= set(p)
+               for p in cal["parameters"])
+    assert cal["rank"] == 20 and cal["condition_number"] > 1
+    v = cal["validation"]
+    assert v["n_poses"] == 40
+    assert v["position_error_um"]["before"]["mean"] > 30 > v["position_error_um"]["after"]["mean"]
+    assert v["reduction_pct"]["position"] > 85 and v["reduction_pct"]["orientation"] > 85
+    assert v["paper"]["position_error_um"]["before"]["mean"] == 108.70
+
+
+def test_ten_hidden_platforms_identified_within_their_std(capsys, tmp_path):
+    """Over 10 seeds: >= 95 % of the identified parameters within 2 std, all within 4 std."""
+    z = []
+    for seed in range(10):
+        doc = run_and_analyze(capsys, tmp_path / "cov.sqlite", CAL, *FAST, "--seed", str(seed),
+                              "--set", "identification.poses=30", "--set", "validation.poses=0")
+        for p in doc["calibration"]["parameters"]:
+            if p["status"] == "identified":
+                z.append((p["identified"] - p["true"]) / p["std"])
+    z = np.abs(np.array(z))
+    assert z.size == 200
+    assert np.mean(z <= 2.0) >= 0.95, np.sort(z)[-10:]
+    assert np.all(z <= 4.0), z.max()
+
+
+def test_other_seeds_draw_other_platforms(capsys, tmp_path):
+    a = run_and_analyze(capsys, tmp_path / "a.sqlite", CAL, *FAST, "--seed", "1",
+                        "--set", "identification.poses=12", "--set", "validation.poses=0")
+    b = run_and_analyze(capsys, tmp_path / "a.sqlite", CAL, *FAST, "--seed", "2",
+                        "--set", "identification.poses=12", "--set", "validation.poses=0")
+    ta = [p["true"] for p in a["calibration"]["parameters"]]
+    tb = [p["true"] for p in b["calibration"]["parameters"]]
+    assert ta != tb
+
+
+def test_distance_checks_x_y(capsys, tmp_path):
+    doc = run_and_analyze(capsys, tmp_path / "d.sqlite", DIST, "--set", "measurement=corners")
+    d = doc["distance_check"]
+    assert set(d) == {"X", "Y", "Z"}
+    for axis in ("X", "Y"):
+        assert len(d[axis]["d_e_um"]) == 10
+        assert d[axis]["max_abs_um"] <= 5.0, d[axis]  # the paper's bound
+        assert d[axis]["vision_max_abs_um"] <= 2.0, d[axis]  # vision's own share
+        # d_e = vision error + what the encoders miss (periodic error, encoder noise)
+        np.testing.assert_allclose(d[axis]["d_e_um"], np.add(d[axis]["vision_error_um"],
+                                                             d[axis]["axis_error_um"]))
+        assert np.allclose(d[axis]["d_a_mm"], 1.0, atol=0.005)
+    # vision sees depth worse than lateral motion
+    assert d["Z"]["mean_abs_um"] > d["X"]["mean_abs_um"]
+
+
+def test_repeatability_iso9283_and_iso230_2(capsys, tmp_path):
+    doc = run_and_analyze(capsys, tmp_path / "r.sqlite", REP, "--set", "measurement=corners",
+                          "--set", "repeats=5", "--set", "bidirectional.runs=5")
+    iso = doc["iso9283"]
+    assert set(iso) == {"P1", "P2", "P3", "P4", "P5"}
+    assert all(r["n"] == 5 and r["RP_l_um"] is not None for r in iso.values())
+    x = doc["iso230_2"]["x-axis"]
+    # the simulated X axis has 1.5 um of backlash: the reversal value finds it
+    assert 0.5e-3 < x["B_mm"] < 3.5e-3, x
+    assert x["R_mm"] > 0
+
+
+def test_image_mode_is_the_same_with_and_without_workers(capsys, tmp_path):
+    """Parallel image measurement (prefetch) records exactly what a sequential run records."""
+    import pandas as pd
+
+    proto = tmp_path / "dist.yaml"
+    text = Path(DIST).read_text().replace("axes: [x, y, z]", "axes: [z]")
+    proto.write_text(text.replace("steps: 10", "steps: 2").replace(
+        "platform: platforms/", f"platform: {REPO / 'protocols' / 'platforms'}/"))
+    tables = []
+    for workers in ("0", "2"):
+        db = tmp_path / f"w{workers}.sqlite"
+        code, doc, err = cli(capsys, "run", str(proto), "--store", str(db),
+                             "--set", f"optics.workers={workers}", "--json")
+        assert code == 0, err
+        csv = tmp_path / f"w{workers}.csv"
+        code, _, err = cli(capsys, "export", doc["run_id"], "--store", str(db), "-o", str(csv))
+        assert code == 0, err
+        tables.append(pd.read_csv(csv))
+    assert len(tables[0]) == 3 and (tables[1]["status"] == "ok").all()
+    pd.testing.assert_frame_equal(tables[0], tables[1])
