@@ -60,3 +60,15 @@ def test_pdf_report(capsys, nxt_data_dir, tmp_path):
     code, _, _ = _run(capsys, "reproduce", "see-nxt", "--data", str(nxt_data_dir), "-o",
                       str(tmp_path / "no" / "dir.pdf"))
     assert code == 2
+
+
+def test_bad_override_of_the_simulated_run_exits_2(capsys):
+    code, out, _ = _run(capsys, "reproduce", "see-youbot", "--set", "repeats=0", "--json")
+    assert code == 2 and json.loads(out)["exit_code"] == 2 and "repeats" in json.loads(out)["error"]
+
+
+def test_pdf_provenance_names_the_data_hashes(nxt_data_dir):
+    from seeprobe.reproduce import reproduce
+
+    r = reproduce("see-nxt", nxt_data_dir, figures=False)
+    assert any(k.startswith("sha256 ") for k in r.provenance)

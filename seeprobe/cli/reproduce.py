@@ -101,9 +101,8 @@ def _write_pdf(result, path: Path, data: Path | None) -> None:
                f"{result.study}.yaml; 'differs': outside it (the note says why); 'not"
                " recomputable': the data or method was not published; 'inconsistent': the"
                " document contradicts itself. The JSON (--json) also gives each difference.")
-    provenance = {"study": result.study, "analysis": f"analysis/{result.study}.yaml"}
-    if data is not None:
-        provenance["data"] = str(data)
+    provenance = {"study": result.study, "analysis": f"analysis/{result.study}.yaml",
+                  **{k: str(v) for k, v in result.provenance.items()}}
     try:
         build_reproduction_report(path, study=result.study, rows=[],
                                   sections=pdf_sections(result),
@@ -144,10 +143,18 @@ def reproduce_cmd(
     elif set_:
         stderr_console.print(f"[yellow]warning:[/yellow] {study} runs no protocol; --set ignored")
     stderr_console.print(f"reproducing {study} ...", highlight=False)
+    from seeprobe.protocol import ProtocolError
+
     try:
         result = reproduce(study, data_dir, figures=output is not None, **options)
     except (NxtDataError, SpecError) as exc:
         raise UserError(str(exc)) from None
+    except ProtocolError as exc:
+        for line in exc.problems[:-1]:
+            stderr_console.print(line, highlight=False, soft_wrap=True)
+        raise UserError(exc.problems[-1] if exc.problems else str(exc)) from None
+    except RuntimeError as exc:  # a simulated run that did not complete
+        raise RuntimeFault(str(exc)) from None
     for finding in result.findings:
         stderr_console.print(f"- {finding}", highlight=False, soft_wrap=True)
     if output is not None:

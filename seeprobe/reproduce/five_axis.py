@@ -204,7 +204,14 @@ def reproduce_five_axis(spec: StudySpec | None = None, *,
     figs: list = []
     if figures and calibration:
         figs.extend(_figures(calibration, spec))
-    return ReproductionResult("five-axis", tuple(rows), tuple(findings), tuple(figs), spec.title)
+    provenance = {"raw data": "none published",
+                  "calibration protocol": params.get("calibration_protocol"),
+                  "distance protocol": params.get("distance_protocol"),
+                  "overrides": ", ".join(ov) or "none",
+                  "calibration": "simulated" if calibration else cal_reason,
+                  "distance check": "simulated" if distance else dist_reason}
+    return ReproductionResult("five-axis", tuple(rows), tuple(findings), tuple(figs), spec.title,
+                              provenance)
 
 
 def _figures(calibration: dict, spec: StudySpec) -> list:

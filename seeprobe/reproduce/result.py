@@ -182,6 +182,7 @@ class ReproductionResult:
     findings: tuple[str, ...] = ()
     figures: tuple[Any, ...] = field(default=(), compare=False, repr=False)
     title: str = ""
+    provenance: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"study": self.study, "rows": [r.to_dict() for r in self.rows]}

@@ -14,6 +14,7 @@ authors label the same integers mm); headings are counter-clockwise positive (Ta
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from seeprobe.reproduce.nxt_sheet import load_nxt_data
+from seeprobe.reproduce.nxt_sheet import EXPECTED_FILES, load_nxt_data
 from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
 from seeprobe.reproduce.spec import StudySpec, load_spec
 from seeprobe.stats.circular import circular_mean_deg, circular_sample_std_deg, wrap_deg
@@ -562,7 +563,12 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
         " start along the template's axis; the published ones (e.g. straight y = 302 against a"
         f" start at v = {start_v:.0f}) cannot come from its own ICC computation.")
     figs = tuple(_figures(data, true_pose, spec, start_u, start_v)) if figures else ()
-    return ReproductionResult("see-nxt", tuple(out.rows), tuple(findings), figs, spec.title)
+    provenance = {"data": str(Path(data_dir).resolve()),
+                  "outlier_policy": policy,
+                  **{f"sha256 {name}": hashlib.sha256((Path(data_dir) / name).read_bytes())
+                     .hexdigest()[:16] for name in EXPECTED_FILES}}
+    return ReproductionResult("see-nxt", tuple(out.rows), tuple(findings), figs, spec.title,
+                              provenance)
 
 
 def _figures(data: dict, true_pose: dict, spec: StudySpec, start_u: float, start_v: float):

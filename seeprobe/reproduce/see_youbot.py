@@ -124,8 +124,19 @@ def _fmt_p(p: float) -> str:
 
 # ---------------------------------------------------------------------------- the simulation
 def run_simulated_arm(protocol: Path, overrides: list[str] | tuple[str, ...] = (),
-                      store_path: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame, str]:
-    """Run a youBot protocol in-process; return (samples table, frames table, run id)."""
+                      store_path: Path | None = None
+                      ) -> tuple[pd.DataFrame, pd.DataFrame, str, dict]:
+    """Run a youBot protocol in-process.
+
+    Returns (samples table, frames table, run id, the protocol's analysis settings).
+
+    Raises
+    ------
+    seeprobe.protocol.ProtocolError
+        A protocol or override that does not validate.
+    RuntimeError
+        A run that did not complete.
+    """
     from seeprobe.protocol import load_protocol
     from seeprobe.run.runner import Runner
     from seeprobe.store import Store, frames_table, samples_table
@@ -137,8 +148,11 @@ def run_simulated_arm(protocol: Path, overrides: list[str] | tuple[str, ...] = (
             outcome = Runner(loaded, store).start()
             if outcome.status != "completed":
                 raise RuntimeError(f"simulated run {outcome.run_id} ended {outcome.status}")
+            analysis = loaded.model.analysis  # type: ignore[attr-defined]
+            settings = {"outliers": str(analysis.outliers), "alpha": float(analysis.alpha),
+                        "seed": int(loaded.model.seed)}  # type: ignore[attr-defined]
             return (samples_table(store, outcome.run_id), frames_table(store, outcome.run_id),
-                    outcome.run_id)
+                    outcome.run_id, settings)
         finally:
             close = getattr(store, "close", None)
             if close:
@@ -303,13 +317,19 @@ def reproduce_see_youbot(spec: StudySpec | None = None, *, simulate: bool = True
 
     # --- the simulated arm
     sim_findings, sim_figs = [], []
+    provenance: dict = {"raw data": "none published"}
     if simulate:
         sim = params.get("simulation") or {}
         protocol = ANALYSIS_DIR.parent / str(sim.get("protocol", "protocols/youbot-pick-place.yaml"))
         ov = list(sim.get("overrides") or []) if overrides is None else list(overrides)
-        samples, frames, run_id = run_simulated_arm(protocol, ov)
+        samples, frames, run_id, settings = run_simulated_arm(protocol, ov)
         rows_sim, sim_findings, sim_figs = _simulated(samples, frames, run_id, spec, sim,
-                                                      figures)
+                                                      figures, settings)
+        provenance.update({"simulated run": run_id, "protocol": str(sim.get("protocol")),
+                           "overrides": ", ".join(ov) or "none",
+                           "protocol seed": settings["seed"],
+                           "outlier policy": settings["outliers"],
+                           "alpha": settings["alpha"]})
         rows.extend(rows_sim)
     findings.extend(sim_findings)
 
@@ -318,7 +338,7 @@ def reproduce_see_youbot(spec: StudySpec | None = None, *, simulate: bool = True
         figs.append(_statcheck_figure(checks))
         figs.extend(sim_figs)
     return ReproductionResult("see-youbot", tuple(rows), tuple(findings), tuple(figs),
-                              spec.title)
+                              spec.title, provenance)
 
 
 def _decision_row(id: str, quantity: str, published: str, recomputed: str, note: str) -> Row:
@@ -328,22 +348,24 @@ def _decision_row(id: str, quantity: str, published: str, recomputed: str, note:
 
 
 def _simulated(samples: pd.DataFrame, frames: pd.DataFrame, run_id: str, spec: StudySpec,
-               sim: dict, figures: bool):
+               sim: dict, figures: bool, settings: dict):
     """Welch tests per figure's family and Table 9 on the simulated arm."""
     rows: list[Row] = []
     findings: list[str] = []
     results = {}
     for motion in MOTIONS:
         part = samples[samples["condition"].str.endswith("-" + motion)]
-        results[motion] = analyze_table(part, outliers="chebyshev:0.1,0.01", alpha=0.05,
-                                        metrics=("iso9283",), source=f"simulated {motion}")
+        results[motion] = analyze_table(part, outliers=settings["outliers"],
+                                        alpha=settings["alpha"], metrics=("iso9283",),
+                                        source=f"simulated {motion}")
     n_rej = sum(1 for r in results.values() for c in r.comparisons if c.reject)
     n_all = sum(len(r.comparisons) for r in results.values())
     dfs = [c.df for r in results.values() for c in r.comparisons if c.df is not None]
     findings.append(
         f"Simulated arm (run {run_id}, {len(samples)} samples): Welch tests per figure family"
         f" with Welch-Satterthwaite df ({min(dfs):.1f}-{max(dfs):.1f}) and Holm within each"
-        f" family of 9 reject H0 in {n_rej} of {n_all} comparisons at alpha = 0.05;"
+        f" family of 9 reject H0 in {n_rej} of {n_all} comparisons at alpha ="
+        f" {settings['alpha']:g} (outliers: {settings['outliers']});"
         " every decision is reject iff the Holm-adjusted p <= alpha.")
     cond = str(sim.get("table9_condition", "large-left"))
     t9 = _table9(frames, cond, int(sim.get("table9_seed", 9)))
