@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -317,12 +318,13 @@ class ReportDocument:
                 cells.append(value if isinstance(value, Flowable)
                              else Paragraph(safe_text("" if value is None else value), style))
             data.append(cells)
-        widths = None
-        if col_widths:
+        widths = _auto_widths(header, rows, bold_first=first_col_bold)
+        if col_widths:  # the requested layout, unless it would break a word
             total = sum(col_widths)
-            widths = [TEXT_WIDTH * w / total for w in col_widths]
-        else:
-            widths = _auto_widths(header, rows)
+            wanted = [TEXT_WIDTH * w / total for w in col_widths]
+            mins, _ = _column_needs(header, rows, bold_first=first_col_bold)
+            if all(w >= m for w, m in zip(wanted, mins, strict=True)):
+                widths = wanted
         table = Table(data, colWidths=widths, repeatRows=1, hAlign="LEFT")
         style = [
             ("LINEABOVE", (0, 0), (-1, 0), 0.8, colors.black),
@@ -424,26 +426,40 @@ def write_atomically(path: Path, writer: PdfWriter) -> None:
         raise
 
 
-def _auto_widths(header: list[str], rows: list[list[Any]], font_size: float = 7.6
-                 ) -> list[float]:
-    """Column widths as a browser lays out a table: every column at least as wide as its
-    longest word (numbers never break), the rest of the text width shared in proportion to
-    how much more each column would need to fit its longest cell on one line."""
+def _split_words(text: str) -> list[str]:
+    """Words a Paragraph may break between (a no-break space joins, unlike ``str.split``)."""
+    return [w for w in re.split(r"[ \t\n]+", text) if w] or [""]
+
+
+def _column_needs(header: list[str], rows: list[list[Any]], font_size: float = 7.6,
+                  bold_first: bool = False) -> tuple[list[float], list[float]]:
+    """Per column: the width of its longest word and of its longest cell (points, padded)."""
     pad = 6.5  # left + right cell padding and a little air
     mins, naturals = [], []
     for j, head in enumerate(header):
         cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
                  for r in rows]
 
-        def width(text: str, font: str = FONT) -> float:
+        cell_font = FONT_BOLD if (bold_first and j == 0) else FONT
+
+        def width(text: str, font: str = cell_font) -> float:
             return pdfmetrics.stringWidth(text, font, font_size)
 
-        words = [w for t in cells for w in t.split()] or [""]
+        words = [w for t in cells for w in _split_words(t)]
         min_w = max(max(width(w) for w in words),
-                    max((width(w, FONT_BOLD) for w in str(head).split()), default=0.0))
+                    max((width(w, FONT_BOLD) for w in _split_words(str(head))), default=0.0))
         nat_w = max(max((width(t) for t in cells), default=0.0), width(str(head), FONT_BOLD))
         mins.append(min(min_w, TEXT_WIDTH * 0.45) + pad)
         naturals.append(min(max(nat_w, min_w), TEXT_WIDTH) + pad)
+    return mins, naturals
+
+
+def _auto_widths(header: list[str], rows: list[list[Any]], bold_first: bool = False
+                 ) -> list[float]:
+    """Column widths as a browser lays out a table: every column at least as wide as its
+    longest word (numbers never break), the rest of the text width shared in proportion to
+    how much more each column would need to fit its longest cell on one line."""
+    mins, naturals = _column_needs(header, rows, bold_first=bold_first)
     total_nat, total_min = sum(naturals), sum(mins)
     if total_nat <= TEXT_WIDTH:
         return [w * TEXT_WIDTH / total_nat for w in naturals]

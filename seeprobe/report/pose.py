@@ -293,6 +293,25 @@ def hotelling_rows(conditions: dict[str, dict]) -> list[list[str]]:
     return out
 
 
+def summary_rows(conditions: dict[str, dict], columns: list[str]) -> list[list[str]]:
+    """One line per group: mean ± U of every variable, ISO 9283 AP_P and RP_l (with unit)."""
+    out = []
+    for name, d in conditions.items():
+        mean, unc = d.get("mean") or {}, d.get("uncertainty") or {}
+        cells = [format_measurement(mean.get(c), _get(unc, c, "U")) if c in mean else "—"
+                 for c in columns]
+        iso = d.get("iso9283") or {}
+
+        def pick(prefix: str, iso: dict = iso) -> str:
+            for key, value in iso.items():
+                if key.startswith(prefix) and is_finite_number(value):
+                    return format_number(value, 3)
+            return "—"
+
+        out.append([name, *cells, pick("AP_P_"), pick("RP_l_")])
+    return out
+
+
 def _iso9283_tables(doc: ReportDocument, conditions: dict[str, dict], what: str) -> None:
     iso_groups, iso_rows = iso9283_rows(conditions)
     for start in range(0, len(iso_groups), 5):
@@ -321,6 +340,19 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
                if any(c in (d.get("mean") or {}) for d in conditions.values())] or \
         value_columns(table)
     alpha = analysis.get("alpha", 0.05)
+
+    # summary ---------------------------------------------------------------------------
+    summary = summary_rows(conditions, columns)
+    if summary:
+        doc.heading("Summary of results")
+        length_unit = next((unit_of(k) for d in conditions.values()
+                            for k in (d.get("iso9283") or {}) if k.startswith("AP_P_")), None)
+        doc.table(["Group", *[f"{label(c)}: mean ± U" for c in columns],
+                   f"ISO 9283 AP_P ({length_unit or 'unit of x'})",
+                   f"ISO 9283 RP_l ({length_unit or 'unit of x'})"], summary,
+                  "Mean of each variable with its expanded uncertainty U (95 %, k as stated in "
+                  "the group tables) and the ISO 9283 figures of each group",
+                  first_col_bold=True)
 
     # overview --------------------------------------------------------------------------
     doc.heading("Measurements and groups")
@@ -450,13 +482,13 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
             if isinstance(ci, (list, tuple)) and len(ci) == 2 and all(map(is_finite_number, ci)):
                 g_text += f" [{format_number(ci[0], 3)}, {format_number(ci[1], 3)}]"
             reject = c.get("reject")
-            decision = "—" if reject is None else ("reject H0" if reject else "retain H0")
+            decision = "—" if reject is None else ("reject" if reject else "retain")
             rows.append([label(c.get("variable", "")), c.get("a", ""), c.get("b", ""),
                          format_number(c.get("t"), 4), format_number(c.get("df"), 3),
                          format_pvalue(c.get("pvalue")), format_pvalue(c.get("pvalue_holm")),
                          g_text, decision])
         doc.table(["Variable (unit)", "Group a", "Group b", "t", "ν (Welch df)", "p",
-                   "p (Holm)", "Hedges g [95 % CI]", f"Decision (α = {alpha})"], rows,
+                   "p (Holm)", "Hedges g [95 % CI]", f"H0 at α = {alpha}"], rows,
                   f"Welch t-tests of equal means, every pair of groups and variable; Holm-"
                   f"adjusted over the family of {analysis.get('family_size', len(comparisons))}"
                   f" tests; H0 rejected iff p (Holm) ≤ α = {alpha}",
