@@ -138,7 +138,9 @@ def _measure_file(path: str, T_prior: np.ndarray) -> dict:
 
 
 def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "gauss-newton",
-                       fix: tuple[str, ...] = (), workers: int = 2) -> tuple[dict, dict]:
+                       fix: tuple[str, ...] = (), workers: int = 2,
+                       encoder_noise_um: float = 0.0, encoder_noise_deg: float = 0.0,
+                       ) -> tuple[dict, dict]:
     """Calibrate from DATA_DIR (motors.csv, images, camera.yaml); returns (JSON, MODEL doc)."""
     if not data_dir.is_dir():
         raise UserError(f"{data_dir}: no such folder (DATA_DIR with motors.csv, images, "
@@ -181,8 +183,10 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
     T = np.array([_pose(f) if f.get("status") == "ok" else np.eye(4) for f in frames])
     cov = np.array([f["cov"] if f.get("status") == "ok" else np.eye(6) for f in frames])
     try:
+        q_sigma = (_encoder_sigma(encoder_noise_um, encoder_noise_deg)
+                   if encoder_noise_um > 0 or encoder_noise_deg > 0 else None)
         cal = calibrate(platform.geometry, Q[use], T[use], covariance=cov[use], method=method,
-                        fix=names)
+                        fix=names, q_sigma=q_sigma)
     except IdentificationError as exc:
         raise UserError(f"{data_dir}: after {int((~ok).sum())} failed images: {exc}") from None
     doc: dict[str, Any] = {"calibration": cal.to_dict(), "images": per_image}
@@ -213,6 +217,10 @@ def calibrate_platform_command(
     fix: Annotated[list[str] | None, typer.Option("--fix", help="hold a parameter at nominal")
                    ] = None,
     workers: Annotated[int, typer.Option(help="image processes (0: none)")] = 2,
+    encoder_noise_um: Annotated[float, typer.Option(
+        help="standard uncertainty of the X, Y, Z motor values")] = 0.0,
+    encoder_noise_deg: Annotated[float, typer.Option(
+        help="standard uncertainty of the A, C motor values")] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON on stdout")] = False,
 ) -> None:
     """Identify the platform's geometric errors from recorded images and motor values."""
@@ -222,8 +230,11 @@ def calibrate_platform_command(
         raise UserError("--workers: must be >= 0")
     if output is not None:
         check_writable(output)
+    if encoder_noise_um < 0 or encoder_noise_deg < 0:
+        raise UserError("--encoder-noise-um/--encoder-noise-deg: must be >= 0")
     doc, model = calibrate_data_dir(data_dir, platform, method=method, fix=tuple(fix or ()),
-                                    workers=workers)
+                                    workers=workers, encoder_noise_um=encoder_noise_um,
+                                    encoder_noise_deg=encoder_noise_deg)
     if output is not None:
         try:
             output.write_text(yaml.safe_dump(model, sort_keys=False, default_flow_style=None))
