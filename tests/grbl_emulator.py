@@ -95,7 +95,7 @@ class GrblEmulator:
     """A GRBL controller on a pty; see the module docstring."""
 
     axes: str = "XYZ"
-    variant: str = "grbl"  # "grbl" (1.1h) or "grblhal"
+    variant: str = "grbl"  # "grbl" (1.1h), "grblhal", or "grbl0.9" (only its banner)
     time_scale: float = 20.0  # emulated seconds per real second
     reset_on_open: bool = True
     homing_enabled: bool = False  # $22; Grbl then starts in Alarm until $H or $X
@@ -190,6 +190,8 @@ class GrblEmulator:
     def _banner(self) -> None:
         if self.variant == "grblhal":
             name = "GrblHAL 1.1f ['$' or '$HELP' for help]"
+        elif self.variant == "grbl0.9":
+            name = "Grbl 0.9j ['$' for help]"
         else:
             name = "Grbl 1.1h ['$' for help]"
         self._out.extend(b"\r\n")

@@ -107,6 +107,12 @@ def test_no_banner_is_a_fault_naming_the_port():
             controller(e.port, boot_wait_s=0.1, timeout_s=0.3).connect()
 
 
+def test_grbl_0_9_is_refused_with_a_reason():
+    with GrblEmulator(variant="grbl0.9") as e:
+        with pytest.raises(DeviceFault, match="Grbl 0.9j.*flash Grbl 1.1 or grblHAL"):
+            controller(e.port).connect()
+
+
 def test_missing_port_is_a_device_fault():
     with pytest.raises(DeviceFault, match="/dev/nonexistent-tty: cannot open the port .No such file"):
         controller("/dev/nonexistent-tty").connect()

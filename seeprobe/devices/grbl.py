@@ -338,6 +338,12 @@ class GrblController:
                 f"and a soft reset (Ctrl-X); is a GRBL controller on this port at {self.baud} baud?"
             )
         self.banner = banner
+        firmware, version = _BANNER.match(banner).groups()
+        if firmware.lower() == "grbl" and version < "1.1":
+            raise DeviceFault(
+                f"GRBL on {self.port}: firmware {banner!r} speaks the older Grbl protocol "
+                "(status reports changed in 1.1); flash Grbl 1.1 or grblHAL"
+            )
         self._read_build_info()
         self._read_settings()
         status = self._query_status()
