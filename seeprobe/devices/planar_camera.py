@@ -1,0 +1,246 @@
+"""Camera-based planar sensors for the simulated robots: ``measurement: camera | corners``.
+
+``camera``: every frame is rendered by the synthetic camera (the map's sheet with its
+corner markers, the robot's markers ``marker_height_mm`` above it at the true pose, noise,
+blur) and measured by :class:`seeprobe.vision.aruco_map.MapTracker` exactly as a real image
+would be. ``corners``: the marker corners are projected (``cv2.projectPoints``) and given
+the noise the edge-line fits give them in rendered frames (each side's line shifted and
+tilted, :data:`EDGE_NOISE_PX_PER_GREY`), then go
+through the same tracking geometry (PnP, rays at marker height) — fast, for long runs;
+it does not model occlusion (a robot plate over a corner marker), ``camera`` does.
+
+The camera hangs ``distance_mm`` above the sheet centre, tilted by a fixed 1.0°/0.7°
+(no real camera is square to the sheet), long image side along the long sheet side. The
+tracker uses the same intrinsics the images were made with (a perfect calibration).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from seeprobe.vision.aruco_map import ArucoMap, MapTracker, load_map, marker_corners_local
+from seeprobe.vision.camera_model import CameraModel, load_camera
+from seeprobe.vision.synthetic import (
+    RenderEffects,
+    overhead_camera_pose,
+    robot_layers,
+    sheet_layers,
+    synthetic_camera,
+)
+
+__all__ = ["CameraPlanarSensor", "make_planar_sensor", "EDGE_NOISE_PX_PER_GREY"]
+
+#: Noise of one sub-pixel edge point (one profile across a marker border) per grey level of
+#: image noise, for the edge-fit corners of MapTracker on renders (0.5 px blur, 2x
+#: supersampling); the corners then inherit it through the line fits, as in real images.
+EDGE_NOISE_PX_PER_GREY = 0.017
+CAMERA_TILT_DEG = (1.0, -0.7)
+
+
+def _camera_model(camera: dict[str, Any], base_dir: Path) -> CameraModel:
+    size = tuple(int(v) for v in camera.get("image_size") or (1920, 1080))
+    if camera.get("calibration"):
+        path = Path(base_dir) / camera["calibration"]
+        model = load_camera(path)  # ValueError names file and field
+        if model.image_size is None:
+            model = CameraModel(model.camera_matrix, model.dist_coeffs, size, model.rms_px,
+                                model.std)
+        return model
+    return CameraModel.from_focal(float(camera.get("focal_px", 1500.0)), size,
+                                  dist_coeffs=camera.get("dist_coeffs") or (0, 0, 0, 0, 0))
+
+
+def _planar(x: float, y: float, theta_deg: float) -> np.ndarray:
+    t = np.deg2rad(theta_deg)
+    return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]), np.array([x, y])
+
+
+class CameraPlanarSensor:
+    """A :class:`seeprobe.devices.planar.PlanarSensor` that measures through a camera model.
+
+    Parameters
+    ----------
+    mode : {"camera", "corners"}
+    aruco_map : ArucoMap
+    camera : CameraModel
+    distance_mm, noise_sigma, blur_sigma_px : float
+        Camera height above the sheet, image noise (grey levels), optical blur (px).
+    """
+
+    def __init__(self, mode: str, aruco_map: ArucoMap, camera: CameraModel,
+                 distance_mm: float = 1100.0, noise_sigma: float = 2.0,
+                 blur_sigma_px: float = 0.0) -> None:
+        if mode not in ("camera", "corners"):
+            raise ValueError(f"measurement: expected camera or corners, got {mode!r}")
+        if aruco_map.robot is None:
+            raise ValueError(f"{aruco_map.path}: robot: missing (nothing to track)")
+        self.mode = mode
+        self.map = aruco_map
+        self.camera = camera
+        self.distance_mm = float(distance_mm)
+        self.noise_sigma = float(noise_sigma)
+        self.blur_sigma_px = float(blur_sigma_px)
+        self.T_cam_map = overhead_camera_pose(aruco_map, camera, distance_mm, CAMERA_TILT_DEG)
+        self.tracker = MapTracker(aruco_map, camera, refine="edges")
+        w, h = camera.image_size
+        x0, y0, x1, y1 = aruco_map.sheet_extent_mm()
+        for mid in aruco_map.corner_markers:
+            px = camera.project(aruco_map.corner_object_points(mid), self.T_cam_map)
+            if not self._inside(px):
+                raise ValueError(
+                    f"camera: corner marker {mid} of {aruco_map.path} is outside the "
+                    f"{w}x{h} image at distance_mm={distance_mm:g} (focal "
+                    f"{camera.fx:.0f} px): increase distance_mm or lower focal_px")
+        self.effects = RenderEffects(supersample=2, noise_sigma=self.noise_sigma,
+                                     blur_sigma_px=self.blur_sigma_px)
+        self._synthetic = None
+        self._base = None
+
+    # -- PlanarSensor --------------------------------------------------------------------
+    def measure(self, pose_true: tuple[float, float, float], n_frames: int,
+                rng: np.random.Generator) -> list[dict[str, Any]]:
+        """One dict per frame: status, reason, x_mm, y_mm, theta_deg, u_* (map frame)."""
+        corners_true = self._robot_corner_pixels(pose_true)
+        outside = [mid for mid, px in corners_true.items() if not self._inside(px)]
+        if outside:
+            reason = (f"robot marker {outside[0]} outside the image at pose "
+                      f"({pose_true[0]:.1f}, {pose_true[1]:.1f}, {pose_true[2]:.1f})")
+            return [{"status": "failed", "reason": reason} for _ in range(n_frames)]
+        frames = []
+        for _ in range(n_frames):
+            result = (self._measure_image(pose_true, rng) if self.mode == "camera"
+                      else self._measure_corners(corners_true, rng))
+            if not result.ok:
+                frames.append({"status": "failed", "reason": result.error})
+                continue
+            frame = {"status": "ok", "reason": None, "x_mm": result.x_mm, "y_mm": result.y_mm,
+                     "theta_deg": result.theta_deg}
+            if result.u_x_mm is not None:
+                frame.update(u_x_mm=result.u_x_mm, u_y_mm=result.u_y_mm,
+                             u_theta_deg=result.u_theta_deg)
+            frames.append(frame)
+        return frames
+
+    def describe(self) -> dict[str, Any]:
+        cam = self.camera
+        doc = {
+            "sensor": self.mode,
+            "camera": cam.to_dict() | {"rms_px": cam.rms_px},
+            "distance_mm": self.distance_mm,
+            "camera_tilt_deg": list(CAMERA_TILT_DEG),
+            "T_cam_map": self.T_cam_map.tolist(),
+            "map": self.map.to_dict(),
+            "noise_sigma": self.noise_sigma,
+            "blur_sigma_px": self.blur_sigma_px,
+            "tracker": "MapTracker(refine=edges): edge-line corners, IPPE+LM sheet pose, rays "
+                       "at marker height; u_* from the PnP Jacobian",
+        }
+        if self.mode == "corners":
+            doc["edge_noise_px_per_grey"] = EDGE_NOISE_PX_PER_GREY
+        else:
+            doc["render"] = self.effects.to_dict()
+        return doc
+
+    # -- internals -----------------------------------------------------------------------
+    def _inside(self, px: np.ndarray, margin: float = 2.0) -> bool:
+        w, h = self.camera.image_size
+        return bool(np.all(np.isfinite(px)) and px[:, 0].min() >= margin
+                    and px[:, 1].min() >= margin and px[:, 0].max() <= w - 1 - margin
+                    and px[:, 1].max() <= h - 1 - margin)
+
+    def _robot_corner_pixels(self, pose: tuple[float, float, float]) -> dict[int, np.ndarray]:
+        robot = self.map.robot
+        R, t = _planar(*pose)
+        ox, oy = robot.origin_offset_mm
+        origin_marker = t - R @ [ox, oy]
+        centres = {robot.origin_marker: origin_marker}
+        if robot.front_marker is not None:
+            centres[robot.front_marker] = origin_marker + R @ np.asarray(robot.front_offset)
+        local = marker_corners_local(robot.marker_length_mm)
+        out = {}
+        for mid, c in centres.items():
+            xy = local @ R.T + c
+            pts = np.column_stack([xy, np.full(4, robot.marker_height_mm)])
+            out[mid] = self.camera.project(pts, self.T_cam_map)
+        return out
+
+    def _measure_image(self, pose, rng):
+        if self._synthetic is None:
+            self._synthetic = synthetic_camera(self.camera, self.effects.supersample)
+            self._base = self._synthetic.paint(sheet_layers(self.map, self.T_cam_map),
+                                               self._synthetic.blank_canvas())
+        img = self._synthetic.render(robot_layers(self.map, self.T_cam_map, pose),
+                                     self.effects, rng, base=self._base)
+        return self.tracker.track(img, name=None)
+
+    def _noisy_corners(self, px: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Corners (4, 2) moved as the edge-line fit moves them: each side's line gets a
+        random offset and tilt from ``n`` edge points of noise ``sigma_e``, and a corner
+        moves with both of its lines (correlated corners, as the tracker measures them)."""
+        sigma_e = EDGE_NOISE_PX_PER_GREY * self.noise_sigma
+        if sigma_e <= 0:
+            return px.copy()
+        out = px.copy()
+        centre = px.mean(axis=0)
+        disp_start, disp_end, normals = [], [], []
+        for s in range(4):
+            p0, p1 = px[s], px[(s + 1) % 4]
+            length = float(np.linalg.norm(p1 - p0))
+            u = (p1 - p0) / length
+            nrm = np.array([u[1], -u[0]])
+            if nrm @ ((p0 + p1) / 2 - centre) < 0:
+                nrm = -nrm
+            n = max(int(length - 9.0), 4)  # profiles along the side (corners excluded)
+            span = max(length - 9.0, 4.0)
+            offset = rng.normal(0.0, sigma_e / np.sqrt(n))
+            tilt = rng.normal(0.0, sigma_e * np.sqrt(12.0 / n) / span)
+            disp_start.append(offset - tilt * length / 2)
+            disp_end.append(offset + tilt * length / 2)
+            normals.append(nrm)
+        for s in range(4):
+            out[s] += disp_start[s] * normals[s] + disp_end[s - 1] * normals[s - 1]
+        return out
+
+    def _measure_corners(self, robot_px: dict[int, np.ndarray], rng):
+        corners = {}
+        for mid in self.map.corner_markers:
+            px = self.camera.project(self.map.corner_object_points(mid), self.T_cam_map)
+            corners[mid] = self._noisy_corners(px, rng)
+        for mid, px in robot_px.items():
+            corners[mid] = self._noisy_corners(px, rng)
+        return self.tracker.pose_from_corners(corners)
+
+
+def make_planar_sensor(measurement: str, camera: dict[str, Any],
+                       base_dir: Path) -> CameraPlanarSensor:
+    """The ``camera`` or ``corners`` sensor for a protocol's ``camera`` section.
+
+    Raises
+    ------
+    ValueError
+        ``"camera.<field>: ..."`` for a missing map, an unsupported driver, a camera or map
+        file that cannot be read, or a sheet that does not fit in the image.
+    """
+    camera = dict(camera or {})
+    driver = camera.get("driver", "synthetic")
+    if driver != "synthetic":
+        raise ValueError(f"camera.driver: measurement {measurement!r} with simulated devices "
+                         f"renders its frames; use driver: synthetic (got {driver!r})")
+    if not camera.get("map"):
+        raise ValueError(f"camera.map: measurement {measurement!r} needs a MAP.yaml")
+    map_path = Path(base_dir) / camera["map"]
+    try:
+        aruco_map = load_map(map_path)
+    except ValueError as exc:
+        raise ValueError(f"camera.map: {exc}") from None
+    try:
+        model = _camera_model(camera, Path(base_dir))
+    except ValueError as exc:
+        raise ValueError(f"camera.calibration: {exc}") from None
+    return CameraPlanarSensor(measurement, aruco_map, model,
+                              distance_mm=float(camera.get("distance_mm", 1100.0)),
+                              noise_sigma=float(camera.get("noise_sigma", 2.0)),
+                              blur_sigma_px=float(camera.get("blur_sigma_px", 0.0)))
