@@ -545,8 +545,16 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
                             " densities against the normal pdf at 50 grid points) and cannot be"
                             " compared with a chi-squared distribution; no p-value, no dof was"
                             " given")
+        pol = parse_outlier_policy(policy)
+        kept = seed_remove_outliers(seed_x, pol.p1, pol.p2)
+        after = (f"; after the seed's own remove_outliers ({seed_x.size - kept.size} of"
+                 f" {seed_x.size} dropped) it would be"
+                 f" {seed_chi_squared(np.sort(seed_x[kept]), seed_bins):.3f}"
+                 if kept.size < seed_x.size else
+                 "; the seed's own remove_outliers drops nothing here")
         out.compare(id, round(seed_chi_squared(seed_x, seed_bins), 4), suffix="seed",
-                    note=f"the authors' script on the sheet's {len(sh)} rows, {seed_bins} bins")
+                    note=f"the authors' script on the sheet's {len(sh)} rows, {seed_bins} bins,"
+                         " no outlier removal (section 2.2 step 1 is not applied)" + after)
     findings.append(
         "The section 2.4 'chi-squared' values are reproduced exactly by the authors' script"
         " (seed_chi_squared), which compares histogram densities with the normal pdf at 50 grid"

@@ -307,6 +307,16 @@ def reproduce_see_youbot(spec: StudySpec | None = None, *, simulate: bool = True
                                       f" {100 * float(pub.value):.0f} % of the desired"
                                       " coordinate, and it is undefined where that coordinate"
                                       " is 0 (ISO 9283 states AP as a distance instead)")))
+    acc = [float(spec.value(i)) for i in spec.ids("accuracy.")]
+    sig_mm = [1000.0 / float(spec.value(i)) for i in spec.ids("precision.")
+              if not i.endswith(".theta")]
+    findings.append(
+        f"Tables 3-5 print accuracies of {min(acc):.2f}-{max(acc):.2f} for |desired - mean| /"
+        " desired, 'lower is better': read literally, every mean missed its target by"
+        f" {100 * min(acc):.0f}-{100 * max(acc):.0f} % of the target's coordinate, while Tables"
+        f" 6-8 imply sigma = {min(sig_mm):.0f}-{max(sig_mm):.0f} mm. Without the desired poses the"
+        " tables cannot be recomputed; ISO 9283 states AP as a distance from the commanded pose"
+        " and RP from sigma, not 1/sigma in 1/m set against 1/deg.")
     for kind in ("mean50", "single"):
         for var in VARIABLES:
             id = f"table9.{kind}.{var}"
