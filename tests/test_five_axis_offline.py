@@ -45,8 +45,8 @@ def test_calibrate_recorded_images_then_predict(capsys, tmp_path):
     save_camera(camera, data / "camera.yaml")
     plan = plan_identification(g, 10, focus_point_cam_mm=[0, 0, 200],
                                rng=np.random.default_rng(5))
-    Qv = plan_identification(g, 5, focus_point_cam_mm=[0, 0, 200],
-                             rng=np.random.default_rng(6)).Q
+    Qv = plan_identification(g, 8, focus_point_cam_mm=[0, 0, 200],
+                             rng=np.random.default_rng(6)).Q[:5]
     Q = np.vstack([plan.Q, Qv])
     _record(data, world, Q, camera, role=["identification"] * 10 + ["validation"] * 5)
 
