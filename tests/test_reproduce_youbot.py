@@ -100,7 +100,7 @@ def test_precision_table_agrees_with_table9_and_the_rest_is_not_recomputable(aud
 
 
 def test_simulated_arm_table9_and_welch(tmp_path):
-    r = reproduce_see_youbot(overrides=["repeats=4"], figures=True)
+    r = reproduce_see_youbot(overrides=["repeats=4", "measurement=ideal"], figures=True)
     sim = [x for x in r.rows if x.id.startswith("sim.table9.")]
     assert len(sim) == 6 and all("simulated arm" in x.note for x in sim)
     assert any("Simulated arm" in f for f in r.findings)
