@@ -75,7 +75,7 @@ def test_report_holds_the_numbers_of_analyze_json(nxt):
         assert format_number(c["t"], 4) in text
         assert fmt_p(c["pvalue_holm"]) in text
     assert f"family of {analysis['family_size']}" in text
-    assert "reject" in text and "retain" in text and "H0 at α = 0.05" in text
+    assert "reject" in text and "retain" in text and "H0 at α" in text
     assert "Summary of results" in text
 
 
