@@ -155,3 +155,43 @@ def test_five_axis_repeats_runs_on_the_emulator(tmp_path, capsys):
         assert code == 0, doc
         assert doc["samples"] == doc["planned"] == 26
         assert_from_status_reports(stored(store, doc["run_id"], capsys), emu)
+
+
+def test_ctrl_c_through_the_real_command_line_then_resume(tmp_path):
+    """`seeprobe run` as a process against the emulator as a process: SIGINT mid-run is exit
+    130 (the driver holds and resets the controller), and --resume completes the run."""
+    import signal
+    import sqlite3
+    import subprocess
+    import time
+
+    seeprobe = Path(sys.executable).with_name("seeprobe")
+    emu = subprocess.Popen([sys.executable, str(Path(__file__).with_name("grbl_emulator.py")),
+                            "--axes", "XYZABC", "--variant", "grblhal", "--time-scale", "5"],
+                           stdout=subprocess.PIPE, text=True)
+    try:
+        port = emu.stdout.readline().strip()
+        store = tmp_path / "runs.sqlite"
+        args = [str(seeprobe), *hardware(SINGLE_AXIS, store, port, "--set", "measurement=ideal")]
+        run = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.2)
+            try:
+                with sqlite3.connect(f"file:{store}?mode=ro", uri=True) as db:
+                    if db.execute("select count(*) from samples").fetchone()[0] >= 3:
+                        break
+            except sqlite3.Error:
+                continue
+        run.send_signal(signal.SIGINT)
+        _, err = run.communicate(timeout=30)
+        assert run.returncode == 130, err
+        assert "interrupted" in err and "--resume" in err
+        run_id = err.split("--resume ")[1].split()[0]
+        done = subprocess.run([*args, "--resume", run_id, "--json"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        assert json.loads(done.stdout)["samples"] == 33
+    finally:
+        emu.terminate()
+        emu.wait(timeout=10)
