@@ -167,7 +167,7 @@ def test_ctrl_c_through_the_real_command_line_then_resume(tmp_path):
 
     seeprobe = Path(sys.executable).with_name("seeprobe")
     emu = subprocess.Popen([sys.executable, str(Path(__file__).with_name("grbl_emulator.py")),
-                            "--axes", "XYZABC", "--variant", "grblhal", "--time-scale", "5"],
+                            "--axes", "XYZABC", "--variant", "grblhal", "--time-scale", "20"],
                            stdout=subprocess.PIPE, text=True)
     try:
         port = emu.stdout.readline().strip()
@@ -176,10 +176,10 @@ def test_ctrl_c_through_the_real_command_line_then_resume(tmp_path):
         run = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and run.poll() is None:
-            time.sleep(0.2)
+            time.sleep(0.05)
             try:
                 with sqlite3.connect(f"file:{store}?mode=ro", uri=True) as db:
-                    if db.execute("select count(*) from samples").fetchone()[0] >= 3:
+                    if db.execute("select count(*) from samples").fetchone()[0] >= 2:
                         break
             except sqlite3.Error:
                 continue
