@@ -5,8 +5,9 @@ never an exception); :func:`calibrate_views` runs ``cv2.calibrateCameraExtended`
 (k1 k2 p1 p2 k3, square pixels not assumed) and returns a :class:`CalibrationResult` with
 the standard deviations of the intrinsics, the per-view RMS and warnings:
 
-- a parameter whose value is not at least 3 standard deviations from zero is poorly
-  constrained (e.g. k3 of a narrow-angle webcam);
+- a parameter whose value is not at least 3 standard deviations from zero, while one
+  standard deviation moves the image corner by more than 0.5 px, is poorly constrained
+  (e.g. k3 of a narrow-angle webcam);
 - the principal point is off the image centre by much more than its standard deviation
   and more than 10 % of the image (or its own std is above 2 % of the image);
 - the views are too alike in tilt (all board normals within 15°, or none tilted > 10°),
@@ -157,16 +158,24 @@ def _warnings(camera: CameraModel, std: dict[str, float], per_view: dict[str, fl
     out = []
     values = dict(zip(STD_KEYS, [camera.fx, camera.fy, camera.cx, camera.cy,
                                  *camera.dist_coeffs], strict=True))
+    w, h = camera.image_size
+    # How far one standard deviation of each parameter moves the image corner (px).
+    r = math.hypot(max(camera.cx, w - camera.cx) / camera.fx,
+                   max(camera.cy, h - camera.cy) / camera.fy)
+    f = 0.5 * (camera.fx + camera.fy)
+    reach = {"fx": r, "fy": r, "k1": f * r ** 3, "k2": f * r ** 5, "k3": f * r ** 7,
+             "p1": 3 * f * r ** 2, "p2": 3 * f * r ** 2}
     for key in ("fx", "fy", "k1", "k2", "p1", "p2", "k3"):
         if key in fixed:
             continue
         v, s = values[key], std.get(key, 0.0)
-        if s > 0 and abs(v) < 3 * s:
+        effect = s * reach[key]
+        if s > 0 and abs(v) < 3 * s and effect > 0.5:
             hint = {"k3": " (fix it: --fix-k3)", "p1": " (fix p1, p2: --zero-tangent)",
                     "p2": " (fix p1, p2: --zero-tangent)"}.get(key, "")
-            out.append(f"{key} is poorly constrained: {v:.4g} ± {s:.2g} (value within 3 std "
-                       f"of zero){hint}; add views tilted 30-45° with the board near the "
-                       f"image corners")
+            out.append(f"{key} is poorly constrained: {v:.4g} ± {s:.2g} (within 3 std of "
+                       f"zero; 1 std moves the image corner {effect:.1f} px){hint}; add views "
+                       f"at 30-45° with the board near the image corners")
     w, h = camera.image_size
     for key, centre, extent in (("cx", (w - 1) / 2, w), ("cy", (h - 1) / 2, h)):
         v, s = values[key], std.get(key, 0.0)

@@ -1,0 +1,166 @@
+"""ArUco map loading and tracking on synthetic renders of the NXT sheet."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from seeprobe.vision.aruco_map import MapTracker, load_map, refine_marker_corners
+from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.synthetic import (
+    PlanarLayer,
+    RenderEffects,
+    aruco_marker_texture,
+    look_at,
+    overhead_camera_pose,
+    render,
+    robot_layers,
+    sheet_layers,
+    synthetic_camera,
+    uniform_texture,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+NXT_MAP = REPO / "protocols" / "maps" / "nxt-a0.yaml"
+YOUBOT_MAP = REPO / "protocols" / "maps" / "youbot-table.yaml"
+
+
+@pytest.fixture(scope="module")
+def scene():
+    amap = load_map(NXT_MAP)
+    cam = CameraModel.from_focal(1500.0, (1920, 1080), dist_coeffs=(-0.06, 0.03, 0.0005, 0, 0))
+    T = overhead_camera_pose(amap, cam, 1100.0, (1.5, -1.0))
+    sc = synthetic_camera(cam, 2)
+    base = sc.paint(sheet_layers(amap, T), sc.blank_canvas())
+    return amap, cam, T, sc, base
+
+
+def _render(scene, pose, sigma=2.0, rng=None):
+    amap, cam, T, sc, base = scene
+    eff = RenderEffects(noise_sigma=sigma, blur_sigma_px=0.5)
+    return sc.render(robot_layers(amap, T, pose), eff, rng or np.random.default_rng(0), base=base)
+
+
+def _err(r, pose):
+    return math.hypot(r.x_mm - pose[0], r.y_mm - pose[1]), abs(
+        (r.theta_deg - pose[2] + 180) % 360 - 180)
+
+
+def test_tracks_nxt_robot_with_parallax_correction(scene):
+    amap, cam = scene[0], scene[1]
+    tracker = MapTracker(amap, cam)
+    rng = np.random.default_rng(3)
+    for pose in [(300.0, 250.0, 15.0), (600.0, 420.0, -120.0)]:
+        r = tracker.track(_render(scene, pose, 2.0, rng))
+        assert r.ok, r.error
+        pos, ang = _err(r, pose)
+        assert pos < 0.1 and ang < 0.05
+        assert r.method == "pnp-ray" and 0 < r.u_x_mm < 0.2 and 0 < r.u_theta_deg < 0.1
+
+
+def test_without_calibration_homography_warns_and_misses_parallax(scene):
+    amap = scene[0]
+    pose = (300.0, 250.0, 15.0)
+    r = MapTracker(amap, None).track(_render(scene, pose))
+    assert r.ok and r.method == "homography"
+    assert any("parallax" in w for w in r.warnings)
+    pos, _ = _err(r, pose)
+    assert pos > 2.0  # 95 mm marker height ignored: several mm off
+
+
+def test_edge_refinement_beats_detector_corners(scene):
+    amap, cam, T = scene[0], scene[1], scene[2]
+    img = _render(scene, (300.0, 250.0, 15.0), 2.0)
+    det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    corners, ids, _ = det.detectMarkers(img)
+    found = {int(i): c.reshape(4, 2) for c, i in zip(corners, ids.ravel(), strict=True)}
+    raw, refined = [], []
+    for mid in amap.corner_markers:
+        truth = cam.project(amap.corner_object_points(mid), T)
+        raw.append(found[mid] - truth)
+        refined.append(refine_marker_corners(img, found[mid], amap.marker_bits, cam) - truth)
+    rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
+    assert rms(refined) < 0.05 < rms(raw)
+
+
+def test_hidden_marker_and_missing_corner_marker_are_reasons(scene):
+    amap, cam, T, sc, base = scene
+    tracker = MapTracker(amap, cam)
+    pose = (300.0, 250.0, 15.0)
+    only_plate = [layer for layer in robot_layers(amap, T, pose) if layer.name != "front marker"]
+    r = tracker.track(sc.render(only_plate, RenderEffects(), None, base=base))
+    assert not r.ok and "front marker 11" in r.error
+    # Paint over corner marker 2 with white paper.
+    cx, cy = amap.corner_markers[2]
+    patch = PlanarLayer(uniform_texture((80, 80), 1.0, (cx - 40, cy - 40)), T)
+    img = sc.render([patch, *robot_layers(amap, T, pose)], RenderEffects(), None, base=base)
+    r = tracker.track(img)
+    assert not r.ok and r.error == "corner marker 2 not found"
+
+
+def test_blank_and_unreadable_images(tmp_path, scene):
+    tracker = MapTracker(scene[0], scene[1])
+    assert tracker.track(np.full((1080, 1920), 128, np.uint8)).error.startswith("blank")
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not an image")
+    r = tracker.track(bad)
+    assert not r.ok and "cannot be read" in r.error and r.image == str(bad)
+    small = np.random.default_rng(0).integers(0, 255, (480, 640), dtype=np.uint8)
+    assert "calibration is for 1920x1080" in tracker.track(small).error
+
+
+def test_one_marker_object_heading_from_marker_orientation():
+    amap = load_map(YOUBOT_MAP)
+    cam = CameraModel.from_focal(1400.0, (1920, 1080))
+    T = overhead_camera_pose(amap, cam, 900.0, (1.0, 0.5))
+    pose = (250.0, -250.0, -45.0)
+    img = render(cam, sheet_layers(amap, T) + robot_layers(amap, T, pose),
+                 RenderEffects(noise_sigma=2.0), rng=np.random.default_rng(1))
+    r = MapTracker(amap, cam).track(img)
+    assert r.ok, r.error
+    pos, ang = _err(r, pose)
+    assert pos < 0.1 and ang < 0.1
+
+
+def test_marker_frame_convention_matches_map_frame():
+    # A marker upright in a y-up plane: corner 0 top-left, i.e. (-L/2, +L/2).
+    cam = CameraModel.from_focal(1200.0, (640, 480))
+    T = look_at([0, 0, 500], [0, 0, 0])
+    layers = [PlanarLayer(uniform_texture((200, 200), 1.0, (-100, -100)), T),
+              PlanarLayer(aruco_marker_texture("DICT_4X4_50", 5, 50.0), T)]
+    img = render(cam, layers)
+    det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    corners, ids, _ = det.detectMarkers(img)
+    top_left = cam.project(np.array([[-25.0, 25.0, 0.0]]), T)[0]
+    assert np.linalg.norm(corners[0].reshape(4, 2)[0] - top_left) < 1.0
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("corner_markers: {0: [0, 0]}\ncorner_marker_length_mm: 60\n", "dictionary: missing"),
+        ("dictionary: DICT_9X9_1\ncorner_markers: {0: [0, 0], 1: [1, 1]}\n"
+         "corner_marker_length_mm: 60\n", "dictionary"),
+        ("dictionary: DICT_4X4_50\ncorner_markers: {0: [0, 0], 1: [1]}\n"
+         "corner_marker_length_mm: 60\n", r"corner_markers\.1"),
+        ("dictionary: DICT_4X4_50\ncorner_markers: {0: [0, 0], 1: [1, 1]}\n"
+         "corner_marker_length_mm: -5\n", "corner_marker_length_mm"),
+        ("dictionary: DICT_4X4_50\ncorner_markers: {0: [0, 0], 1: [1, 1]}\n"
+         "corner_marker_length_mm: 60\nrobot: {origin_marker: 0, marker_length_mm: 40}\n",
+         "also a corner marker"),
+        ("dictionary: DICT_4X4_50\ncorner_markers: {0: [0, 0], 1: [1, 1]}\n"
+         "corner_marker_length_mm: 60\nrobot: {origin_marker: 3, marker_lenght_mm: 40}\n",
+         "marker_lenght_mm: unknown"),
+        ("dictionary: [\n", "not valid YAML"),
+    ],
+)
+def test_bad_maps_name_file_and_field(tmp_path, text, match):
+    path = tmp_path / "MAP.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match) as info:
+        load_map(path)
+    assert str(path) in str(info.value)
