@@ -149,7 +149,7 @@ class ManualPlanarRig:
             else:
                 self.operator.tell(f"    not measured: {rows[0]['reason']}")
                 if getattr(self.operator, "interactive", False):
-                    retry = self.operator.ask("the markers were not measured: r = capture again, "
+                    retry = self.operator.ask("the markers were not measured: r = redo (asked again), "
                                               "Enter = keep the sample as failed, s = skip it")
                     answers.append(retry)
                     if retry == "redo":
