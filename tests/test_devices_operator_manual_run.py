@@ -143,3 +143,21 @@ def test_rendered_recording_is_trackable(recording):
     result = tracker.track(recording / "frames" / "frame3.png")
     assert result.ok, result.error
     assert np.allclose([result.x_mm, result.y_mm], true_pose(2)[:2], atol=1.5)
+
+
+def test_manual_run_from_a_recorded_video(recording, tmp_path, monkeypatch, capsys):
+    """The same session recorded as a video (cv2.VideoWriter, MJPG): camera.driver=video."""
+    video = tmp_path / "session.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (1280, 720))
+    for i in range(len(PLAN)):
+        grey = cv2.imread(str(recording / "frames" / f"frame{i + 1}.png"), cv2.IMREAD_GRAYSCALE)
+        writer.write(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    writer.release()
+    store = tmp_path / "runs.sqlite"
+    args = [a.replace(str(recording / "frames"), str(video)).replace("camera.driver=folder",
+                                                                      "camera.driver=video")
+            for a in manual_args(recording, store)]
+    code, doc = run(args, "", monkeypatch, capsys)
+    assert code == 0, doc
+    assert doc["samples"] == 12 and doc["failed"] == 0
+    check_values(table(store, doc["run_id"], capsys), skipped=set())
