@@ -334,3 +334,44 @@ def test_five_axis_calibration_run_report_plots_the_circle(tmp_path, capsys):
     captions = " ".join(info["figures"])
     assert "Fig. 12" in captions and "Fig. 13" in captions
     assert "at the 40 validation poses" in captions
+
+
+def _strip(doc, keys: set[str]):
+    """A copy of an analysis document with ``keys`` removed at every depth."""
+    if isinstance(doc, dict):
+        return {k: _strip(v, keys) for k, v in doc.items() if k not in keys}
+    if isinstance(doc, list):
+        return [_strip(v, keys) for v in doc]
+    return doc
+
+
+def _nulled(doc):
+    """A copy with every number replaced by None (statistics that could not be computed)."""
+    if isinstance(doc, dict):
+        return {k: _nulled(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_nulled(v) for v in doc]
+    if isinstance(doc, float):
+        return None
+    return doc
+
+
+def test_partial_analysis_documents_degrade_gracefully(tmp_path):
+    """Sections whose data is missing or null are left out or shown as '—', never a crash."""
+    csv = tmp_path / "t.csv"
+    table = _hand_table()
+    table.to_csv(csv, index=False)
+    full = analysis_document(str(csv), None, outliers="none")
+    variants = [
+        _strip(full, {"uncertainty", "normality", "iso9283", "iso5725", "hotelling", "mean",
+                      "hedges_g_ci", "pvalue_holm", "outliers"}),
+        _nulled(full),
+        {**full, "comparisons": [{"a": "near", "b": "far"}], "conditions": {
+            "near": {"outliers": [{"trial": 99, "sample": "x"}]}, "ghost": {"n": 3}}},
+    ]
+    for i, analysis in enumerate(variants):
+        out = tmp_path / f"v{i}.pdf"
+        info = build_report(out, analysis=analysis, table=table)
+        assert out.exists() and info.pages >= 1
+    text, _ = pdf_text(tmp_path / "v1.pdf")
+    assert "Group near" in text and "—" in text
