@@ -66,12 +66,19 @@ class PoseGroup:
 
 
 def _grid_margins(fig: plt.Figure, height_in: float, *, title_lines: int = 1,
-                  suptitle: bool = False) -> None:
-    """Fixed margins for a grid of panels (a constrained layout costs one extra draw)."""
+                  suptitle: bool = False, rows: int = 1) -> None:
+    """Fixed margins for a grid of panels (a constrained layout costs one extra draw).
+
+    The gap between rows holds the upper panel's (rotated) tick labels and x label and the
+    lower panel's title: about 0.62 in plus 0.14 in per title line.
+    """
     top_in = 0.12 + 0.14 * title_lines + (0.2 if suptitle else 0)
-    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.45 / height_in,
+    bottom_in = 0.5
+    gap_in = 0.62 + 0.14 * title_lines
+    panel_in = (height_in - top_in - bottom_in - gap_in * (rows - 1)) / rows
+    fig.subplots_adjust(left=0.085, right=0.985, bottom=bottom_in / height_in,
                         top=1 - top_in / height_in, wspace=0.52,
-                        hspace=(0.55 + 0.14 * title_lines) / 1.9)
+                        hspace=gap_in / max(panel_in, 0.3))
 
 
 def ellipse_scale(n: int, *, level: float = 0.95, kind: str = "prediction", p: int = 2) -> float:
@@ -186,7 +193,7 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
         height = 2.45 * nrows + 0.3
         fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
                                  layout="none")
-        _grid_margins(fig, height, title_lines=2)
+        _grid_margins(fig, height, title_lines=2, rows=nrows)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             color = COLORS[k % len(COLORS)]
@@ -234,10 +241,10 @@ def distribution_panels(group: str, variables: dict[str, np.ndarray],
     ncols = max(1, min(ncols, len(names)))
     pairs = math.ceil(len(names) / ncols)
     with plt.rc_context(RC):
-        height = 3.9 * pairs + 0.2
+        height = 4.3 * pairs + 0.2
         fig, axes = plt.subplots(2 * pairs, ncols, figsize=(TEXT_WIDTH_IN, height),
                                  squeeze=False, layout="none")
-        _grid_margins(fig, height, title_lines=2, suptitle=True)
+        _grid_margins(fig, height, title_lines=2, suptitle=True, rows=2 * pairs)
         for i, name in enumerate(names):
             ax_h = axes[2 * (i // ncols)][i % ncols]
             ax_q = axes[2 * (i // ncols) + 1][i % ncols]
@@ -291,7 +298,7 @@ def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
         height = 2.35 * nrows + 0.3
         fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
                                  layout="none")
-        _grid_margins(fig, height, title_lines=2)
+        _grid_margins(fig, height, title_lines=2, rows=nrows)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             used = g.used
