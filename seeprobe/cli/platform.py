@@ -193,7 +193,7 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
     val = ok & ~ident
     if val.any():
         doc["calibration"]["validation"] = validation_document(
-            platform.geometry, Q[val], T[val], cal.result.phi, platform.phi)
+            platform.geometry, Q[val], T[val], cal.result.phi, platform.phi, per_pose=True)
     section = calibration_section(cal.result, cal.parameters, source=str(data_dir),
                                   n_images=len(paths), n_failed=int((~ok).sum()))
     if "validation" in doc["calibration"]:
@@ -398,7 +398,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     if valid:
         Qv, Tv, _ = arrays(valid)
         out["validation"] = validation_document(platform.geometry, Qv, Tv, cal.result.phi,
-                                                platform.phi)
+                                                platform.phi, per_pose=True)
         out["validation"]["paper"] = {
             "position_error_um": {"before": {"mean": 108.70, "max": 125.30},
                                   "after": {"mean": 22.33, "max": 36.01}},

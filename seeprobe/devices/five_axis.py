@@ -198,18 +198,22 @@ class SimulatedFiveAxis:
                         f"simulated five-axis platform: soft limit, {key} = {v:.4f} outside "
                         f"[{lo:g}, {hi:g}] (last command G1 {k.upper()}{v:.4f})"
                     )
-        for k in AXES:
+        # the same number of draws whatever moved: a step's outcome then depends only on its
+        # own commands and seed (resume, look-ahead), not on where the axes came from
+        settle_draw = self.rng.standard_normal(len(AXES))
+        noise_draw = self.rng.standard_normal(len(AXES))
+        for n, k in enumerate(AXES):
             lin = k in LINEAR
             step = goal[k] - self._motor[k]
-            if abs(step) > 1e-12:
+            moved = abs(step) > 1e-9
+            if moved:
                 self._direction[k] = 1.0 if step > 0 else -1.0
-            settle = (self.repeatability_um * 1e-3 if lin else self.repeatability_deg)
-            motor = goal[k] + self.rng.normal(0.0, settle) if abs(step) > 1e-12 else self._motor[k]
+                settle = self.repeatability_um * 1e-3 if lin else self.repeatability_deg
+                self._motor[k] = goal[k] + settle * settle_draw[n]
             lag = 0.5 * (self.backlash_um * 1e-3 if lin else self.backlash_deg)
-            self._motor[k] = motor
-            self._true[k] = motor - self._direction[k] * lag
+            self._true[k] = self._motor[k] - self._direction[k] * lag
             noise = self.encoder_noise_um * 1e-3 if lin else self.encoder_noise_deg
-            self._reported[k] = motor + self.rng.normal(0.0, noise)
+            self._reported[k] = self._motor[k] + noise * noise_draw[n]
         return dict(self._reported)
 
     def position(self) -> dict[str, float]:

@@ -203,7 +203,7 @@ class ImagePoseSensor:
     blur_sigma_px: float = 0.0
     focus_distance_mm: float | None = 200.0
     aperture_mm: float = 4.0
-    roi_margin_px: int = 48
+    roi_margin_px: int = 24
     supersample: int = 1  # the renderer biases corners by ~0.03 px at 2 (see report)
 
     def crop(self, T_prior: np.ndarray) -> tuple[int, int, int, int] | None:

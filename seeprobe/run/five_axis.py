@@ -286,6 +286,12 @@ class _FiveAxisExperiment(Experiment):
         reported: dict[str, float] = {}
         for cmd in self._commands[step.key]:
             reported = self.controller.move_to(cmd)
+        missing = [k for k in AXES if k not in reported]
+        if missing:
+            raise DeviceFault(
+                f"{self.controller.describe().get('driver', 'controller')}: reports no "
+                f"{', '.join(missing).upper()} position; the five-axis kinds need X Y Z A C"
+            )
         true = self.controller.true_position() if self.simulated else dict(reported)
         T_true = self.world.T_cam_target(true)[0]
         T_prior = forward(_q_array(reported), self.geometry, self.phi_model)[0]

@@ -57,7 +57,7 @@ class Optics(StrictModel):
     corner_noise_px: NonNegativeFloat = Field(
         0.02, description="pixel noise of measurement: corners (matched to the image pipeline)"
     )
-    roi_margin_px: Annotated[StrictInt, Field(ge=8)] = 48
+    roi_margin_px: Annotated[StrictInt, Field(ge=8)] = 24
     workers: Annotated[StrictInt, Field(ge=0)] = Field(
         2, description="processes measuring images in parallel (0: in the run's process)"
     )

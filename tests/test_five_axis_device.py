@@ -1,0 +1,83 @@
+"""The simulated five-axis platform and its world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from seeprobe.devices.base import DeviceFault, MotionController
+from seeprobe.devices.five_axis import (
+    PlatformWorld,
+    SimulatedFiveAxis,
+    UnmodelledErrors,
+    draw_true_errors,
+)
+from seeprobe.kinematics import PlatformGeometry, forward, free_mask, plan_circle, pose_errors
+
+GEOM = PlatformGeometry.paper()
+
+
+def test_is_a_motion_controller_with_soft_limits():
+    ctrl = SimulatedFiveAxis(limits=dict(GEOM.limits))
+    assert isinstance(ctrl, MotionController)
+    with pytest.raises(DeviceFault, match="before connect"):
+        ctrl.move_to({"x": 1.0})
+    ctrl.connect()
+    with pytest.raises(DeviceFault, match="a_deg = 31.0000 outside"):
+        ctrl.move_to({"a": 31.0})
+
+
+def test_backlash_and_encoder_noise():
+    ctrl = SimulatedFiveAxis(encoder_noise_um=0.0, repeatability_um=0.0, backlash_um=2.0)
+    ctrl.connect()
+    ctrl.move_to({"x": 5.0})
+    up = ctrl.true_position()["x"]
+    ctrl.move_to({"x": 6.0})
+    ctrl.move_to({"x": 5.0})
+    down = ctrl.true_position()["x"]
+    assert ctrl.position()["x"] == 5.0
+    assert (down - up) * 1e3 == pytest.approx(2.0)  # the reversal error is the backlash
+    noisy = SimulatedFiveAxis(backlash_um=0.0, rng=np.random.default_rng(1))
+    noisy.connect()
+    readings = [noisy.move_to({"x": float(i % 2)})["x"] - noisy.true_position()["x"]
+                for i in range(400)]
+    assert np.std(readings) * 1e3 == pytest.approx(0.5, rel=0.15)
+
+
+def test_a_step_depends_only_on_its_commands_and_seed():
+    def outcome(start):
+        ctrl = SimulatedFiveAxis()
+        ctrl.connect()
+        ctrl.move_to(start)
+        ctrl.reseed(np.random.default_rng(7))
+        ctrl.move_to({"x": 0.5, "y": 1.5, "z": -0.5, "a": 9.5, "c": 19.5})
+        return ctrl.move_to({"x": 1.0, "y": 2.0, "z": 0.0, "a": 10.0, "c": 20.0}), \
+            ctrl.true_position()
+
+    a = outcome({"x": 0.5})  # one axis already at its pre-position
+    b = outcome({"x": -3.0, "y": 4.0, "a": 12.0})
+    assert a == b
+
+
+def test_hidden_platform_is_at_the_paper_scale():
+    circle = plan_circle(GEOM, 100, focus_point_cam_mm=[0, 0, 200],
+                         center_point_target_mm=[13, 13, 0])
+    pos, ori = [], []
+    for seed in range(8):
+        world = PlatformWorld.from_seed(GEOM, seed, unmodelled_errors=False)
+        dT, dR = pose_errors(world.T_cam_target(circle.Q), forward(circle.Q, GEOM))
+        pos.append(dT.mean() * 1e3)
+        ori.append(dR.mean())
+    assert 60 < np.median(pos) < 160  # paper: 108.70 um
+    assert 0.1 < np.median(ori) < 0.4  # paper: 0.265 deg
+    phi = draw_true_errors(3)
+    assert np.all(phi[~free_mask()] == 0) and not np.array_equal(phi, draw_true_errors(4))
+
+
+def test_unmodelled_errors_scale_and_period():
+    u = UnmodelledErrors.draw(0)
+    q = np.linspace(0, 70, 7001)[:, None].repeat(3, axis=1)
+    err_um = (u.apply(q) - q) * 1e3
+    periodic = err_um - q * 1e-3 * u.scale_ppm
+    assert np.abs(periodic).max() == pytest.approx(1.5, abs=1e-3)
+    assert np.allclose(u.apply(q + 7.0) - (q + 7.0) - (u.apply(q) - q), 7.0 * 1e-6 * u.scale_ppm)
