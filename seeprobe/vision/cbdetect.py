@@ -52,6 +52,8 @@ __all__ = [
 
 #: Kernel radii (px, on the detection level) of the corner prototypes.
 DEFAULT_RADII = (4, 8, 12)
+#: Minimum Gaussian blur (px) of the image the final Eq. 5 refinement sees.
+FINAL_BLUR_PX = 1.5
 #: Longest image side (px) the likelihood is computed at; larger images use a pyramid level.
 DETECTION_SIDE_PX = 1024
 
@@ -874,7 +876,7 @@ def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0
                 continue
             found, ok = refine_corners_subpixel(gx, gy, pred, np.clip(0.45 * step, 3, 40),
                                                 directions=(along, across))
-            if not ok.all() or np.any(np.linalg.norm(found - pred, axis=1) > 0.3 * step):
+            if not ok.all() or np.any(np.linalg.norm(found - pred, axis=1) > 0.4 * step):
                 continue
             contrast = contrast_scores(img, found, _unit(along), _unit(across), r_c)
             if contrast.min() < min_contrast_ratio * ref:
@@ -910,14 +912,16 @@ def _grid_directions(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
     R, C, _ = P.shape
-    sigma = _smoothing_sigma(noise)
-    img = _blur(full, max(sigma, 0.0))
+    # at least 1 px: Eq. 5 weights g g^T, which is biased by a few 0.01 px on sharp,
+    # sampled edges; a light blur keeps the point symmetry and removes most of it
+    sigma = max(FINAL_BLUR_PX, _smoothing_sigma(noise))
+    img = _blur(full, sigma)
     gx, gy = _gradients(img)
     corners = P.reshape(-1, 2)
     ok = np.ones(len(corners), bool)
     for _ in range(2):  # the second pass uses directions from the refined grid
         e_col, e_row, spacing = _grid_directions(corners.reshape(R, C, 2))
-        hw = np.clip(0.45 * spacing.ravel(), 3.0, 40.0)
+        hw = np.clip(0.6 * spacing.ravel(), 3.0, 40.0)
         band = np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma
         corners, ok = refine_corners_subpixel(
             gx, gy, corners, hw,

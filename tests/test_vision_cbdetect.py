@@ -1,0 +1,188 @@
+"""The noise-robust checkerboard detector (Geiger et al. 2012) on renders and real views."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from seeprobe.vision.boards import parse_board
+from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.cbdetect import (
+    corner_kernels,
+    corner_likelihood,
+    detect_checkerboard,
+    estimate_noise_sigma,
+    grow_boards,
+    refine_corners_subpixel,
+)
+from seeprobe.vision.synthetic import PlanarLayer, RenderEffects, checkerboard_texture, render
+
+BOARD = parse_board("checkerboard:14x14:2")
+CAM = CameraModel.from_focal(2800, (960, 600), dist_coeffs=(-0.05, 0.1, 0, 0, 0))
+
+
+def board_pose(rotvec, centre_mm=(0.0, 0.0, 200.0), board=BOARD):
+    R = Rotation.from_rotvec(rotvec).as_matrix()
+    c = np.array([(board.cols - 1) * board.pitch_mm / 2, (board.rows - 1) * board.pitch_mm / 2, 0])
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = np.asarray(centre_mm) - R @ c
+    return T
+
+
+def render_board(T, noise=0.0, seed=0, cam=CAM, board=BOARD, **effects):
+    tex = checkerboard_texture(board)
+    fx = RenderEffects(noise_sigma=noise, supersample=3, **effects)
+    return render(cam, [PlanarLayer(tex, T)], fx, rng=np.random.default_rng(seed))
+
+
+def match_truth(grid_px, T, cam=CAM, board=BOARD):
+    """Per-corner error of a detected grid against the projected truth, in any labelling."""
+    truth = cam.project(board.object_points(), T)
+    c = grid_px.reshape(-1, 2)
+    D = np.linalg.norm(c[:, None] - truth[None], axis=2)
+    return D.min(1), D.argmin(1)
+
+
+# -- building blocks -----------------------------------------------------------------------
+def test_kernels_are_normalised_opposite_sectors():
+    for angles in ((0.0, np.pi / 2), (np.pi / 4, -np.pi / 4)):
+        a1, a2, b1, b2 = corner_kernels(8, *angles)
+        for k in (a1, a2, b1, b2):
+            assert k.sum() == pytest.approx(1.0, abs=1e-5)
+            assert (k >= 0).all()
+        # opposite sectors are point reflections of each other; neighbours are not
+        np.testing.assert_allclose(a1, a2[::-1, ::-1], atol=1e-7)
+        np.testing.assert_allclose(b1, b2[::-1, ::-1], atol=1e-7)
+        assert not np.allclose(a1, b1)
+        assert np.count_nonzero(a1 * b1) == 0
+
+
+def test_likelihood_peaks_at_an_x_junction():
+    ys, xs = np.mgrid[0:81, 0:81].astype(np.float32)
+    img = (((xs - 40.3) > 0) ^ ((ys - 37.6) > 0)).astype(np.float32)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    L = corner_likelihood(img)
+    y, x = np.unravel_index(np.argmax(L), L.shape)
+    assert abs(x - 40.3) <= 1 and abs(y - 37.6) <= 1
+    assert L[y, x] > 10 * np.median(L)
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 27.0])
+def test_gradient_condition_is_unbiased_under_blur_and_noise(angle_deg):
+    """Eq. 5 iterated in a point-symmetric window: noise adds no bias, blur removes the
+    discretisation bias of the g g^T weights (a few 0.01 px on a sharp sampled edge)."""
+    rng = np.random.default_rng(3)
+    true = np.array([30.37, 29.81])
+    a = np.radians(angle_deg)
+    e1, e2 = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a + 0.3), np.cos(a + 0.3)])
+    ss = 32  # supersampled ideal junction with non-perpendicular lines, then area-averaged
+    ys, xs = np.mgrid[0 : 61 * ss, 0 : 61 * ss].astype(np.float64)
+    px, py = (xs + 0.5) / ss - 0.5 - true[0], (ys + 0.5) / ss - 0.5 - true[1]
+    s1 = px * -e1[1] + py * e1[0]
+    s2 = px * -e2[1] + py * e2[0]
+    ideal = ((s1 > 0) ^ (s2 > 0)).astype(np.float32)
+    img = cv2.resize(ideal, (61, 61), interpolation=cv2.INTER_AREA)
+    errs = []
+    for _ in range(40):  # noise, then the detector's 1.5 px pre-blur
+        noisy = (img + rng.normal(0, 0.03, img.shape)).astype(np.float32)
+        noisy = cv2.GaussianBlur(noisy, (0, 0), 1.5)
+        gx = cv2.Sobel(noisy, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+        gy = cv2.Sobel(noisy, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+        start = true + rng.uniform(-1.5, 1.5, 2)
+        pts, ok = refine_corners_subpixel(gx, gy, start[None], 10.0,
+                                          directions=(e1[None], e2[None]))
+        assert ok.all()
+        errs.append(pts[0] - true)
+    errs = np.array(errs)
+    assert np.linalg.norm(errs.mean(0)) < 0.02
+    assert np.sqrt(np.mean(np.sum(errs**2, 1))) < 0.06
+
+
+def test_noise_estimate_tracks_added_noise():
+    img = render_board(board_pose([0.1, 0.2, 0.3]), noise=0.0).astype(np.float32) / 255
+    rng = np.random.default_rng(0)
+    for sigma in (0.02, 0.1):
+        noisy = img + rng.normal(0, sigma, img.shape).astype(np.float32)
+        assert estimate_noise_sigma(noisy) == pytest.approx(sigma, rel=0.25)
+
+
+def test_grow_boards_orders_a_perturbed_grid_and_ignores_clutter():
+    rng = np.random.default_rng(1)
+    j, i = np.mgrid[0:6, 0:9]
+    th = 0.4
+    Rm = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    grid = np.stack([i, j], -1).reshape(-1, 2) * 30.0 @ Rm.T + 100 + rng.normal(0, 0.3, (54, 2))
+    clutter = rng.uniform(0, 600, (15, 2))
+    clutter = clutter[np.linalg.norm(clutter[:, None] - grid[None], axis=2).min(1) > 12]
+    pts = np.concatenate([clutter, grid])
+    perm = rng.permutation(len(pts))
+    pts = pts[perm]
+    v1 = np.tile(Rm[:, 0], (len(pts), 1))
+    v2 = np.tile(Rm[:, 1], (len(pts), 1))
+    boards = grow_boards(pts, v1, v2)
+    assert boards and sorted(boards[0].shape) == [6, 9]
+    P = pts[boards[0]]
+    # neighbours in the grid are 30 px apart along both grid axes
+    assert np.allclose(np.linalg.norm(np.diff(P, axis=0), axis=-1), 30, atol=2)
+    assert np.allclose(np.linalg.norm(np.diff(P, axis=1), axis=-1), 30, atol=2)
+
+
+# -- the whole detector --------------------------------------------------------------------
+@pytest.mark.parametrize("rotvec", [[0.0, 0.0, 0.0], [0.3, -0.25, 0.8], [-0.4, 0.2, 2.5]])
+def test_detects_all_corners_of_a_render_in_grid_order(rotvec):
+    T = board_pose(rotvec)
+    det = detect_checkerboard(render_board(T, noise=2.0), (14, 14))
+    assert det.ok, det.error
+    assert det.corners_px.shape == (14, 14, 2)
+    err, idx = match_truth(det.corners_px, T)
+    assert np.sqrt(np.mean(err**2)) < 0.06
+    assert err.max() < 0.2
+    assert len(set(idx.tolist())) == 196
+    # grid order: neighbouring detections are neighbouring board corners
+    ij = np.stack([idx % 14, idx // 14], 1).reshape(14, 14, 2)
+    steps = np.abs(np.diff(ij, axis=1)).sum(-1)
+    assert (steps == 1).all()
+
+
+def test_heavy_noise_shadow_and_blur_still_found():
+    T = board_pose([0.2, 0.1, 0.4])
+    img = render_board(T, noise=0.0, blur_sigma_px=1.2).astype(np.float32)
+    h, w = img.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    s = xx * np.cos(np.radians(40)) + yy * np.sin(np.radians(40))
+    img *= 1 - 0.6 * (s - s.min()) / np.ptp(s)
+    img += np.random.default_rng(5).normal(0, 60, img.shape)
+    det = detect_checkerboard(np.clip(img, 0, 255).astype(np.uint8), (14, 14))
+    assert det.ok, det.error
+    err, _ = match_truth(det.corners_px, T)
+    assert np.median(err) < 0.5
+
+
+def test_blank_random_and_partial_images_are_not_found():
+    blank = np.full((600, 960), 128, np.uint8)
+    det = detect_checkerboard(blank, (14, 14))
+    assert not det.ok and "blank" in det.error
+    noise = np.random.default_rng(0).integers(0, 256, (600, 960)).astype(np.uint8)
+    det = detect_checkerboard(noise, (14, 14))
+    assert not det.ok and det.error
+    # the board's left part leaves the image: a partial board is said so, never padded
+    T = board_pose([0.0, 0.0, 0.0], centre_mm=(-28.0, 0.0, 200.0))
+    det = detect_checkerboard(render_board(T), (14, 14))
+    assert not det.ok and "partial" in det.error
+
+
+def test_webcam_views_match_opencv(webcam_dir):
+    paths = sorted(webcam_dir.glob("*.jpg"))
+    assert len(paths) == 19
+    for path in paths[::3]:
+        g = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        found, ref = cv2.findChessboardCornersSB(g, (7, 7), flags=cv2.CALIB_CB_ACCURACY)
+        assert found
+        det = detect_checkerboard(g, (7, 7))
+        assert det.ok, f"{path.name}: {det.error}"
+        D = np.linalg.norm(det.corners_px.reshape(-1, 1, 2) - ref.reshape(1, -1, 2), axis=2)
+        assert np.median(D.min(1)) < 0.2, path.name
+        assert D.min(1).max() < 1.0, path.name
