@@ -34,7 +34,6 @@ RC = {
     "grid.alpha": 0.3,
     "grid.linewidth": 0.5,
     "lines.linewidth": 1.0,
-    "pdf.fonttype": 42,  # embed TrueType: text in figures stays searchable
     "axes.spines.top": False,
     "axes.spines.right": False,
     "figure.constrained_layout.use": True,
