@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ __all__ = [
     "TrackResult",
     "MapTracker",
     "refine_marker_corners",
+    "refine_markers",
     "marker_corners_local",
 ]
 
@@ -295,114 +296,127 @@ def _fail(image: str | None, reason: str, t0: float | None = None) -> TrackResul
 # -- corner refinement --------------------------------------------------------------------
 
 
-def _fit_line(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Total-least-squares line ``n . p = c`` (unit normal n) through points (N, 2)."""
-    mean = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
-    n = vt[1]
-    return n, float(n @ mean)
-
-
-def _intersect(l1: tuple[np.ndarray, float], l2: tuple[np.ndarray, float]) -> np.ndarray:
-    A = np.vstack([l1[0], l2[0]])
-    return np.linalg.solve(A, np.array([l1[1], l2[1]]))
-
-
 def refine_marker_corners(gray: np.ndarray, corners: np.ndarray, marker_bits: int,
                           camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
-    """Refine one marker's corners (4, 2) px by fitting lines to its four outer edges.
+    """Refine one marker's corners (4, 2) px; see :func:`refine_markers`."""
+    return refine_markers(gray, [corners], marker_bits, camera, iterations)[0]
+
+
+def _lines_tls(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted total-least-squares lines through point sets (..., T, 2): unit normals
+    (..., 2) and offsets (...,) with ``n . p = c``."""
+    wsum = np.maximum(weights.sum(axis=-1), 1e-12)
+    mean = (points * weights[..., None]).sum(axis=-2) / wsum[..., None]
+    d = (points - mean[..., None, :]) * np.sqrt(weights)[..., None]
+    sxx, syy = (d[..., 0] ** 2).sum(axis=-1), (d[..., 1] ** 2).sum(axis=-1)
+    sxy = (d[..., 0] * d[..., 1]).sum(axis=-1)
+    theta = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # principal axis of the scatter
+    n = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return n, (n * mean).sum(axis=-1)
+
+
+def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits: int,
+                   camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
+    """Refine markers' corners (M x (4, 2) px) by fitting lines to their four outer edges.
 
     Sub-pixel edge points come from the signed gradient centroid (the area estimate) of
-    short intensity profiles across the border — half-width below half a bit, so the inner
-    bits never enter — at every pixel along each side except near the corners. With a
-    camera the points are undistorted before the line fit (printed edges are straight in
-    normalised coordinates); the corners are the intersections of adjacent lines, returned
-    distorted again, in pixels. Returns the input unchanged when a side is shorter than
-    8 px or the fit wanders off.
+    short intensity profiles across the border — half-width 2.5x the measured edge spread,
+    below half a bit so the inner bits never enter — all along each side except near the
+    corners. In the last pass the points are undistorted before the line fit (printed edges
+    are straight in normalised coordinates); the corners are the intersections of adjacent
+    lines, returned distorted again, in pixels. All markers are processed together (one
+    image lookup, one undistortion). A marker whose side is shorter than 8 px, or whose fit
+    wanders off, keeps its detector corners.
+
+    Returns
+    -------
+    ndarray, shape (M, 4, 2)
     """
-    c = np.asarray(corners, dtype=np.float64).reshape(4, 2)
-    side_px = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
-    if side_px.min() < 8:
-        return c
-    bit_px = side_px.mean() / marker_bits
-    # Profile half-width: wide enough for the blurred edge, no wider (illumination
-    # gradients and noise enter with the window's size), and never into the inner bits.
-    max_half = 0.4 * bit_px
-    half = float(np.clip(2.5, 1.5, max_half))
+    c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    M = len(c0)
+    if M == 0:
+        return c0
+    img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
+    side_px = np.linalg.norm(np.roll(c0, -1, axis=1) - c0, axis=2)  # (M, 4)
+    usable = side_px.min(axis=1) >= 8
+    bit_px = side_px.mean(axis=1) / marker_bits
+    max_half = np.maximum(0.4 * bit_px, 1.5)
+    half = np.minimum(2.5, max_half)  # (M,)
     step = 0.25
-    # Work on a float crop around the marker (remap of uint8 would round the profiles).
-    pad = max_half + 4.0
-    x0, y0 = np.floor(c.min(axis=0) - pad).astype(int)
-    x1, y1 = np.ceil(c.max(axis=0) + pad).astype(int)
-    h, w = gray.shape[:2]
-    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
-    if x1 - x0 < 8 or y1 - y0 < 8:
-        return c
-    crop = gray[y0:y1 + 1, x0:x1 + 1].astype(np.float32)
-    origin = np.array([x0, y0], dtype=np.float64)
-    centre = c.mean(axis=0)
-    work = c.copy()
-    for _ in range(iterations):
-        offsets = np.arange(-half - 1.0, half + 1.0 + 1e-9, step)
-        margin = half + 2.0
-        bases, normals, sides, phases = [], [], [], []
-        for s in range(4):
-            p0, p1 = work[s], work[(s + 1) % 4]
-            length = np.linalg.norm(p1 - p0)
-            u = (p1 - p0) / length
-            nrm = np.array([u[1], -u[0]])
-            if nrm @ ((p0 + p1) / 2 - centre) < 0:
-                nrm = -nrm  # outward: from the black border to the white surround
-            n_along = max(int(length - 2 * margin), 4)
-            t = np.linspace(margin, length - margin, n_along)
-            bases.append(p0 + t[:, None] * u)
-            normals.append(np.broadcast_to(nrm, (n_along, 2)))
-            sides.append(np.full(n_along, s))
-            # Profiles along an axis-aligned edge would all share one sub-pixel phase (and
-            # its discretisation bias); a golden-ratio dither averages it out.
-            phases.append(((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step)
-        base = np.vstack(bases)
-        nrm = np.vstack(normals)
-        side = np.concatenate(sides)
-        offs = offsets[None, :] + np.concatenate(phases)[:, None]  # (T, O)
-        pts = base[:, None, :] + offs[..., None] * nrm[:, None, :] - origin  # (T, O, 2)
-        vals = cv2.remap(crop, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
-                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    centre = c0.mean(axis=1)  # (M, 2)
+    work = c0.copy()
+    for it in range(iterations):
+        final = it == iterations - 1
+        stride = 1.0 if final else 3.0  # early passes only re-centre the windows
+        reach = float(half.max()) + 1.0
+        offsets = np.arange(-reach, reach + 1e-9, step)  # (O,)
+        inside = np.abs(offsets)[None, :] <= (half + 1.0)[:, None] + 1e-9  # (M, O)
+        margin = (half + 2.0)[:, None]
+        p0, p1 = work, np.roll(work, -1, axis=1)
+        length = np.linalg.norm(p1 - p0, axis=2)  # (M, 4)
+        u = (p1 - p0) / np.maximum(length, 1e-9)[..., None]
+        nrm = np.stack([u[..., 1], -u[..., 0]], axis=-1)
+        inward = ((nrm * ((p0 + p1) / 2 - centre[:, None, :])).sum(axis=-1) < 0)
+        nrm = np.where(inward[..., None], -nrm, nrm)  # outward: black border -> white
+        span = np.maximum(length - 2 * margin, 4.0)
+        n_along = max(int(span.max() / stride), 4)
+        t = np.linspace(0.0, 1.0, n_along)[None, None, :] * span[..., None] + margin[..., None]
+        base = p0[:, :, None, :] + t[..., None] * u[:, :, None, :]  # (M, 4, T, 2)
+        # Profiles along an axis-aligned edge would all share one sub-pixel phase (and its
+        # discretisation bias); a golden-ratio dither averages it out.
+        phase = ((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step
+        offs = offsets[None, :] + phase[:, None]  # (T, O)
+        pts = base[..., None, :] + offs[None, None, :, :, None] * nrm[:, :, None, None, :]
+        O = offsets.size
+        vals = cv2.remap(img, pts[..., 0].reshape(-1, O).astype(np.float32),
+                         pts[..., 1].reshape(-1, O).astype(np.float32), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        vals = vals.reshape(M, 4, n_along, O).astype(np.float64)
         # Signed gradient centroid = area estimate of the edge position: unbiased for any
         # symmetric blur inside the window; zero-mean noise stays zero-mean (no clipping).
-        g = np.diff(vals.astype(np.float64), axis=1)  # rising dark -> light outward
-        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])
+        g = np.diff(vals, axis=3)  # (M, 4, T, O-1), rising dark -> light outward
+        win = (inside[:, 1:] & inside[:, :-1])[:, None, None, :]  # (M, 1, 1, O-1)
+        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])[None, None]  # (1, 1, T, O-1)
         # Illumination gradients (shadows, vignetting) tilt the plateaus and would pull the
-        # centroid off the edge; subtract the mean plateau gradient, measured at both ends
-        # and averaged along each side (it varies slowly; only a constant is removed, since
-        # a fitted slope would feed noise back in with the window's second moment).
-        k = 3
-        for s in range(4):
-            sel = side == s
-            g[sel] -= 0.5 * (g[sel, :k].mean() + g[sel, -k:].mean())
-        contrast = g.sum(axis=1)
-        good = contrast > 0.25 * np.abs(contrast).mean() + 1e-6
-        off = (g * mid).sum(axis=1) / np.where(good, contrast, 1.0)
-        edge = base + off[:, None] * nrm
-        # Edge spread (second moment of the gradient) sets the next window: 2.5 sigma.
-        spread2 = (g * (mid - off[:, None]) ** 2).sum(axis=1) / np.where(good, contrast, 1.0)
-        spread = float(np.sqrt(max(np.median(spread2[good]), 0.0))) if good.any() else 1.0
-        half = float(np.clip(2.5 * spread, 1.5, max(max_half, 1.5)))
-        if camera is not None:
-            edge = camera.undistort_points(edge)
-        lines = []
-        for s in range(4):
-            sel = good & (side == s)
-            if sel.sum() < 4:
-                return c
-            lines.append(_fit_line(edge[sel]))
-        new = np.array([_intersect(lines[(s - 1) % 4], lines[s]) for s in range(4)])
-        if camera is not None:
-            new = camera.distort_normalized(new)
-        if not np.all(np.isfinite(new)) or np.abs(new - c).max() > max(3.0, 2 * half):
-            return c  # the fit wandered off: keep the detector's corners
-        work = new
-    return work
+        # centroid off the edge; subtract the mean plateau gradient, measured at both window
+        # ends and averaged along each side (it varies slowly; only a constant is removed,
+        # a fitted slope would feed noise back in through the window's second moment).
+        first = np.argmax(win[:, 0, 0, :], axis=1)  # (M,)
+        last = win.shape[-1] - 1 - np.argmax(win[:, 0, 0, ::-1], axis=1)
+        ends = np.zeros(win.shape[-1], dtype=bool)[None].repeat(M, axis=0)
+        for m in range(M):
+            ends[m, first[m]:first[m] + 3] = True
+            ends[m, last[m] - 2:last[m] + 1] = True
+        ends = ends[:, None, None, :]
+        n_ends = ends[:, 0, 0, :].sum(axis=1)[:, None] * n_along  # (M, 1)
+        plateau = (g * ends).sum(axis=(2, 3)) / np.maximum(n_ends, 1)  # (M, 4)
+        g = (g - plateau[..., None, None]) * win
+        contrast = g.sum(axis=3)  # (M, 4, T)
+        good = contrast > 0.25 * np.abs(contrast).mean(axis=2, keepdims=True) + 1e-6
+        safe = np.where(good, contrast, 1.0)
+        off = (g * mid).sum(axis=3) / safe
+        spread2 = (g * (mid - off[..., None]) ** 2).sum(axis=3) / safe
+        usable &= good.sum(axis=2).min(axis=1) >= 4
+        spread = np.array([np.sqrt(max(np.median(spread2[m][good[m]]), 0.0))
+                           if good[m].any() else 1.0 for m in range(M)])
+        half = np.clip(2.5 * spread, 1.5, max_half)
+        edge = base + off[..., None] * nrm[:, :, None, :]  # (M, 4, T, 2)
+        undistort = camera is not None and final
+        if undistort:
+            edge = camera.undistort_points(edge.reshape(-1, 2)).reshape(edge.shape)
+        n, cst = _lines_tls(edge, good.astype(np.float64))  # (M, 4, 2), (M, 4)
+        # Corner s = intersection of line s-1 and line s (2x2 solve by Cramer's rule).
+        na, ca = np.roll(n, 1, axis=1), np.roll(cst, 1, axis=1)
+        det = na[..., 0] * n[..., 1] - na[..., 1] * n[..., 0]
+        det = np.where(np.abs(det) < 1e-12, np.nan, det)
+        new = np.stack([(ca * n[..., 1] - na[..., 1] * cst) / det,
+                        (na[..., 0] * cst - ca * n[..., 0]) / det], axis=-1)
+        if undistort:
+            new = camera.distort_normalized(new.reshape(-1, 2)).reshape(M, 4, 2)
+        moved = np.abs(new - c0).max(axis=(1, 2))
+        usable &= np.all(np.isfinite(new), axis=(1, 2)) & (moved <= np.maximum(3.0, 2 * half))
+        work = np.where(usable[:, None, None], new, c0)
+    return np.where(usable[:, None, None], work, c0)
 
 
 # -- tracker ------------------------------------------------------------------------------
@@ -455,14 +469,15 @@ class MapTracker:
             return out
         wanted = set(self._corner_ids) | set(self.map.robot.ids)
         flat = ids.ravel().tolist()
-        for cnr, mid in zip(corners, flat, strict=True):
-            # An id seen twice is ambiguous (a reflection, a second print): keep neither.
-            if mid not in wanted or flat.count(mid) > 1:
-                continue
-            c = cnr.reshape(4, 2).astype(np.float64)
-            if self.refine == "edges":
-                c = refine_marker_corners(gray, c, self._bits, self.camera)
-            out[int(mid)] = c
+        # An id seen twice is ambiguous (a reflection, a second print): keep neither.
+        keep = [k for k, mid in enumerate(flat) if mid in wanted and flat.count(mid) == 1]
+        if not keep:
+            return out
+        quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
+        if self.refine == "edges":
+            quads = refine_markers(gray, quads, self._bits, self.camera)
+        for k, quad in zip(keep, quads, strict=True):
+            out[int(flat[k])] = quad
         return out
 
     def track(self, image: str | Path | np.ndarray, name: str | None = None) -> TrackResult:

@@ -198,8 +198,26 @@ class CameraModel:
         if not self.has_distortion:
             return np.column_stack([xd, yd])
         d = self.dist_coeffs
-        x, y = xd.copy(), yd.copy()
-        active = np.arange(x.size)
+        # Fast path: OpenCV's fixed point (C++) as the start, two plain Newton steps; only
+        # points left unconverged go through the damped iteration below.
+        start = cv2.undistortPoints(px.reshape(-1, 1, 2), K, d,
+                                    criteria=(cv2.TERM_CRITERIA_COUNT, 8, 0)).reshape(-1, 2)
+        x, y = start[:, 0].copy(), start[:, 1].copy()
+        if not np.all(np.isfinite(start)):
+            x, y = xd.copy(), yd.copy()
+        for _ in range(2):
+            err = _distort(x, y, d) - np.column_stack([xd, yd])
+            J = _distort_jacobian(x, y, d)
+            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+            det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+            x = x - (J[:, 1, 1] * err[:, 0] - J[:, 0, 1] * err[:, 1]) / det
+            y = y - (-J[:, 1, 0] * err[:, 0] + J[:, 0, 0] * err[:, 1]) / det
+        err = _distort(x, y, d) - np.column_stack([xd, yd])
+        bad = ~(np.hypot(err[:, 0], err[:, 1]) < 1e-13)
+        if not bad.any():
+            return np.column_stack([x, y])
+        x[bad], y[bad] = xd[bad], yd[bad]
+        active = np.flatnonzero(bad)
         for _ in range(40):
             xa, ya = x[active], y[active]
             err = _distort(xa, ya, d) - np.column_stack([xd[active], yd[active]])
