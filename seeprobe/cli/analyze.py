@@ -145,6 +145,10 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
         console = Console()
         if not console.is_terminal:  # piped: do not squeeze the tables into 80 columns
             console = Console(width=140)
+    if doc.get("calibration") or doc.get("distance_check") or doc.get("iso9283"):
+        from seeprobe.cli.platform import print_platform_summary  # five-axis kinds
+
+        print_platform_summary(doc, console)
     if doc.get("iso230_2") is not None:
         figures = doc["iso230_2"]
         per_axis = figures if "B_mm" not in figures else {"axis": figures}
