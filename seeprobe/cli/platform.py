@@ -244,7 +244,7 @@ def calibrate_platform_command(
     if as_json:
         emit_json(doc)
         return
-    _print_parameters(doc["calibration"])
+    print_platform_summary(doc)
 
 
 def _print_parameters(cal: dict) -> None:
@@ -260,13 +260,6 @@ def _print_parameters(cal: dict) -> None:
     from rich.console import Console
 
     Console().print(table)
-    v = cal.get("validation")
-    if v:
-        pe, oe = v["position_error_um"], v["orientation_error_deg"]
-        Console().print(
-            f"validation ({v['n_poses']} poses): position {pe['before']['mean']:.2f} -> "
-            f"{pe['after']['mean']:.2f} um, orientation {oe['before']['mean']:.4f} -> "
-            f"{oe['after']['mean']:.4f} deg")
 
 
 @app.command("predict-pose")
@@ -502,8 +495,63 @@ def _analyze_repeats(ok: list, metrics: list[str] | None, warnings: list[str]) -
     return out
 
 
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
+def print_platform_summary(doc: dict, console=None) -> None:
+    """Readable tables of a five-axis analysis document (``analyze`` without ``--json``)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    cal = doc.get("calibration")
+    if cal:
+        _print_parameters(cal)
+        v = cal.get("validation")
+        if v:
+            t = Table(title=f"validation circle ({v['n_poses']} poses), Eq. 21-22")
+            paper = "paper" in v
+            for col in ("", "before mean", "before max", "after mean", "after max",
+                        "reduction %") + (("paper before → after (mean)",) if paper else ()):
+                t.add_column(col, justify="right")
+            for key, unit, digits in (("position_error_um", "µm", 2),
+                                      ("orientation_error_deg", "°", 4)):
+                e = v[key]
+                red = v["reduction_pct"]["position" if unit == "µm" else "orientation"]
+                cells = [f"{e[w][m]:.{digits}f}" for w in ("before", "after")
+                         for m in ("mean", "max")]
+                if paper:
+                    p = v["paper"][key]
+                    cells.append(f"{p['before']['mean']} → {p['after']['mean']}")
+                t.add_row(f"{key.split('_')[0]} ({unit})", *cells[:4], f"{red:.2f}", *cells[4:])
+            console.print(t)
+        cov = cal.get("coverage")
+        if cov:
+            console.print(f"truth within 2 std: {cov['within_2std_pct']:.0f} %, within 4 std: "
+                          f"{cov['within_4std_pct']:.0f} % ({cov['n']} parameters)")
+    dist = doc.get("distance_check")
+    if dist:
+        t = Table(title="single-axis distance checks, d_e = d_m − d_a (µm)")
+        for col in ("axis", "steps", "mean |d_e|", "max |d_e|", "vision max", "axis max"):
+            t.add_column(col, justify="right")
+        for axis, d in dist.items():
+            t.add_row(axis, str(len(d["d_e_um"])), _fmt_um(d["mean_abs_um"]),
+                      _fmt_um(d["max_abs_um"]), _fmt_um(d.get("vision_max_abs_um")),
+                      _fmt_um(d.get("axis_max_abs_um")))
+        console.print(t)
+    iso = doc.get("iso9283")
+    if iso:
+        t = Table(title="ISO 9283 pose accuracy / repeatability of T_cam_target")
+        for col in ("pose", "n", "AP_P (µm)", "RP_l (µm)", "RP drx/dry/drz (°)"):
+            t.add_column(col, justify="right")
+        for name, r in iso.items():
+            rp = r.get("RP_orientation") or {}
+            t.add_row(name, str(r["n"]), _fmt_um(r.get("AP_P_um")), _fmt_um(r.get("RP_l_um")),
+                      " / ".join(f"{rp[k]:.4f}" for k in ("drx_deg", "dry_deg", "drz_deg")
+                                 if rp.get(k) is not None))
+        console.print(t)
 
 
-__all__ = ["analyze_platform_run", "calibrate_data_dir", "read_motors_csv", "warn"]
+def _fmt_um(x: float | None) -> str:
+    return "—" if x is None or not math.isfinite(x) else f"{x:.2f}"
+
+
+__all__ = ["analyze_platform_run", "calibrate_data_dir", "print_platform_summary",
+           "read_motors_csv", "warn"]
