@@ -97,7 +97,7 @@ def summarise(errs):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/aruco_tracking.json")
     args = ap.parse_args()
 
