@@ -175,6 +175,7 @@ def test_report_of_a_hand_written_csv(tmp_path, capsys):
     near, far = analysis["conditions"]["near"], analysis["conditions"]["far"]
     assert near["n_failed"] == 1 and "marker hidden" in text
     assert far["outliers"] and "Samples excluded as outliers" in text
+    assert "ok (outlier: x_mm, not used)" in text  # marked in the appendix
     assert far["mean"]["theta_deg"] > 170 or far["mean"]["theta_deg"] < -170
     for g in (near, far):
         for var in ("x_mm", "y_mm", "theta_deg"):

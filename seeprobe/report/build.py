@@ -126,6 +126,10 @@ def build_report(
     add_title_and_provenance(doc, title=doc_title, subtitle=subtitle, run=run,
                              settings=settings, generated=_generated())
     warnings = list(analysis.get("warnings") or [])
+    if run and run.get("status") and run["status"] != "completed":
+        warnings.insert(0, f"run {run.get('run_id')} is {run['status']}: "
+                        f"{run.get('samples', '?')} of {run.get('planned_samples', '?')} planned "
+                        "samples are stored; the results cover those only")
     if warnings:
         doc.heading("Warnings of the analysis")
         doc.bullets([str(w) for w in warnings], "warning")
@@ -145,13 +149,43 @@ def build_report(
     if isinstance(analysis.get("iso230_2"), dict) and analysis["iso230_2"]:
         say("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
+    _add_sign_off(doc)
     if table is not None and len(table):
-        _add_table_appendix(doc, table)
+        _add_table_appendix(doc, table, _outlier_keys(analysis))
     return doc.save(path, progress=say)
 
 
-def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 400) -> None:
-    """Appendix: the measured samples themselves (key columns and values), for audit."""
+def _outlier_keys(analysis: dict) -> dict[tuple[str, int, str], str]:
+    """``(condition, trial, sample)`` → the variables it was flagged on, for the appendix."""
+    keys: dict[tuple[str, int, str], str] = {}
+    for group, d in (analysis.get("conditions") or {}).items():
+        if not isinstance(d, dict):
+            continue
+        condition = str(d.get("condition") or group.split("/")[0])
+        for o in d.get("outliers") or []:
+            if not isinstance(o, dict) or o.get("trial") is None:
+                continue
+            key = (condition, int(o["trial"]), str(o.get("sample") or group.split("/")[-1]))
+            var = o.get("variable") or "?"
+            keys[key] = f"{keys[key]}, {var}" if key in keys else str(var)
+    return keys
+
+
+def _add_sign_off(doc: ReportDocument) -> None:
+    """Lines for the people who measured, evaluated and approved (the report is signed)."""
+    doc.heading("Sign-off")
+    doc.table(["Role", "Name", "Date", "Signature"],
+              [["Measured by", "", "", ""], ["Evaluated by", "", "", ""],
+               ["Approved by", "", "", ""]],
+              "Responsibility for this report", col_widths=[0.2, 0.35, 0.15, 0.3],
+              first_col_bold=True, row_height_mm=9)
+
+
+def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
+                        outliers: dict[tuple[str, int, str], str] | None = None,
+                        limit: int = 400) -> None:
+    """Appendix: the measured samples themselves (key columns and values), for audit;
+    outliers are marked in the status column."""
     table = table.copy()
     keys = [c for c in ("condition", "trial", "sample", "status", "axis", "direction", "cycle")
             if c in table]
@@ -167,8 +201,18 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame, limit: int = 4
                       "table is available with 'seeprobe export'.", "note", intro=True)
     decimals = {c: (column_decimals(table[c], 4) if iso and c == "deviation_um" else
                     6 if iso else column_decimals(table[c], 6)) for c in shown}
-    rows = [[str(d.get(c, "")) for c in keys] + [format_fixed(d.get(c), decimals[c])
-                                                 for c in shown]
+    outliers = outliers or {}
+
+    def key_cell(d: dict, c: str) -> str:
+        text = str(d.get(c, ""))
+        if c == "status" and outliers:
+            flagged = outliers.get((str(d.get("condition")), d.get("trial"), str(d.get("sample"))))
+            if flagged:
+                text += f" (outlier: {flagged}, not used)"
+        return text
+
+    rows = [[key_cell(d, c) for c in keys] + [format_fixed(d.get(c), decimals[c])
+                                              for c in shown]
             for d in table.head(limit).to_dict("records")]
     note = [f"Columns not listed: {', '.join(values[6:])}."] if len(values) > 6 else None
     doc.table([c.capitalize() for c in keys] + [humanize_key(c) for c in shown], rows,

@@ -302,7 +302,7 @@ class ReportDocument:
         col_widths: list[float] | None = None,
         notes: list[str] | None = None,
         first_col_bold: bool = False,
-        align_numbers: bool = True,
+        row_height_mm: float | None = None,
     ) -> int:
         """A table titled "Table N: title" above it; the header repeats when it splits.
 
@@ -328,7 +328,8 @@ class ReportDocument:
             mins, _ = _column_needs(header, rows, bold_first=first_col_bold)
             if all(w >= m for w, m in zip(wanted, mins, strict=True)):
                 widths = wanted
-        table = Table(data, colWidths=widths, repeatRows=1, hAlign="LEFT")
+        heights = None if row_height_mm is None else [None] + [row_height_mm * mm] * len(rows)
+        table = Table(data, colWidths=widths, rowHeights=heights, repeatRows=1, hAlign="LEFT")
         style = [
             ("LINEABOVE", (0, 0), (-1, 0), 0.8, colors.black),
             ("LINEBELOW", (0, 0), (-1, 0), 0.5, colors.black),

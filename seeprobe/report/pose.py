@@ -356,6 +356,16 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
 
     # overview --------------------------------------------------------------------------
     doc.heading("Measurements and groups")
+    doc.paragraph(
+        "Method. Samples are grouped by condition (and by sample within a trial). A failed "
+        "measurement is counted in n failed and left out. Outliers follow the policy "
+        f"'{analysis.get('outlier_policy', '—')}'; a sample flagged on any variable is left out "
+        "of all of them. Normality: Shapiro–Wilk (first choice for small n), Anderson–Darling "
+        "and a χ² goodness-of-fit test with bins merged until every expected count is at "
+        "least 5 (dof = bins − 3). Means of headings are circular. Uncertainties follow the "
+        "GUM (type A from the scatter, type B from the instrument where known). Groups are "
+        "compared pairwise by Welch's t-test, Holm-adjusted over the whole family; H0 is "
+        f"rejected iff the adjusted p ≤ α = {alpha}.", "note", intro=True)
     overview = []
     for name, d in conditions.items():
         outl = d.get("outliers") or []
@@ -415,10 +425,14 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
         cols = [c for c in columns if c in (d.get("mean") or {})] or columns
         notes: list[str] = []
         body = condition_table_rows(name, d, rows, cols, notes)
+        excluded = sorted({o.get("trial") for o in (d.get("outliers") or [])
+                           if isinstance(o.get("trial"), int)})
+        excluded_text = (f"; excluded as outliers: trial{'s' if len(excluded) > 1 else ''} "
+                         + ", ".join(map(str, excluded))) if excluded else ""
         if body:
             doc.table(["Quantity", *[label(c) for c in cols]], body,
                       f"Group {name}: n = {d.get('n', '—')}, used {d.get('n_used', '—')}, "
-                      f"failed {d.get('n_failed', '—')}",
+                      f"failed {d.get('n_failed', '—')}{excluded_text}",
                       col_widths=[0.3, *[0.7 / len(cols)] * len(cols)], first_col_bold=True,
                       notes=[f"[{i + 1}] {n}" for i, n in enumerate(notes)])
 
