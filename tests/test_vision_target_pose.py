@@ -87,7 +87,7 @@ def test_prior_picks_each_of_the_8_labellings():
     T = board_pose([0.2, -0.1, 0.4])
     uv = CAM.project(BOARD.object_points(), T)
     seen = set()
-    for name, perm, S in board_symmetries(BOARD):
+    for name, _perm, S in board_symmetries(BOARD):
         Tg = T @ np.linalg.inv(S)
         # a prior a few degrees and mm off still picks the right one
         Rp = Rotation.from_rotvec([0.05, -0.03, 0.04]).as_matrix() @ Tg[:3, :3]
@@ -105,14 +105,18 @@ def test_prior_picks_each_of_the_8_labellings():
 def test_without_prior_the_labelling_is_ambiguous_and_canonical():
     T = board_pose([0.2, -0.1, 2.0])
     uv = CAM.project(BOARD.object_points(), T)
+    answers = []
     for _, perm, _ in board_symmetries(BOARD):
         shuffled = np.empty_like(uv)
         shuffled[perm] = uv  # the same corners handed over in another labelling
         p = pose_from_corners(shuffled, CAM, BOARD)
         assert p.ok and p.labelling == "ambiguous"
         assert p.R[2, 2] > 0  # target z points away from the camera
-        first = first if "first" in locals() else p
-        assert rot_err_deg(p.R, first.R) < 1e-6  # canonical: the same answer every time
+        answers.append(p)
+    # canonical: the same answer whichever labelling the corners came in
+    for p in answers[1:]:
+        assert rot_err_deg(p.R, answers[0].R) < 1e-6
+        np.testing.assert_allclose(p.t_mm, answers[0].t_mm, atol=1e-6)
 
 
 def test_grid_input_and_bad_corner_sets():

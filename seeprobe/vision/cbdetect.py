@@ -125,8 +125,8 @@ def corner_kernels(radius: int, angle_1: float, angle_2: float) -> list[np.ndarr
 
     The disc of radius ``radius`` is cut by two lines through its centre along the edge
     directions ``angle_1`` and ``angle_2`` (rad, image x to the right, y down); each of the
-    four sectors carries the Gaussian weights ``exp(-(x^2 + y^2) / (2 sigma^2))`` of Eq. 2 (sigma = r/2, as libcbdetect)
-    normalised to sum 1. ``a1``/``a2`` and ``b1``/``b2`` are opposite sectors, so a corner
+    four sectors carries the Gaussian weights ``exp(-(x^2 + y^2) / (2 sigma^2))`` of Eq. 2
+    (sigma = r/2, as in libcbdetect) normalised to sum 1. ``a1``/``a2`` and ``b1``/``b2`` are opposite sectors, so a corner
     shows both ``a`` brighter and both ``b`` darker than their mean (or the reverse).
     ``(0, pi/2)`` gives the quadrant kernels A1..D1 of the paper, ``(pi/4, -pi/4)`` the
     diagonal kernels A2..D2.
@@ -691,9 +691,8 @@ class CheckerboardDetection:
         Sizes (R, C) of all grids grown.
     noise_sigma : float
         Estimated image noise (on the [0, 1] scale).
-    polarity : ndarray (R, C) or None
-        +1 where the square between corner (r, c) and (r+1, c+1) is brighter than its
-        neighbours' mean, -1 where darker (first row/column of squares only are defined).
+    scale : float
+        Scale of the detection level (1 = full resolution).
     """
 
     ok: bool
@@ -825,8 +824,9 @@ def detect_checkerboard(
     P = (grid_pts + 0.5) / scale - 0.5
     corners, ok = _refine_grid(full, P, noise_full)
     if not np.all(ok):
-        return CheckerboardDetection(False, None, f"sub-pixel refinement failed at {int((~ok).sum())} corners",
-                                     n_cand, sizes, noise_full, scale)
+        return CheckerboardDetection(
+            False, None, f"sub-pixel refinement failed at {int((~ok).sum())} corners",
+            n_cand, sizes, noise_full, scale)
     return CheckerboardDetection(True, corners, None, n_cand, sizes, noise_full, scale)
 
 
