@@ -126,8 +126,9 @@ def corner_kernels(radius: int, angle_1: float, angle_2: float) -> list[np.ndarr
     The disc of radius ``radius`` is cut by two lines through its centre along the edge
     directions ``angle_1`` and ``angle_2`` (rad, image x to the right, y down); each of the
     four sectors carries the Gaussian weights ``exp(-(x^2 + y^2) / (2 sigma^2))`` of Eq. 2
-    (sigma = r/2, as in libcbdetect) normalised to sum 1. ``a1``/``a2`` and ``b1``/``b2`` are opposite sectors, so a corner
-    shows both ``a`` brighter and both ``b`` darker than their mean (or the reverse).
+    (sigma = r/2, as in libcbdetect) normalised to sum 1. ``a1``/``a2`` and ``b1``/``b2`` are
+    opposite sectors, so a corner shows both ``a`` brighter and both ``b`` darker than their
+    mean (or the reverse).
     ``(0, pi/2)`` gives the quadrant kernels A1..D1 of the paper, ``(pi/4, -pi/4)`` the
     diagonal kernels A2..D2.
     """
