@@ -57,7 +57,7 @@ def test_ten_hidden_platforms_identified_within_their_std(capsys, tmp_path):
     z = []
     for seed in range(10):
         doc = run_and_analyze(capsys, tmp_path / "cov.sqlite", CAL, *FAST, "--seed", str(seed),
-                              "--set", "identification.poses=30", "--set", "validation.poses=0")
+                              "--set", "validation.poses=0")  # the protocol's 50 poses
         for p in doc["calibration"]["parameters"]:
             if p["status"] == "identified":
                 z.append((p["identified"] - p["true"]) / p["std"])

@@ -311,6 +311,20 @@ def _protocol_doc(run) -> dict:
     return doc if isinstance(doc, dict) else {}
 
 
+def _approach_lag(run) -> np.ndarray | None:
+    """Half the backlash per axis (mm, deg) of a simulated device approached from below."""
+    devices = (run.provenance or {}).get("devices") or {}
+    dev = devices.get("device") or {}
+    if dev.get("driver") != "simulated":
+        return None
+    approach = _protocol_doc(run).get("device") or {}
+    if approach.get("approach_mm", 0.5) <= 0 or approach.get("approach_deg", 0.5) <= 0:
+        return None
+    lin = 0.5e-3 * float(dev.get("backlash_um", 0.0))
+    rot = 0.5 * float(dev.get("backlash_deg", 0.0))
+    return np.array([lin, lin, lin, rot, rot])
+
+
 def _truth(run) -> np.ndarray | None:
     sim = ((run.provenance or {}).get("devices") or {}).get("simulation")
     if not sim or "true_errors" not in sim:
@@ -376,6 +390,18 @@ def _analyze_calibration(run, ok: list) -> dict:
 
     Q, T, cov = arrays(ident)
     truth = _truth(run)
+    notes = []
+    if truth is not None:
+        lag = _approach_lag(run)
+        if lag is not None and np.any(lag != 0):
+            from seeprobe.kinematics.calibration import equivalent_truth
+
+            names = tuple(f.rsplit("_", 1)[0] if f.rsplit("_", 1)[0] in _names() else f
+                          for f in fix)
+            truth = equivalent_truth(platform.geometry, truth, free_mask(fixed=names), -lag, Q)
+            notes.append("true values are in the identified basis: the hidden Φ with the "
+                         "constant lag of the one-sided approach (half the backlash per axis) "
+                         "carried by the mounts")
     device = _protocol_doc(run).get("device") or {}
     q_sigma = _encoder_sigma(device.get("encoder_noise_um", 0.5),
                              device.get("encoder_noise_deg", 0.0003))
@@ -388,6 +414,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     out = cal.to_dict()
     if truth is not None:
         out["coverage"] = coverage(cal.parameters)
+        out["truth_note"] = notes[0] if notes else "the hidden Φ of the simulated platform"
     if valid:
         Qv, Tv, _ = arrays(valid)
         out["validation"] = validation_document(platform.geometry, Qv, Tv, cal.result.phi,

@@ -18,7 +18,7 @@ from seeprobe.kinematics.identification import (
     identify,
     parameter_table,
 )
-from seeprobe.kinematics.model import NAMES, PlatformGeometry, default_status
+from seeprobe.kinematics.model import NAMES, PlatformGeometry, default_status, forward
 from seeprobe.kinematics.planning import validation_errors
 
 
@@ -96,3 +96,37 @@ def coverage(parameters: list[dict[str, Any]]) -> dict[str, Any]:
         "within_4std_pct": float(100.0 * np.mean(np.abs(z) <= 4.0)),
         "max_abs_z": float(np.max(np.abs(z))),
     }
+
+
+def equivalent_truth(
+    geometry: PlatformGeometry,
+    phi_true: np.ndarray,
+    free: np.ndarray,
+    q_offset: np.ndarray,
+    Q: np.ndarray,
+) -> np.ndarray:
+    """The true Φ expressed in the identified basis, for encoders off by ``q_offset``.
+
+    When the axes truly sit at ``Q + q_offset`` (a one-sided approach leaves every axis behind
+    its encoder by half the backlash), the identification can only find the parameters that
+    make ``F(Q, Φ)`` equal ``F(Q + q_offset, Φ_true)``: constant offsets of X, Y, Z go into the
+    camera mount, of A and C into the merged zero offsets' carriers. This is that Φ, fitted on
+    noise-free poses ``Q`` (exact when the offset is representable).
+    """
+    from scipy.optimize import least_squares
+
+    from seeprobe.kinematics.se3 import pose_residual
+
+    Q = np.asarray(Q, float)
+    target = forward(Q + np.asarray(q_offset, float), geometry, phi_true)
+    scale = np.array([1.0, 1.0, 1.0, 100.0, 100.0, 100.0])  # rad × 100 mm against mm
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        phi = phi_true.copy()
+        phi[free] = x
+        return (pose_residual(target, forward(Q, geometry, phi)) * scale).ravel()
+
+    sol = least_squares(fun, phi_true[free], method="lm", xtol=1e-15, ftol=1e-15)
+    out = phi_true.copy()
+    out[free] = sol.x
+    return out
