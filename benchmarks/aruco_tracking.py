@@ -129,6 +129,7 @@ def main() -> None:
         for sigma in (2.0, 4.0):
             eff = RenderEffects(noise_sigma=sigma, blur_sigma_px=0.5, shadow_strength=0.2)
             e_ours, e_cv, e_cv0, e_h, u_pos, u_ang = [], [], [], [], [], []
+            signed, u_axes = [], []  # per-axis errors and reported u, for u's calibration
             for k in range(args.frames):
                 pose = (rng.uniform(180, 770), rng.uniform(170, 515), rng.uniform(-180, 180))
                 img = sc.render(robot_layers(amap, T_cam_map, pose), eff, rng, base=base)
@@ -140,6 +141,9 @@ def main() -> None:
                 if r.ok and r.u_x_mm is not None:
                     u_pos.append(math.hypot(r.u_x_mm, r.u_y_mm))
                     u_ang.append(r.u_theta_deg)
+                    signed.append([r.x_mm - pose[0], r.y_mm - pose[1],
+                                   (r.theta_deg - pose[2] + 180) % 360 - 180])
+                    u_axes.append([r.u_x_mm, r.u_y_mm, r.u_theta_deg])
                 e_cv.append(errors(opencv_pipeline(img, amap, camera, cv_det, h), pose))
                 e_cv0.append(errors(opencv_pipeline(img, amap, camera, cv_det, 0.0), pose))
                 rh = homog.track(img)
@@ -147,7 +151,13 @@ def main() -> None:
             results["accuracy"][f"noise_sigma_{sigma:g}"] = {
                 "seeprobe": summarise(e_ours) | {
                     "median_reported_u_position_mm": float(np.median(u_pos)) if u_pos else None,
-                    "median_reported_u_theta_deg": float(np.median(u_ang)) if u_ang else None},
+                    "median_reported_u_theta_deg": float(np.median(u_ang)) if u_ang else None,
+                    # RMS actual error / RMS reported u per axis (1 = u calibrated)
+                    "rms_error_over_rms_u": dict(zip(
+                        ["x_mm", "y_mm", "theta_deg"],
+                        (np.sqrt(np.mean(np.square(signed), axis=0))
+                         / np.sqrt(np.mean(np.square(u_axes), axis=0))).tolist(),
+                        strict=True)) if signed else None},
                 "opencv": summarise(e_cv),
                 "opencv-no-height": summarise(e_cv0),
                 "homography-uncalibrated": summarise(e_h),

@@ -316,7 +316,8 @@ def _lines_tls(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits: int,
-                   camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
+                   camera: CameraModel | None = None, iterations: int = 2,
+                   return_sigma: bool = False):
     """Refine markers' corners (M x (4, 2) px) by fitting lines to their four outer edges.
 
     Sub-pixel edge points come from the signed gradient centroid (the area estimate) of
@@ -330,12 +331,18 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
 
     Returns
     -------
-    ndarray, shape (M, 4, 2)
+    corners : ndarray, shape (M, 4, 2)
+    sigma_px : ndarray, shape (M,)
+        Only with ``return_sigma``: each marker's corner standard uncertainty per
+        coordinate, from the scatter of its edge points about the fitted lines (a line
+        from n points with scatter s has offset noise s/sqrt(n) and end-point noise
+        s*sqrt(4/n)); NaN where the detector's corners were kept.
     """
     c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     M = len(c0)
     if M == 0:
-        return c0
+        return (c0, np.zeros(0)) if return_sigma else c0
+    sigma_px = np.full(M, np.nan)
     img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
     side_px = np.linalg.norm(np.roll(c0, -1, axis=1) - c0, axis=2)  # (M, 4)
     usable = side_px.min(axis=1) >= 8
@@ -405,6 +412,14 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         if undistort:
             edge = camera.undistort_points(edge.reshape(-1, 2)).reshape(edge.shape)
         n, cst = _lines_tls(edge, good.astype(np.float64))  # (M, 4, 2), (M, 4)
+        if final and return_sigma:
+            res = (edge * n[:, :, None, :]).sum(axis=-1) - cst[..., None]  # (M, 4, T)
+            n_good = np.maximum(good.sum(axis=2), 3)  # (M, 4)
+            s2 = ((res * good) ** 2).sum(axis=(1, 2)) / np.maximum((n_good - 2).sum(axis=1), 1)
+            scale = 0.5 * (camera.fx + camera.fy) if undistort else 1.0
+            # A corner moves with the ends of its two (near-perpendicular) lines; a line end
+            # has noise sqrt(1/n + 3/n) = 2/sqrt(n) times the scatter: per coordinate.
+            sigma_px = np.sqrt(s2) * scale * 2.0 / np.sqrt(n_good.mean(axis=1))
         # Corner s = intersection of line s-1 and line s (2x2 solve by Cramer's rule).
         na, ca = np.roll(n, 1, axis=1), np.roll(cst, 1, axis=1)
         det = na[..., 0] * n[..., 1] - na[..., 1] * n[..., 0]
@@ -416,7 +431,10 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         moved = np.abs(new - c0).max(axis=(1, 2))
         usable &= np.all(np.isfinite(new), axis=(1, 2)) & (moved <= np.maximum(3.0, 2 * half))
         work = np.where(usable[:, None, None], new, c0)
-    return np.where(usable[:, None, None], work, c0)
+    out = np.where(usable[:, None, None], work, c0)
+    if return_sigma:
+        return out, np.where(usable, sigma_px, np.nan)
+    return out
 
 
 # -- tracker ------------------------------------------------------------------------------
@@ -462,7 +480,11 @@ class MapTracker:
 
     # -- detection -----------------------------------------------------------------------
     def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
-        """Detected (and refined) marker corners {id: (4, 2) px} of the map's markers."""
+        """Detected (and refined) marker corners {id: (4, 2) px} of the map's markers.
+
+        Sets ``corner_sigma_px`` {id: corner standard uncertainty} from the edge fits.
+        """
+        self.corner_sigma_px: dict[int, float] = {}
         corners, ids, _ = self.detector.detectMarkers(gray)
         out: dict[int, np.ndarray] = {}
         if ids is None:
@@ -475,7 +497,9 @@ class MapTracker:
             return out
         quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
         if self.refine == "edges":
-            quads = refine_markers(gray, quads, self._bits, self.camera)
+            quads, sig = refine_markers(gray, quads, self._bits, self.camera, return_sigma=True)
+            self.corner_sigma_px = {int(flat[k]): float(v) for k, v in zip(keep, sig,
+                                                                            strict=True)}
         for k, quad in zip(keep, quads, strict=True):
             out[int(flat[k])] = quad
         return out
@@ -502,13 +526,22 @@ class MapTracker:
                 return _fail(name, f"image is {w}x{h} but the camera calibration is for "
                                    f"{self.camera.image_size[0]}x{self.camera.image_size[1]}", t0)
         corners = self.detect(gray)
-        result = self.pose_from_corners(corners, name)
+        result = self.pose_from_corners(corners, name, self.corner_sigma_px)
         return _with_time(result, time.perf_counter() - t0)
 
     # -- geometry ------------------------------------------------------------------------
-    def pose_from_corners(self, corners: Mapping[int, np.ndarray],
-                          name: str | None = None) -> TrackResult:
-        """Pose of the robot from marker corners {id: (4, 2) px} (OpenCV corner order)."""
+    def pose_from_corners(self, corners: Mapping[int, np.ndarray], name: str | None = None,
+                          corner_sigma_px: Mapping[int, float] | None = None) -> TrackResult:
+        """Pose of the robot from marker corners {id: (4, 2) px} (OpenCV corner order).
+
+        ``corner_sigma_px`` (per marker, from the edge fits) sets the corner noise for the
+        uncertainties when it exceeds the one the sheet's PnP residuals show.
+        """
+        edge_sigma = np.nan
+        if corner_sigma_px:
+            vals = np.array([v for v in corner_sigma_px.values() if np.isfinite(v)])
+            if vals.size:
+                edge_sigma = float(np.sqrt(np.mean(vals ** 2)))
         missing = [i for i in self._corner_ids if i not in corners]
         if missing:
             return _fail(name, "corner marker" + ("s " if len(missing) > 1 else " ")
@@ -532,6 +565,8 @@ class MapTracker:
             method, warnings = "pnp-ray", ()
             # Per-coordinate corner noise from the PnP residuals (2N equations, 6 unknowns).
             sigma_in = rms_n * np.sqrt(len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
+            if np.isfinite(edge_sigma):
+                sigma_in = max(sigma_in, edge_sigma / (0.5 * (self.camera.fx + self.camera.fy)))
         else:
             solved = self._solve_homography(sheet_px, robot_px)
             if solved is None:
@@ -544,6 +579,8 @@ class MapTracker:
                         "no camera calibration: homography on the sheet plane; lens distortion "
                         "is not corrected",)
             sigma_in = rms_px * np.sqrt(len(sheet_px) / max(2 * len(sheet_px) - 8, 1))
+            if np.isfinite(edge_sigma):
+                sigma_in = max(sigma_in, edge_sigma)
         u = (None, None, None)
         if self.uncertainty:
             u = self._uncertainty(sheet_n if self.camera is not None else sheet_px,
