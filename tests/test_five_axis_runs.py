@@ -125,3 +125,39 @@ def test_image_mode_is_the_same_with_and_without_workers(capsys, tmp_path):
         tables.append(pd.read_csv(csv))
     assert len(tables[0]) == 3 and (tables[1]["status"] == "ok").all()
     pd.testing.assert_frame_equal(tables[0], tables[1])
+
+
+def test_resumed_run_records_what_an_uninterrupted_run_records(tmp_path):
+    from seeprobe.protocol import load_protocol
+    from seeprobe.run.five_axis import SingleAxisDistance
+    from seeprobe.run.runner import Runner
+    from seeprobe.store import Store, samples_table
+
+    loaded = load_protocol(DIST, ["measurement=corners", "distance.steps=4"])
+    whole = Store(tmp_path / "whole.sqlite")
+    ref = Runner(loaded, whole).start()
+    assert ref.status == "completed"
+
+    calls = {"n": 0}
+    original = SingleAxisDistance.measure
+
+    def flaky(self, step, seq):
+        calls["n"] += 1
+        if calls["n"] == 7:
+            raise KeyboardInterrupt
+        return original(self, step, seq)
+
+    store = Store(tmp_path / "resumed.sqlite")
+    SingleAxisDistance.measure = flaky
+    try:
+        first = Runner(loaded, store).start()
+    finally:
+        SingleAxisDistance.measure = original
+    assert first.status == "interrupted" and first.samples == 6
+    again = Runner(loaded, store).resume(first.run_id)
+    assert again.status == "completed" and again.samples == ref.samples
+    a = samples_table(whole, ref.run_id, truth=True)
+    b = samples_table(store, first.run_id, truth=True)
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(a, b)
