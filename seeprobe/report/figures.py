@@ -202,25 +202,33 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
                 ax.set_title(f"{g.name}: no valid samples")
                 continue
             spread = max(np.ptp(x), np.ptp(y), 1e-6)
+            arrow_len = 0.18 * spread
+            if len(x) >= 3:  # the panel shows the prediction ellipse: the nominal may be as far
+                cov = np.cov(np.column_stack([x, y]), rowvar=False, ddof=1)
+                semi = math.sqrt(max(ellipse_scale(len(x)) * float(np.max(np.linalg.eigvalsh(
+                    cov))), 0.0)) if np.all(np.isfinite(cov)) else 0.0
+                spread = max(spread, 2 * semi if math.isfinite(semi) else 0.0)
             ax.scatter(x, y, s=10, color=color, zorder=4, linewidths=0)
             if g.excluded is not None and g.excluded.any():
                 ax.scatter(g.x_mm[g.excluded], g.y_mm[g.excluded], s=25, marker="x",
                            color="black", linewidths=0.9, zorder=5)
             if g.theta_deg is not None:
-                _arrows(ax, x, y, g.theta_deg[used], 0.18 * spread, color, 0.55)
+                _arrows(ax, x, y, g.theta_deg[used], arrow_len, color, 0.55)
             _draw_prediction_ellipse(ax, g, color, with_mean=True)
             title = g.name
             if g.nominal_x_mm is not None and g.nominal_y_mm is not None:
                 dx = g.nominal_x_mm - np.mean(x)
                 dy = g.nominal_y_mm - np.mean(y)
-                if math.hypot(dx, dy) <= 3 * spread:
+                if math.hypot(dx, dy) <= 1.5 * spread:
                     ax.scatter([g.nominal_x_mm], [g.nominal_y_mm], marker="+", s=60,
                                color="black", linewidths=1.1, zorder=6)
                 else:  # the nominal pose would squeeze the scatter to a dot: point at it
                     ax.annotate("", xy=(0.5 + 0.42 * dx / math.hypot(dx, dy),
                                         0.5 + 0.42 * dy / math.hypot(dx, dy)),
                                 xytext=(0.5, 0.5), xycoords="axes fraction",
-                                arrowprops=dict(arrowstyle="->", color="gray", lw=0.7))
+                                textcoords="axes fraction", annotation_clip=False,
+                                arrowprops=dict(arrowstyle="-|>", color="black", lw=0.9,
+                                                mutation_scale=9), zorder=7)
                     title += f"\nnominal {math.hypot(dx, dy):.0f} {g.units[0]} away (arrow)"
             ax.set_title(title)
             ax.set_aspect("equal", adjustable="datalim")

@@ -191,6 +191,8 @@ def condition_table_rows(name: str, doc: dict, rows: pd.DataFrame, columns: list
         else format_number(mean.get(c), 6))
     row("Coverage factor k (ν_eff)", lambda c: _k_cell(unc.get(c)))
     row("Standard uncertainty u of the mean", lambda c: format_uncertainty(_get(unc, c, "u")))
+    row("u_A: type A part (scatter, s/√n)", lambda c: format_uncertainty(_get(unc, c, "u_A")))
+    row("u_B: type B part (instrument)", lambda c: format_uncertainty(_get(unc, c, "u_B")))
     row("Standard deviation s (n − 1)", lambda c: format_uncertainty(std.get(c)))
 
     def deviation(c):
