@@ -361,15 +361,16 @@ class SyntheticCamera:
             ramp = np.float32(max(1.0, 1.5 * per_sample))
             th, tw = tex.image.shape
             half = np.float32(0.5)
-            alpha = _smoothstep((col + half) / ramp + half)
-            alpha *= _smoothstep((np.float32(tw) - half - col) / ramp + half)
-            alpha *= _smoothstep((row + half) / ramp + half)
-            alpha *= _smoothstep((np.float32(th) - half - row) / ramp + half)
+            # Distance inside the extent (texels) to the nearest boundary along each axis.
+            dx = np.minimum(col + half, np.float32(tw) - half - col)
+            dy = np.minimum(row + half, np.float32(th) - half - row)
+            inv_ramp = np.float32(1.0) / ramp
+            alpha = _smoothstep(dx * inv_ramp + half)
+            alpha *= _smoothstep(dy * inv_ramp + half)
             if not alpha.any():
                 continue
             image = _prefiltered(tex, per_sample)
-            value = cv2.remap(image, np.clip(col, -3, tw + 2), np.clip(row, -3, th + 2),
-                              cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+            value = cv2.remap(image, col, row, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
             target = canvas.reflectance[r0:r1, c0:c1]
             target += alpha * (value - target)
             np.copyto(canvas.depth_mm[r0:r1, c0:c1], lam, where=alpha > 0.5)
@@ -392,9 +393,12 @@ class SyntheticCamera:
             grey *= _shadow_field((h, w), effects.shadow_strength, effects.shadow_scale_px, rng)
         if effects.focus_distance_mm is not None and effects.aperture_mm > 0:
             depth = canvas.depth_mm
-            if s > 1:
-                depth = cv2.resize(np.minimum(depth, np.float32(1e7)), (w, h),
-                                   interpolation=cv2.INTER_AREA)
+            if s > 1:  # the nearest surface in each pixel sets its blur
+                nearest = depth[0::s, 0::s].copy()
+                for i in range(s):
+                    for j in range(s):
+                        np.minimum(nearest, depth[i::s, j::s], out=nearest)
+                depth = nearest
             grey = _depth_of_field(grey, depth, self.camera.fx, effects.focus_distance_mm,
                                    effects.aperture_mm)
         if effects.blur_sigma_px > 0:
@@ -417,7 +421,7 @@ class SyntheticCamera:
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     """3x^2 - 2x^3 on [0, 1]: a ramp symmetric about 0.5 with no kinks at its ends (point
     samples of a kinked linear ramp would still carry a phase-dependent bias)."""
-    x = np.clip(x, 0, 1)
+    x = np.clip(x, 0, 1, out=x)
     return x * x * (np.float32(3) - np.float32(2) * x)
 
 
@@ -471,6 +475,7 @@ def _depth_of_field(grey: np.ndarray, depth_mm: np.ndarray, fx: float, focus_mm:
     with np.errstate(divide="ignore"):
         coc_px = aperture_mm * fx * np.abs(1.0 / depth_mm - 1.0 / focus_mm)
     sigma = np.minimum(coc_px / 4.0, 25.0).astype(np.float32)
+    sigma[~np.isfinite(depth_mm)] = 0.0  # the uniform background (no layer hit): no blur
     top = float(sigma.max())
     if top < 0.05:
         return grey
