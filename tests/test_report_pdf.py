@@ -96,6 +96,7 @@ def test_report_figures_tables_and_pages(nxt):
     # figures are merged as vector graphics, not pasted bitmaps; their text is searchable
     assert all(len(page.images) == 0 for page in reader.pages)
     assert "95 % prediction ellipse" in text and "normal Q-Q" in text
+    assert "The map sheet (grey outline)" in text  # from the run's camera map (A0 sheet)
 
 
 def test_report_provenance(nxt):

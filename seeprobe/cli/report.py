@@ -52,6 +52,30 @@ def _run_inputs(source: str, store_path: Path | None) -> tuple[dict, Any, Any]:
         store.close()
 
 
+def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
+    """(x0, y0, width, height) of the map sheet from the run's camera map file
+    (``sheet_origin_mm``, ``sheet_size_mm``), if it can be read."""
+    if not run:
+        return None
+    prov = run.get("provenance") or {}
+    camera = ((prov.get("devices") or {}).get("camera") or {})
+    map_path, protocol_path = camera.get("map"), prov.get("protocol_path")
+    if not map_path:
+        return None
+    path = Path(map_path)
+    if not path.is_absolute() and protocol_path:
+        path = Path(protocol_path).parent / path
+    try:
+        import yaml
+
+        doc = yaml.safe_load(path.read_text()) or {}
+        w, h = (float(v) for v in doc["sheet_size_mm"])
+        x0, y0 = (float(v) for v in doc.get("sheet_origin_mm") or (0.0, 0.0))
+    except Exception:  # a missing or odd map file only costs the outline, never the report
+        return None
+    return (x0, y0, w, h) if w > 0 and h > 0 else None
+
+
 def _calibration_analysis(source: str, store_path: Path | None, settings: dict) -> dict:
     """The analysis document of a calibration run with the per-pose validation errors,
     which the report plots along the circle (the paper's Figs. 12-13) and ``analyze --json``
@@ -118,7 +142,8 @@ def make_report(
             analysis = analysis_document(source, store_path, **settings)
     try:
         info = build_report(output, analysis=analysis, table=table, run=run, frames=frames,
-                            title=title, source=None if run else source, progress=say)
+                            title=title, source=None if run else source,
+                            map_sheet_mm=_map_sheet(run), progress=say)
     except PermissionError as exc:
         raise UserError(f"{output}: cannot be written ({exc.strerror})") from None
     except OSError as exc:  # disk full, I/O error: nothing half-written is left behind

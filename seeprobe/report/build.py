@@ -68,6 +68,7 @@ def build_report(
     kind: str | None = None,
     title: str | None = None,
     source: str | None = None,
+    map_sheet_mm: tuple[float, float, float, float] | None = None,
     progress: Progress | None = None,
 ) -> ReportInfo:
     """Write the PDF report of one run (or one measurement table) to ``path``.
@@ -87,6 +88,8 @@ def build_report(
     kind : the study kind; default: the run's, else guessed from ``analysis``.
     title : the document title; default: the protocol title.
     source : what was analysed, for the title block when there is no run (a file path).
+    map_sheet_mm : (x0, y0, width, height) of the map sheet in the map frame, drawn under
+        the poses when given.
     progress : called with a short message at each stage (long reports).
 
     Returns
@@ -135,7 +138,8 @@ def build_report(
         doc.bullets([str(w) for w in warnings], "warning")
 
     if analysis.get("conditions") and table is not None and len(table):
-        add_pose_sections(doc, analysis=analysis, table=table, frames=frames, progress=say)
+        add_pose_sections(doc, analysis=analysis, table=table, frames=frames, progress=say,
+                          map_sheet_mm=map_sheet_mm)
     if isinstance(analysis.get("calibration"), dict):
         say("calibration section")
         add_calibration_section(doc, analysis["calibration"])

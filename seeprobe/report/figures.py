@@ -111,9 +111,11 @@ def _arrows(ax, x, y, theta_deg, length, color, alpha=0.8, width=0.6) -> None:
               headlength=5, zorder=3)
 
 
-def pose_map(groups: Sequence[PoseGroup], *, map_size_mm: tuple[float, float] | None = None,
+def pose_map(groups: Sequence[PoseGroup], *,
+             map_sheet_mm: tuple[float, float, float, float] | None = None,
              height_in: float = 3.8) -> plt.Figure:
-    """All poses on the map: samples, heading arrows, nominal poses and 95 % ellipses."""
+    """All poses on the map: samples, heading arrows, nominal poses and 95 % ellipses;
+    ``map_sheet_mm`` = (x0, y0, width, height) of the sheet in the map frame, drawn below."""
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, height_in))
         xs = np.concatenate([g.x_mm[np.isfinite(g.x_mm)] for g in groups] or [np.zeros(1)])
@@ -156,9 +158,17 @@ def pose_map(groups: Sequence[PoseGroup], *, map_size_mm: tuple[float, float] | 
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel(f"{groups[0].labels[0]} ({groups[0].units[0]})" if groups else "x (mm)")
         ax.set_ylabel(f"{groups[0].labels[1]} ({groups[0].units[1]})" if groups else "y (mm)")
-        if map_size_mm:
-            ax.set_xlim(0, map_size_mm[0])
-            ax.set_ylim(0, map_size_mm[1])
+        if map_sheet_mm:  # the sheet the robot works on, as in the seed's Figs. 11-15
+            from matplotlib.patches import Rectangle
+
+            x0, y0, w, h = map_sheet_mm
+            ax.add_patch(Rectangle((x0, y0), w, h, fill=False, ec="0.45", lw=0.9, zorder=1))
+            x_lo, x_hi = min(x0, float(np.min(xs))), max(x0 + w, float(np.max(xs)))
+            y_lo, y_hi = min(y0, float(np.min(ys))), max(y0 + h, float(np.max(ys)))
+            mx, my = 0.03 * (x_hi - x_lo), 0.03 * (y_hi - y_lo)
+            ax.set_xlim(x_lo - mx, x_hi + mx)
+            ax.set_ylim(y_lo - my, y_hi + my)
+            ax.set_aspect("equal", adjustable="box")
         return fig
 
 

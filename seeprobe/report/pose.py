@@ -334,7 +334,8 @@ def add_iso9283_poses_section(doc: ReportDocument, poses: dict[str, dict]) -> No
 
 
 def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFrame,
-                      frames: pd.DataFrame | None, progress: Any = None) -> None:
+                      frames: pd.DataFrame | None, progress: Any = None,
+                      map_sheet_mm: tuple[float, float, float, float] | None = None) -> None:
     """Every section of a pose study whose data the analysis and table provide."""
     conditions: dict[str, dict] = analysis.get("conditions") or {}
     groups = group_tables(table, list(conditions) or None)
@@ -404,8 +405,9 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
         if progress:
             progress("drawing pose maps")
         doc.heading("Poses on the map")
-        doc.figure(figures.pose_map(pgroups),
-                   "All measured poses in the map frame with heading arrows, nominal poses (+, "
+        doc.figure(figures.pose_map(pgroups, map_sheet_mm=map_sheet_mm),
+                   ("The map sheet (grey outline) with all" if map_sheet_mm else "All")
+                   + " measured poses in the map frame with heading arrows, nominal poses (+, "
                    "black arrow: nominal heading) and 95 % prediction ellipses (F-based, "
                    "estimated mean and covariance); × marks samples excluded as outliers.")
         doc.figure(figures.pose_panels(pgroups),
