@@ -182,7 +182,7 @@ def test_iso230_table_with_axis_column():
 
 
 # -- property tests ------------------------------------------------------------------------
-finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+finite = st.floats(allow_nan=False, allow_infinity=False)  # the whole float64 range
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -194,7 +194,12 @@ def test_no_crash_on_any_finite_table(rows, policy):
     t = pd.DataFrame([{"condition": c, "trial": i + 1, "sample": "end", "x_mm": x, "y_mm": y,
                        "theta_deg": th, "nominal_x_mm": 0.0 if nom else np.nan}
                       for i, (c, x, y, th, nom) in enumerate(rows)])
-    d = analyze_table(t, outliers=policy).to_dict()
+    try:
+        d = analyze_table(t, outliers=policy).to_dict()
+    except AnalysisError as exc:  # |value| > 1e100: squares would overflow -- said clearly
+        assert "is out of range" in str(exc) and "\n" not in str(exc)
+        assert max(abs(v) for r in rows for v in r[1:4]) > 1e100
+        return
     json.dumps(d, allow_nan=False)  # strict JSON: no NaN, no numpy
     for g in d["conditions"].values():
         assert g["n_used"] + g["n_failed"] <= g["n"]

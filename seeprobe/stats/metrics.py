@@ -241,9 +241,13 @@ def gum_uncertainty(
         terms.append(u_b**2)
         dofs.append(math.inf)
     u_c = math.sqrt(sum(terms))
+    if not math.isfinite(u_c):  # overflow of the spread: no honest statement possible
+        return Uncertainty(value, None, n - 1, u_b, None, None, None, None, level, unit)
     if u_c == 0:
         return Uncertainty(value, u_a, n - 1, u_b, 0.0, None, None, None, level, unit)
     nu_eff = welch_satterthwaite_df(terms, dofs)
+    if not nu_eff > 0:
+        return Uncertainty(value, u_a, n - 1, u_b, u_c, None, None, None, level, unit)
     k = float(stats.norm.ppf(0.5 + level / 2)) if math.isinf(nu_eff) else \
         float(stats.t.ppf(0.5 + level / 2, nu_eff))
     return Uncertainty(value, u_a, n - 1, u_b, u_c, float(nu_eff), k, k * u_c, level, unit)

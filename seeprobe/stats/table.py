@@ -94,6 +94,21 @@ def _numeric(df: pd.DataFrame, column: str, source: str, by_condition: bool = Tr
     return converted.astype(float)
 
 
+#: Largest magnitude accepted: squares and sums of squares must stay finite in float64.
+MAX_ABS_VALUE = 1e100
+
+
+def _in_range(df: pd.DataFrame, values: pd.Series, column: str, source: str) -> pd.Series:
+    """Reject inf and magnitudes whose squares would overflow (no statistic survives them)."""
+    bad = values.notna() & ~(values.abs() <= MAX_ABS_VALUE)
+    if bad.any():
+        i = bad[bad].index[0]
+        raise TableError(f"{source}: column {column!r}, condition {df.at[i, 'condition']!r}"
+                         f" ({_line(i)}): {float(values.at[i]):g} is out of range"
+                         f" (|value| <= {MAX_ABS_VALUE:g} and finite)")
+    return values
+
+
 def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataFrame, TableSpec]:
     """Check a measurement table or ISO 230-2 data set and return (clean copy, spec).
 
@@ -156,11 +171,11 @@ def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataF
         raise TableError(f"{source}: no value column (unit-suffixed, e.g. x_mm, theta_deg)")
     nominal, inst_u, truth = {}, {}, {}
     for c in values:
-        df[c] = _numeric(df, c, source)
+        df[c] = _in_range(df, _numeric(df, c, source), c, source)
         for prefix, target in (("nominal_", nominal), ("u_", inst_u), ("true_", truth)):
             name = prefix + c
             if name in df.columns:
-                df[name] = _numeric(df, name, source)
+                df[name] = _in_range(df, _numeric(df, name, source), name, source)
                 target[c] = name
     for c in df.columns:
         if c.startswith(PREFIXES) and not any(c == p + v for p in PREFIXES for v in values):

@@ -69,8 +69,11 @@ def welch_satterthwaite_df(variances, dofs) -> float:
     """nu_eff = (sum v_i)^2 / sum(v_i^2 / nu_i); an infinite nu_i contributes nothing."""
     v = np.asarray(variances, dtype=float)
     nu = np.asarray(dofs, dtype=float)
-    num = float(np.sum(v)) ** 2
-    den = float(np.sum(np.where(np.isinf(nu), 0.0, v**2 / np.where(np.isinf(nu), 1.0, nu))))
+    with np.errstate(over="ignore", invalid="ignore"):
+        num = float(np.sum(v) ** 2)
+        den = float(np.sum(np.where(np.isinf(nu), 0.0, v**2 / np.where(np.isinf(nu), 1.0, nu))))
+    if not (math.isfinite(num) and math.isfinite(den)):
+        return math.nan
     if den == 0.0:
         return math.inf if num > 0 else math.nan
     return num / den
