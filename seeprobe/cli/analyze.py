@@ -180,6 +180,21 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
                           _fmt(unc.get("U"), 2), _fmt(unc.get("k"), 3))
                 first = False
         console.print(t)
+    iso = {n: g["iso9283"] for n, g in groups.items() if g.get("iso9283")}
+    if iso:
+        t = Table(title="ISO 9283 pose accuracy AP and repeatability RP")
+        for col in ("group", "n", "AP_P", "RP_l", "AP orientation", "RP orientation (±)"):
+            t.add_column(col, justify="left" if col == "group" else "right")
+        for name, r in iso.items():
+            ap = next((v for k, v in r.items() if k.startswith("AP_P_")), None)
+            rp = next((v for k, v in r.items() if k.startswith("RP_l_")), None)
+            unit = next((k.removeprefix("RP_l_") for k in r if k.startswith("RP_l_")), "")
+            t.add_row(name, str(r["n"]), _fmt(ap, 3) + f" {unit}", _fmt(rp, 3) + f" {unit}",
+                      ", ".join(f"{k} {_fmt(v, 3)}" for k, v in r["AP_orientation"].items())
+                      or "—",
+                      ", ".join(f"{k} {_fmt(v, 3)}" for k, v in r["RP_orientation"].items())
+                      or "—")
+        console.print(t)
     comps = doc.get("comparisons", [])
     if comps:
         t = Table(title=f"Welch t tests, Holm over {doc['family_size']} (reject iff p_Holm ≤"

@@ -85,6 +85,8 @@ class ISO9283Result:
             f"RP_l_{u}": self.RP_l,
             "AP_orientation": self.AP_orientation,
             "RP_orientation": self.RP_orientation,
+            "note": None if self.n >= 30 else
+            f"n = {self.n}: ISO 9283 (7.1) measures each pose over 30 cycles",
         }
 
 
