@@ -76,3 +76,14 @@ def test_parse_board_specs():
 def test_malformed_board_specs(spec):
     with pytest.raises(ValueError, match="board spec"):
         parse_board(spec)
+
+
+def test_undistort_round_trip_where_cv2_fixed_point_fails(nxt_data_dir):
+    cam = load_camera(nxt_data_dir / "calibration.yaml")  # k2 = 0.34, k3 = -0.71
+    rng = np.random.default_rng(0)
+    px = rng.uniform([0, 0], [1280, 720], (400, 2))
+    # Keep pixels inside the fold of the model (r_d below its maximum, ~0.75).
+    r_d = np.hypot((px[:, 0] - cam.cx) / cam.fx, (px[:, 1] - cam.cy) / cam.fy)
+    px = px[r_d < 0.7]
+    back = cam.distort_normalized(cam.undistort_points(px))
+    assert np.abs(back - px).max() < 1e-6
