@@ -97,6 +97,8 @@ def test_report_figures_tables_and_pages(nxt):
     assert all(len(page.images) == 0 for page in reader.pages)
     assert "95 % prediction ellipse" in text and "normal Q-Q" in text
     assert "The map sheet (grey outline)" in text  # from the run's camera map (A0 sheet)
+    outline = [o.title for o in reader.outline if not isinstance(o, list)]
+    assert "Statistics per group" in outline and "Appendix: measured samples" in outline
 
 
 def test_report_provenance(nxt):

@@ -145,6 +145,21 @@ class _FigureSlot(Flowable):
         )
 
 
+class _Heading(Paragraph):
+    """A heading that also becomes an entry of the PDF's outline (bookmarks)."""
+
+    def __init__(self, text: str, style: ParagraphStyle, title: str, level: int):
+        super().__init__(text, style)
+        self._title = title
+        self._level = level
+
+    def draw(self) -> None:
+        super().draw()
+        key = f"h{id(self)}"
+        self.canv.bookmarkPage(key)
+        self.canv.addOutlineEntry(self._title, key, level=self._level, closed=False)
+
+
 def _numbered_canvas(header_left: str, header_right: str, footer_left: str) -> type:
     """A canvas class that writes "Page N of M" once the page count is known."""
 
@@ -240,7 +255,7 @@ class ReportDocument:
             self.section_titles.append(text)
             self.story.append(CondPageBreak(40 * mm))
         style = self.styles["h1" if level == 1 else "h2"]
-        self._pending.append(Paragraph(safe_text(text), style))
+        self._pending.append(_Heading(safe_text(text), style, text, level - 1))
 
     def paragraph(self, text: str, style: str = "body", *, markup: bool = False,
                   intro: bool = False) -> None:
@@ -399,6 +414,8 @@ class ReportDocument:
         writer.add_metadata({"/Title": self.title, "/Author": "seeprobe",
                              "/Subject": self.reference, "/Creator": self.generator,
                              "/CreationDate": datetime.now(UTC).strftime("D:%Y%m%d%H%M%SZ")})
+        if self.section_titles:
+            writer.page_mode = "/UseOutlines"  # open with the section bookmarks shown
         pages = len(writer.pages)
         if progress:
             progress(f"writing {pages} pages")
