@@ -185,6 +185,15 @@ def test_raw_nxt_data_end_to_end(nxt_data_dir, tmp_path, capsys):
     # matches the study's spreadsheet angle with its sign flipped (v down there)
     left = doc["conditions"]["left"]["mean"]["theta_deg"]
     assert left == pytest.approx(38.8, abs=0.2)
+    # the folder itself, straight from the command line
+    code, direct = run_json(capsys, "analyze", str(nxt_data_dir), "--json")
+    assert code == 0 and direct["conditions"] == doc["conditions"]
+    assert direct["source"]["nxt_data"] == str(nxt_data_dir)
+
+
+def test_a_folder_without_nxt_files_is_exit_2(tmp_path, capsys):
+    code, doc = run_json(capsys, "analyze", str(tmp_path), "--json")
+    assert code == 2 and "is a directory" in doc["error"]
 
 
 def test_nxt_loader_errors(tmp_path):

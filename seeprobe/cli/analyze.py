@@ -61,7 +61,8 @@ def analysis_document(
     alpha: float | None = None,
     pairs: str = "all",
 ) -> dict[str, Any]:
-    """What ``analyze --json`` prints for ``source`` (an existing table file, else a run id).
+    """What ``analyze --json`` prints for ``source``: an existing table file (CSV, PSI
+    ISO 230-2 ``.dat``), a folder of raw NXT marker files, else a run id.
 
     ``None`` for ``metrics``/``outliers``/``alpha`` means: the run's protocol analysis
     section, else the defaults. Raises :class:`UserError` (exit 2) on bad input.
@@ -79,7 +80,20 @@ def analysis_document(
         doc["source"] = {"table": str(path)}
         return doc
     if path.is_dir():
-        raise UserError(f"{path}: is a directory, expected a table file or a run id")
+        from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
+
+        if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
+            raise UserError(f"{path}: is a directory, expected a table file, a run id or a"
+                            " folder of raw NXT marker files (start/forward/left/right.txt)")
+        try:
+            table = load_nxt_runs(path)
+        except NxtDataError as exc:
+            raise UserError(str(exc)) from None
+        chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
+        doc = _analyze(table, policy, level, chosen, str(path), pairs)
+        doc["source"] = {"nxt_data": str(path), "units": "pixels, y up (seeprobe.reproduce."
+                         "nxt_data)"}
+        return doc
     if path.suffix.lower() in TABLE_SUFFIXES or "/" in source:
         raise UserError(f"{path}: no such table file")
     store = _open_store(store_path)
@@ -217,7 +231,8 @@ MetricOpt = Annotated[
 
 @app.command("analyze")
 def analyze_cmd(
-    source: Annotated[str, typer.Argument(help="run id, or a table file (CSV, ISO 230-2)")],
+    source: Annotated[str, typer.Argument(
+        help="run id, a table file (CSV, ISO 230-2 .dat) or a raw NXT data folder")],
     store: Annotated[Path | None, typer.Option(
         "--store", help="run store (default $SEEPROBE_STORE or ./seeprobe-runs.sqlite)")] = None,
     metric: MetricOpt = None,
