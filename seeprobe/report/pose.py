@@ -316,13 +316,14 @@ def summary_rows(conditions: dict[str, dict], columns: list[str]) -> list[list[s
 
 def _iso9283_tables(doc: ReportDocument, conditions: dict[str, dict], what: str) -> None:
     iso_groups, iso_rows = iso9283_rows(conditions)
-    for start in range(0, len(iso_groups), 5):
-        chunk = iso_groups[start:start + 5]
+    per_table = math.ceil(len(iso_groups) / max(math.ceil(len(iso_groups) / 5), 1)) or 1
+    for start in range(0, len(iso_groups), per_table):  # balanced: 6 groups -> 3 + 3
+        chunk = iso_groups[start:start + per_table]
         doc.table(["ISO 9283 quantity (unit)", *chunk],
                   [[r[0], *r[1 + start:1 + start + len(chunk)]] for r in iso_rows],
                   "ISO 9283 pose accuracy AP and repeatability RP (RP_l = l̄ + 3 S_l about "
                   "the barycentre)" + (f", {what} {start + 1}–{start + len(chunk)}"
-                                       if len(iso_groups) > 5 else ""),
+                                       if len(iso_groups) > per_table else ""),
                   col_widths=[0.3, *[0.7 / len(chunk)] * len(chunk)], first_col_bold=True)
 
 
