@@ -170,7 +170,9 @@ def test_report_of_a_hand_written_csv(tmp_path, capsys):
     _hand_table().to_csv(csv, index=False)
     out = tmp_path / "poses.pdf"
     assert main(["report", str(csv), "-o", str(out), "--json"]) == 0
-    info = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)  # stdout: exactly the JSON document
+    assert "report: figure 5:" in captured.err and "writing 6 pages" not in captured.out
     text, reader = pdf_text(out)
     assert info["pages"] == len(reader.pages)
     assert len(info["figures"]) == 5  # map, panels, 2 distributions, PCA

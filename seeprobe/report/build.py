@@ -108,7 +108,7 @@ def build_report(
     doc_title = title or protocol_title or _KIND_TITLES.get(kind, "Measurement report")
     reference = (run or {}).get("run_id") or (Path(source).name if source else "")
     doc = ReportDocument(doc_title, reference=f"run {reference}" if run else reference,
-                         generator=f"seeprobe {__version__}")
+                         generator=f"seeprobe {__version__}", progress=progress)
     subtitle = _KIND_TITLES.get(kind, kind)
     if run:
         subtitle += f" — run {run.get('run_id')}"
@@ -267,7 +267,8 @@ def build_reproduction_report(
     """
     say = progress or (lambda _msg: None)
     doc_title = title or f"Reproduction of the study {study}"
-    doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}")
+    doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}",
+                         progress=progress)
     doc.title_block(doc_title, f"seeprobe reproduce {study} — generated {_generated()} UTC")
     if summary:
         doc.paragraph(summary)

@@ -212,10 +212,13 @@ class ReportDocument:
     title : the document title (title block and page header).
     reference : short identifier for the page header (a run id, a study name).
     generator : text of the page footer's left side (tool and version).
+    progress : called with a short message as each figure is drawn (long reports).
     """
 
-    def __init__(self, title: str, *, reference: str = "", generator: str = ""):
+    def __init__(self, title: str, *, reference: str = "", generator: str = "",
+                 progress: Any = None):
         register_fonts()
+        self.progress = progress
         self.title = title
         self.reference = reference
         self.generator = generator or "seeprobe"
@@ -287,6 +290,9 @@ class ReportDocument:
         Returns the figure number.
         """
         number = len(self.figure_captions) + 1
+        if self.progress:
+            short = caption if len(caption) <= 60 else caption[:59] + "…"
+            self.progress(f"figure {number}: {short}")
         w_in, h_in = fig.get_size_inches()
         width = min((width_mm * mm) if width_mm else w_in * 72, TEXT_WIDTH)
         height = width * h_in / w_in
