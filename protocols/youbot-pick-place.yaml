@@ -38,3 +38,4 @@ conditions:   # block masses are the study's small / medium / large blocks (mass
 analysis:
   outliers: chebyshev:0.1,0.01
   alpha: 0.05
+  pairs: same-nominal     # Welch tests between masses placed at the same pose (the study's design)

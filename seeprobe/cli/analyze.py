@@ -59,7 +59,7 @@ def analysis_document(
     metrics: Sequence[str] | None = None,
     outliers: str | None = None,
     alpha: float | None = None,
-    pairs: str = "all",
+    pairs: str | None = None,
 ) -> dict[str, Any]:
     """What ``analyze --json`` prints for ``source``: an existing table file (CSV, PSI
     ISO 230-2 ``.dat``), a folder of raw NXT marker files, else a run id.
@@ -76,7 +76,7 @@ def analysis_document(
         except TableError as exc:
             raise UserError(str(exc)) from None
         chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
-        doc = _analyze(table, policy, level, chosen, str(path), pairs)
+        doc = _analyze(table, policy, level, chosen, str(path), pairs or "all")
         doc["source"] = {"table": str(path)}
         return doc
     if path.is_dir():
@@ -90,7 +90,7 @@ def analysis_document(
         except NxtDataError as exc:
             raise UserError(str(exc)) from None
         chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
-        doc = _analyze(table, policy, level, chosen, str(path), pairs)
+        doc = _analyze(table, policy, level, chosen, str(path), pairs or "all")
         doc["source"] = {"nxt_data": str(path), "units": "pixels, y up (seeprobe.reproduce."
                          "nxt_data)"}
         return doc
@@ -104,6 +104,7 @@ def analysis_document(
             raise UserError(str(exc)) from None
         section = _protocol_analysis(run.protocol_yaml, source)
         chosen, policy, level = _resolve_settings(section, metrics, outliers, alpha)
+        pairs = pairs or str(section.get("pairs") or "all")
         if run.kind in PLATFORM_KINDS:
             try:
                 from seeprobe.cli.platform import analyze_platform_run
@@ -241,9 +242,9 @@ def analyze_cmd(
         " mahalanobis:ALPHA (default: the protocol's, else chebyshev:0.1,0.01)")] = None,
     alpha: Annotated[float | None, typer.Option(
         "--alpha", help="significance level (default: the protocol's, else 0.05)")] = None,
-    pairs: Annotated[str, typer.Option(
+    pairs: Annotated[str | None, typer.Option(
         "--pairs", help="Welch pairs: all (every pair of conditions) | same-nominal (only"
-        " conditions with the same commanded pose)")] = "all",
+        " conditions with the same commanded pose); default: the protocol's, else all")] = None,
     json_: Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
     = False,
 ) -> None:

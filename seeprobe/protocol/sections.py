@@ -67,6 +67,8 @@ class AnalysisSection(StrictModel):
     outliers: str = "chebyshev:0.1,0.01"
     alpha: Annotated[float, Field(gt=0, lt=1)] = 0.05
     metrics: list[Literal[METRIC_NAMES]] = Field(default_factory=list)  # type: ignore[valid-type]
+    #: Welch pairs: every pair of conditions, or only conditions commanded to the same pose
+    pairs: Literal["all", "same-nominal"] = "all"
 
     @field_validator("outliers")
     @classmethod
