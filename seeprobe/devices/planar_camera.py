@@ -33,10 +33,11 @@ from seeprobe.vision.synthetic import (
 
 __all__ = ["CameraPlanarSensor", "make_planar_sensor", "EDGE_NOISE_PX_PER_GREY"]
 
-#: Noise of one sub-pixel edge point (one profile across a marker border) per grey level of
-#: image noise, for the edge-fit corners of MapTracker on renders (0.5 px blur, 2x
-#: supersampling); the corners then inherit it through the line fits, as in real images.
-EDGE_NOISE_PX_PER_GREY = 0.017
+#: Scatter of one sub-pixel edge point (one profile across a marker border) per grey level
+#: of image noise, as MapTracker's edge fits measure it on renders of the NXT scene
+#: (0.011 px per grey level with and without 0.5 px blur); the corners then inherit it
+#: through the line fits, correlated, as in real images.
+EDGE_NOISE_PX_PER_GREY = 0.011
 CAMERA_TILT_DEG = (1.0, -0.7)
 
 
@@ -176,16 +177,17 @@ class CameraPlanarSensor:
                                      self.effects, rng, base=self._base)
         return self.tracker.track(img, name=None)
 
-    def _noisy_corners(self, px: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Corners (4, 2) moved as the edge-line fit moves them: each side's line gets a
-        random offset and tilt from ``n`` edge points of noise ``sigma_e``, and a corner
-        moves with both of its lines (correlated corners, as the tracker measures them)."""
+    def _noisy_corners(self, px: np.ndarray, rng: np.random.Generator
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Corners (4, 2) moved as the edge-line fit moves them, and the points per side.
+
+        Each side's line gets a random offset and tilt from ``n`` edge points of scatter
+        ``sigma_e``, and a corner moves with both of its lines (correlated corners, as the
+        tracker measures them)."""
         sigma_e = EDGE_NOISE_PX_PER_GREY * self.noise_sigma
-        if sigma_e <= 0:
-            return px.copy()
         out = px.copy()
         centre = px.mean(axis=0)
-        disp_start, disp_end, normals = [], [], []
+        disp_start, disp_end, normals, counts = [], [], [], []
         for s in range(4):
             p0, p1 = px[s], px[(s + 1) % 4]
             length = float(np.linalg.norm(p1 - p0))
@@ -195,23 +197,25 @@ class CameraPlanarSensor:
                 nrm = -nrm
             n = max(int(length - 9.0), 4)  # profiles along the side (corners excluded)
             span = max(length - 9.0, 4.0)
-            offset = rng.normal(0.0, sigma_e / np.sqrt(n))
-            tilt = rng.normal(0.0, sigma_e * np.sqrt(12.0 / n) / span)
+            offset = rng.normal(0.0, sigma_e / np.sqrt(n)) if sigma_e > 0 else 0.0
+            tilt = rng.normal(0.0, sigma_e * np.sqrt(12.0 / n) / span) if sigma_e > 0 else 0.0
             disp_start.append(offset - tilt * length / 2)
             disp_end.append(offset + tilt * length / 2)
             normals.append(nrm)
+            counts.append(n)
         for s in range(4):
             out[s] += disp_start[s] * normals[s] + disp_end[s - 1] * normals[s - 1]
-        return out
+        return out, np.asarray(counts, dtype=float)
 
     def _measure_corners(self, robot_px: dict[int, np.ndarray], rng):
-        corners = {}
-        for mid in self.map.corner_markers:
-            px = self.camera.project(self.map.corner_object_points(mid), self.T_cam_map)
-            corners[mid] = self._noisy_corners(px, rng)
-        for mid, px in robot_px.items():
-            corners[mid] = self._noisy_corners(px, rng)
-        return self.tracker.pose_from_corners(corners)
+        corners, noise = {}, {}
+        sigma_e = EDGE_NOISE_PX_PER_GREY * self.noise_sigma
+        items = [(mid, self.camera.project(self.map.corner_object_points(mid), self.T_cam_map))
+                 for mid in self.map.corner_markers] + list(robot_px.items())
+        for mid, px in items:
+            corners[mid], counts = self._noisy_corners(px, rng)
+            noise[mid] = (sigma_e, counts)
+        return self.tracker.pose_from_corners(corners, edge_noise=noise if sigma_e > 0 else None)
 
 
 def make_planar_sensor(measurement: str, camera: dict[str, Any],

@@ -50,6 +50,7 @@ __all__ = [
     "MapTracker",
     "refine_marker_corners",
     "refine_markers",
+    "line_corner_covariance",
     "marker_corners_local",
 ]
 
@@ -332,17 +333,18 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
     Returns
     -------
     corners : ndarray, shape (M, 4, 2)
-    sigma_px : ndarray, shape (M,)
-        Only with ``return_sigma``: each marker's corner standard uncertainty per
-        coordinate, from the scatter of its edge points about the fitted lines (a line
-        from n points with scatter s has offset noise s/sqrt(n) and end-point noise
-        s*sqrt(4/n)); NaN where the detector's corners were kept.
+    scatter_px : ndarray, shape (M,)
+        Only with ``return_sigma``: each marker's edge-point scatter about its fitted lines
+        (px; NaN where the detector's corners were kept).
+    n_points : ndarray, shape (M, 4)
+        Only with ``return_sigma``: edge points used per side.
     """
     c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     M = len(c0)
     if M == 0:
-        return (c0, np.zeros(0)) if return_sigma else c0
-    sigma_px = np.full(M, np.nan)
+        return (c0, np.zeros(0), np.zeros((0, 4))) if return_sigma else c0
+    scatter_px = np.full(M, np.nan)
+    n_points = np.zeros((M, 4))
     img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
     side_px = np.linalg.norm(np.roll(c0, -1, axis=1) - c0, axis=2)  # (M, 4)
     usable = side_px.min(axis=1) >= 8
@@ -417,9 +419,8 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
             n_good = np.maximum(good.sum(axis=2), 3)  # (M, 4)
             s2 = ((res * good) ** 2).sum(axis=(1, 2)) / np.maximum((n_good - 2).sum(axis=1), 1)
             scale = 0.5 * (camera.fx + camera.fy) if undistort else 1.0
-            # A corner moves with the ends of its two (near-perpendicular) lines; a line end
-            # has noise sqrt(1/n + 3/n) = 2/sqrt(n) times the scatter: per coordinate.
-            sigma_px = np.sqrt(s2) * scale * 2.0 / np.sqrt(n_good.mean(axis=1))
+            scatter_px = np.sqrt(s2) * scale
+            n_points = good.sum(axis=2).astype(float)
         # Corner s = intersection of line s-1 and line s (2x2 solve by Cramer's rule).
         na, ca = np.roll(n, 1, axis=1), np.roll(cst, 1, axis=1)
         det = na[..., 0] * n[..., 1] - na[..., 1] * n[..., 0]
@@ -433,8 +434,38 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         work = np.where(usable[:, None, None], new, c0)
     out = np.where(usable[:, None, None], work, c0)
     if return_sigma:
-        return out, np.where(usable, sigma_px, np.nan)
+        return out, np.where(usable, scatter_px, np.nan), n_points
     return out
+
+
+def line_corner_covariance(quad: np.ndarray, scatter: float, n_points: np.ndarray,
+                           margin: float) -> np.ndarray:
+    """Covariance (8, 8) of a marker's corners (TL, TR, BR, BL; x, y) from its edge fits.
+
+    Each side's line, fitted to ``n`` points of scatter ``s`` spread over ``span = L - 2
+    margin``, has an offset noise ``s / sqrt(n)`` and a tilt noise ``s sqrt(12 / n) / span``;
+    a corner moves with the ends of its two lines, so the corners of one marker are
+    correlated (a whole side shifts), which independent corner noise would miss.
+    """
+    q = np.asarray(quad, float).reshape(4, 2)
+    centre = q.mean(axis=0)
+    D = np.zeros((8, 8))
+    var = np.zeros(8)
+    for side in range(4):
+        a, b = q[side], q[(side + 1) % 4]
+        L = float(np.linalg.norm(b - a))
+        u = (b - a) / max(L, 1e-12)
+        nrm = np.array([u[1], -u[0]])
+        if nrm @ ((a + b) / 2 - centre) < 0:
+            nrm = -nrm
+        n = max(float(n_points[side]), 3.0)
+        span = max(L - 2 * margin, 0.25 * L)
+        var[2 * side] = scatter ** 2 / n  # offset
+        var[2 * side + 1] = 12 * scatter ** 2 / (n * span ** 2)  # tilt
+        for corner, sign in ((side, -1.0), ((side + 1) % 4, 1.0)):
+            D[2 * corner:2 * corner + 2, 2 * side] += nrm
+            D[2 * corner:2 * corner + 2, 2 * side + 1] += sign * nrm * L / 2
+    return D @ np.diag(var) @ D.T
 
 
 # -- tracker ------------------------------------------------------------------------------
@@ -482,9 +513,9 @@ class MapTracker:
     def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
         """Detected (and refined) marker corners {id: (4, 2) px} of the map's markers.
 
-        Sets ``corner_sigma_px`` {id: corner standard uncertainty} from the edge fits.
+        Sets ``edge_noise`` {id: (edge-point scatter px, points per side)} from the fits.
         """
-        self.corner_sigma_px: dict[int, float] = {}
+        self.edge_noise: dict[int, tuple[float, np.ndarray]] = {}
         corners, ids, _ = self.detector.detectMarkers(gray)
         out: dict[int, np.ndarray] = {}
         if ids is None:
@@ -497,9 +528,11 @@ class MapTracker:
             return out
         quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
         if self.refine == "edges":
-            quads, sig = refine_markers(gray, quads, self._bits, self.camera, return_sigma=True)
-            self.corner_sigma_px = {int(flat[k]): float(v) for k, v in zip(keep, sig,
-                                                                            strict=True)}
+            quads, sig, npts = refine_markers(gray, quads, self._bits, self.camera,
+                                              return_sigma=True)
+            self.edge_noise = {int(flat[k]): (float(v), n) for k, v, n in zip(keep, sig, npts,
+                                                                              strict=True)
+                               if np.isfinite(v)}
         for k, quad in zip(keep, quads, strict=True):
             out[int(flat[k])] = quad
         return out
@@ -526,22 +559,20 @@ class MapTracker:
                 return _fail(name, f"image is {w}x{h} but the camera calibration is for "
                                    f"{self.camera.image_size[0]}x{self.camera.image_size[1]}", t0)
         corners = self.detect(gray)
-        result = self.pose_from_corners(corners, name, self.corner_sigma_px)
+        result = self.pose_from_corners(corners, name, self.edge_noise)
         return _with_time(result, time.perf_counter() - t0)
 
     # -- geometry ------------------------------------------------------------------------
     def pose_from_corners(self, corners: Mapping[int, np.ndarray], name: str | None = None,
-                          corner_sigma_px: Mapping[int, float] | None = None) -> TrackResult:
+                          edge_noise: Mapping[int, tuple[float, np.ndarray]] | None = None
+                          ) -> TrackResult:
         """Pose of the robot from marker corners {id: (4, 2) px} (OpenCV corner order).
 
-        ``corner_sigma_px`` (per marker, from the edge fits) sets the corner noise for the
-        uncertainties when it exceeds the one the sheet's PnP residuals show.
+        ``edge_noise`` {id: (edge-point scatter px, points per side)} from the edge fits
+        gives every marker's correlated corner covariance for the uncertainties
+        (:func:`line_corner_covariance`); without it the corners are taken as independent,
+        with the noise the sheet's PnP (or homography) residuals show.
         """
-        edge_sigma = np.nan
-        if corner_sigma_px:
-            vals = np.array([v for v in corner_sigma_px.values() if np.isfinite(v)])
-            if vals.size:
-                edge_sigma = float(np.sqrt(np.mean(vals ** 2)))
         missing = [i for i in self._corner_ids if i not in corners]
         if missing:
             return _fail(name, "corner marker" + ("s " if len(missing) > 1 else " ")
@@ -565,8 +596,6 @@ class MapTracker:
             method, warnings = "pnp-ray", ()
             # Per-coordinate corner noise from the PnP residuals (2N equations, 6 unknowns).
             sigma_in = rms_n * np.sqrt(len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
-            if np.isfinite(edge_sigma):
-                sigma_in = max(sigma_in, edge_sigma / (0.5 * (self.camera.fx + self.camera.fy)))
         else:
             solved = self._solve_homography(sheet_px, robot_px)
             if solved is None:
@@ -579,13 +608,13 @@ class MapTracker:
                         "no camera calibration: homography on the sheet plane; lens distortion "
                         "is not corrected",)
             sigma_in = rms_px * np.sqrt(len(sheet_px) / max(2 * len(sheet_px) - 8, 1))
-            if np.isfinite(edge_sigma):
-                sigma_in = max(sigma_in, edge_sigma)
         u = (None, None, None)
         if self.uncertainty:
-            u = self._uncertainty(sheet_n if self.camera is not None else sheet_px,
-                                  robot_n if self.camera is not None else robot_px,
-                                  pose, float(sigma_in))
+            sheet = sheet_n if self.camera is not None else sheet_px
+            rob = robot_n if self.camera is not None else robot_px
+            cov_sheet, cov_robot = self._corner_covariances(sheet, rob, edge_noise,
+                                                            float(sigma_in))
+            u = self._uncertainty(sheet, rob, cov_sheet, cov_robot)
         markers = {str(i): [float(v) for v in centres[k]] for k, i in enumerate(robot.ids)}
         return TrackResult(name, True, float(pose[0]), float(pose[1]), _wrap_deg(pose[2]),
                            None, *u, method=method, sheet_rms_px=float(rms_px),
@@ -615,15 +644,20 @@ class MapTracker:
         """PnP of the sheet from normalised corner coordinates, then the robot on its plane."""
         obj = self._object
         I3 = np.eye(3)
-        ok, rvec, tvec = cv2.solvePnP(obj, sheet_n.reshape(-1, 1, 2), I3, None,
-                                      flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
+        img = sheet_n.reshape(-1, 1, 2)
+        # A plane seen nearly square-on has two IPPE poses that fit almost equally well;
+        # refine both and keep the better, or noise flips the tilt (and x, y at height).
+        n_sol, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, I3, None,
+                                                     flags=cv2.SOLVEPNP_IPPE)
+        if not n_sol:
             return None
-        rvec, tvec = cv2.solvePnPRefineLM(obj, sheet_n.reshape(-1, 1, 2), I3, None, rvec, tvec,
-                                          (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
-                                           50, 1e-12))
-        proj = cv2.projectPoints(obj, rvec, tvec, I3, None)[0].reshape(-1, 2)
-        rms = float(np.sqrt(np.mean(np.sum((proj - sheet_n) ** 2, axis=1))))
+        best = None
+        for rv, tv in zip(rvecs, tvecs, strict=True):
+            rv, tv, err = _gauss_newton_pnp(obj, sheet_n, rv.ravel(), tv.ravel())
+            if best is None or err < best[0]:
+                best = (err, rv.reshape(3, 1), tv.reshape(3, 1))
+        err, rvec, tvec = best
+        rms = float(np.sqrt(err / len(sheet_n)))
         out = self._robot_on_plane(rvec, tvec, robot_n)
         if out is None:
             return None
@@ -657,17 +691,45 @@ class MapTracker:
         pose, centres = self._robot_pose(plane)
         return pose, centres, rms
 
-    def _uncertainty(self, sheet: np.ndarray, robot: np.ndarray, pose: np.ndarray,
-                     sigma: float) -> tuple[float | None, float | None, float | None]:
-        """Standard uncertainties of (x, y, theta) for isotropic corner noise ``sigma``
+    def _corner_covariances(self, sheet: np.ndarray, robot: np.ndarray,
+                            edge_noise: Mapping[int, tuple[float, np.ndarray]] | None,
+                            sigma_resid: float) -> tuple[np.ndarray, np.ndarray]:
+        """Block-diagonal corner covariances of the sheet and robot corners (their units)."""
+        ids_s, ids_r = self._corner_ids, list(self.map.robot.ids)
+        scale = (0.5 * (self.camera.fx + self.camera.fy)) if self.camera is not None else 1.0
+        have = edge_noise and all(i in edge_noise for i in ids_s + ids_r)
+        if not have:
+            s2 = sigma_resid ** 2 if np.isfinite(sigma_resid) else 0.0
+            return s2 * np.eye(sheet.size), s2 * np.eye(robot.size)
+
+        def blocks(ids, pts):
+            out = np.zeros((pts.size, pts.size))
+            for k, mid in enumerate(ids):
+                scatter, n = edge_noise[mid]
+                out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = line_corner_covariance(
+                    pts[4 * k:4 * k + 4], scatter / scale, n, 4.5 / scale)
+            return out
+
+        C_s, C_r = blocks(ids_s, sheet), blocks(ids_r, robot)
+        # Residuals larger than the edge fits predict (a model error, a warped sheet) scale
+        # the budget up; never down.
+        predicted = float(np.sqrt(np.mean(np.diag(C_s))))
+        if np.isfinite(sigma_resid) and predicted > 0 and sigma_resid > predicted:
+            factor = (sigma_resid / predicted) ** 2
+            C_s, C_r = C_s * factor, C_r * factor
+        return C_s, C_r
+
+    def _uncertainty(self, sheet: np.ndarray, robot: np.ndarray, cov_sheet: np.ndarray,
+                     cov_robot: np.ndarray) -> tuple[float | None, float | None, float | None]:
+        """Standard uncertainties of (x, y, theta) for the given corner covariances
         (normalised units with a camera, else pixels).
 
-        Calibrated: the sheet pose covariance ``sigma^2 (J^T J)^-1`` from the PnP Jacobian
-        (``cv2.projectPoints``), carried through the ray intersection together with the
-        robot corners' own noise (central differences). Homography: central differences of
-        the whole homography pipeline.
+        Calibrated: the sheet pose covariance ``A C A^T`` with ``A = (J^T J)^-1 J^T`` from
+        the PnP Jacobian (``cv2.projectPoints``), carried through the ray intersection
+        together with the robot corners' own covariance (central differences). Homography:
+        central differences of the whole homography pipeline.
         """
-        if not np.isfinite(sigma) or sigma <= 0:
+        if not (np.any(cov_sheet) or np.any(cov_robot)):
             return (None, None, None)
 
         def diff(fp, fm, step):
@@ -679,9 +741,10 @@ class MapTracker:
             rvec, tvec = self._last_pnp
             jac = cv2.projectPoints(self._object, rvec, tvec, np.eye(3), None)[1][:, :6]
             try:
-                cov_pose = sigma ** 2 * np.linalg.inv(jac.T @ jac)
+                A = np.linalg.solve(jac.T @ jac, jac.T)
             except np.linalg.LinAlgError:
                 return (None, None, None)
+            cov_pose = A @ cov_sheet @ A.T
             p0 = np.concatenate([rvec.ravel(), tvec.ravel()])
             steps = np.array([1e-6] * 3 + [1e-3] * 3)
             J_pose = np.zeros((3, 6))
@@ -706,7 +769,7 @@ class MapTracker:
                 if fp is None or fm is None:
                     return (None, None, None)
                 J_c[:, k] = diff(fp[0], fm[0], step)
-            cov = J_pose @ cov_pose @ J_pose.T + sigma ** 2 * J_c @ J_c.T
+            cov = J_pose @ cov_pose @ J_pose.T + J_c @ cov_robot @ J_c.T
         else:
             n_s = sheet.size
             x0 = np.concatenate([sheet.ravel(), robot.ravel()])
@@ -721,9 +784,33 @@ class MapTracker:
                 if fp is None or fm is None:
                     return (None, None, None)
                 J[:, k] = diff(fp[0], fm[0], step)
-            cov = sigma ** 2 * J @ J.T
+            C = np.zeros((x0.size, x0.size))
+            C[:n_s, :n_s], C[n_s:, n_s:] = cov_sheet, cov_robot
+            cov = J @ C @ J.T
         u = np.sqrt(np.maximum(np.diag(cov), 0.0))
         return (float(u[0]), float(u[1]), float(u[2]))
+
+
+def _gauss_newton_pnp(obj: np.ndarray, img_n: np.ndarray, rvec: np.ndarray, tvec: np.ndarray,
+                      iterations: int = 10) -> tuple[np.ndarray, np.ndarray, float]:
+    """Least-squares pose refinement in normalised coordinates (Gauss-Newton, analytic
+    Jacobian of ``cv2.projectPoints``), run to convergence. ``cv2.solvePnPRefineLM`` stops
+    early on these tiny normalised residuals, leaving poses several times noisier than the
+    least-squares optimum (and than its own covariance says)."""
+    I3 = np.eye(3)
+    p = np.concatenate([np.ravel(rvec), np.ravel(tvec)]).astype(np.float64)
+    target = img_n.reshape(-1)
+    for _ in range(iterations):
+        proj, jac = cv2.projectPoints(obj, p[:3], p[3:], I3, None)
+        r = target - proj.reshape(-1)
+        J = jac[:, :6]
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        p += step
+        if np.abs(step[:3]).max() < 1e-13 and np.abs(step[3:]).max() < 1e-10:
+            break
+    proj = cv2.projectPoints(obj, p[:3], p[3:], I3, None)[0].reshape(-1)
+    r = target - proj
+    return p[:3], p[3:], float(r @ r)
 
 
 def _with_time(result: TrackResult, dt: float) -> TrackResult:
