@@ -60,3 +60,14 @@ def test_youbot_block_with_one_marker():
 def test_bad_camera_sections(change, match):
     with pytest.raises(ValueError, match=match):
         make_planar_sensor("camera", NXT | change, PROTOCOLS)
+
+
+def test_reported_uncertainty_matches_the_scatter():
+    # Corners mode: 200 frames of one pose; the spread must be what u_* claims (the PnP
+    # must reach its least-squares optimum, or x/y scatter several times more than u).
+    sensor = make_planar_sensor("corners", NXT | {"noise_sigma": 4.0}, PROTOCOLS)
+    frames = sensor.measure((450.0, 342.9, 10.0), 200, np.random.default_rng(2))
+    values = np.array([[f["x_mm"], f["y_mm"], f["theta_deg"]] for f in frames])
+    u = np.array([[f["u_x_mm"], f["u_y_mm"], f["u_theta_deg"]] for f in frames]).mean(axis=0)
+    ratio = values.std(axis=0, ddof=1) / u
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), ratio
