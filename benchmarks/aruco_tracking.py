@@ -5,8 +5,8 @@ Scene (issue 3): the 952.5 x 685.8 mm sheet with four 60 mm corner markers, seen
 a 20 % shadow field, Gaussian noise sigma = 2 and 4 grey levels); the robot's two 40 mm
 markers 95 mm above the sheet at random poses. Side by side on the same frames:
 
-- ``seeprobe``: :class:`seeprobe.vision.aruco_map.MapTracker` (edge-line corners, IPPE+LM
-  on all corner-marker corners, rays intersected at marker height);
+- ``seeprobe``: :class:`seeprobe.vision.aruco_map.MapTracker` (edge-line corners,
+  IPPE + Gauss-Newton on all corner-marker corners, rays intersected at marker height);
 - ``opencv``: the plain OpenCV pipeline — ``CORNER_REFINE_SUBPIX`` corners,
   ``cv2.solvePnP`` on the corner markers, ``cv2.undistortPoints`` rays intersected at the
   marker height, centres = mean of the four intersected corners;

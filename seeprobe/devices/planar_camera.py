@@ -136,7 +136,7 @@ class CameraPlanarSensor:
             "map": self.map.to_dict(),
             "noise_sigma": self.noise_sigma,
             "blur_sigma_px": self.blur_sigma_px,
-            "tracker": "MapTracker(refine=edges): edge-line corners, IPPE+LM sheet pose, rays "
+            "tracker": "MapTracker(refine=edges): edge-line corners, IPPE + Gauss-Newton sheet pose, rays "
                        "at marker height; u_* from the PnP Jacobian",
         }
         if self.mode == "corners":

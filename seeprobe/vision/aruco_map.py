@@ -11,16 +11,19 @@ With a camera calibration (:class:`MapTracker` with ``camera``):
 1. detect markers (``cv2.aruco.ArucoDetector``), then refine every marker's four corners by
    fitting straight lines to sub-pixel edge points along its whole border — in undistorted
    (normalised) coordinates, where the printed edges are straight — and intersecting them;
-2. pose ``T_cam_map`` of the sheet plane from all corner-marker corners (IPPE + LM);
+2. pose ``T_cam_map`` of the sheet plane from all corner-marker corners (both IPPE
+   solutions, each refined by Gauss-Newton to the least-squares optimum);
 3. intersect the rays of the robot-marker corners with the plane ``z = marker_height_mm``
    (the parallax the NXT study could not correct); marker centres are the means of the
    four intersected corners (float, never truncated);
 4. heading = direction origin→front marker, counter-clockwise from map +x (one-marker
    objects: the marker's own x axis); robot origin = origin-marker centre + ``origin_offset_mm``
    rotated into the heading;
-5. standard uncertainties ``u_x_mm, u_y_mm, u_theta_deg`` from the Jacobian of steps 2–4
-   with respect to all corner coordinates, with the corner noise estimated from the sheet's
-   PnP residuals (a type-B input for the GUM budget).
+5. standard uncertainties ``u_x_mm, u_y_mm, u_theta_deg``: every marker's corner covariance
+   from the scatter of its edge points about the fitted lines (corners of one marker are
+   correlated: a whole side shifts), carried through the PnP Jacobian and the ray
+   intersection; scaled up if the sheet's PnP residuals are larger (a type-B input for
+   the GUM budget; matches the observed scatter within ~±20 % on renders).
 
 Without a calibration, a homography on the sheet plane maps marker centres to the map and a
 warning says that the marker height (parallax) and lens distortion are not corrected.
