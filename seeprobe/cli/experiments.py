@@ -23,6 +23,7 @@ from seeprobe.cli.common import (
     emit_json,
     stderr_console,
 )
+from seeprobe.devices.base import DeviceFault
 from seeprobe.protocol import LoadedProtocol, ProtocolError, load_protocol
 from seeprobe.store import (
     RunNotFound,
@@ -171,6 +172,12 @@ def run_cmd(
                 outcome = runner.resume(resume) if resume else runner.start()
             except ResumeMismatch as exc:
                 raise UserError(str(exc)) from None
+            except ProtocolError as exc:
+                raise _protocol_errors(exc) from None
+            except DeviceFault as exc:
+                raise RuntimeFault(f"{exc} (nothing was recorded)") from None
+            except KeyboardInterrupt:
+                raise Interrupted("interrupted while connecting the devices (nothing was recorded)") from None
     if outcome.status == "interrupted":
         raise Interrupted(
             f"run {outcome.run_id} interrupted after {outcome.samples}/{outcome.planned} samples;"

@@ -111,6 +111,7 @@ class Runner:
     def start(self, run_id: str | None = None) -> RunOutcome:
         """A new run: create it, then execute every step."""
         run_id = run_id or new_run_id(self.loaded.name)
+        device_info = self._open()  # a bad device setting or a dead port: no run is created
         analysis = self.loaded.model.analysis  # type: ignore[attr-defined]
         provenance = {
             "protocol_path": str(self.loaded.path) if self.loaded.path else None,
@@ -135,7 +136,7 @@ class Runner:
             planned_samples=len(self.steps),
             provenance=provenance,
         )
-        return self._execute(run_id, resumed=False)
+        return self._execute(run_id, resumed=False, device_info=device_info)
 
     def resume(self, run_id: str) -> RunOutcome:
         """Continue a stored run at its first missing sample; the protocol must match."""
@@ -146,16 +147,37 @@ class Runner:
                 f"{run.protocol_hash[:12]} != {self.loaded.hash[:12]}): resume with the same "
                 "protocol file and --set overrides"
             )
-        return self._execute(run_id, resumed=True)
+        return self._execute(run_id, resumed=True, device_info=self._open())
 
-    def _execute(self, run_id: str, *, resumed: bool) -> RunOutcome:
+    def _open(self) -> dict[str, Any]:
+        """Connect the devices before anything is recorded.
+
+        A device setting the experiment rejects (``ValueError``) is bad input: a
+        :class:`ProtocolError` naming the field. A device that does not answer raises
+        :class:`DeviceFault`. Either way the devices are released and the store is untouched.
+        """
+        try:
+            return self.experiment.open()
+        except ValueError as exc:
+            self._close_quietly()
+            raise ProtocolError([f"{self.loaded.path or '<protocol>'}: {exc}"]) from None
+        except BaseException:
+            self._close_quietly()
+            raise
+
+    def _close_quietly(self) -> None:
+        try:
+            self.experiment.close()
+        except Exception:  # noqa: BLE001 - the original error is what the user must see
+            pass
+
+    def _execute(self, run_id: str, *, resumed: bool, device_info: dict[str, Any]) -> RunOutcome:
         done = self.store.stored_keys(run_id)
         todo = [s for s in self.steps if s.key not in done]
         total = len(self.steps)
         recorded = 0
         status, message = "completed", ""
         try:
-            device_info = self.experiment.open()
             key = "resumes" if resumed else "devices"
             if resumed:
                 prev = self.store.get_run(run_id).provenance.get("resumes", [])
