@@ -877,11 +877,17 @@ def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0
                 continue
             found, ok = refine_corners_subpixel(gx, gy, pred, np.clip(0.45 * step, 3, 40),
                                                 directions=(along, across))
-            if not ok.all() or np.any(np.linalg.norm(found - pred, axis=1) > 0.4 * step):
+            if not ok.all() or np.any(np.linalg.norm(found - pred, axis=1) > 0.5 * step):
                 continue
             contrast = contrast_scores(img, found, _unit(along), _unit(across), r_c)
-            if contrast.min() < min_contrast_ratio * ref:
+            weak = contrast < min_contrast_ratio * ref
+            # a row is the board's when its corners show a corner's contrast; one drowned
+            # in noise may stay at its prediction (the full-resolution Eq. 5 and the pose's
+            # RMS check judge it again), more may not
+            if weak.sum() > max(1, int(0.15 * len(weak))) or np.median(contrast) < 0.5 * ref:
                 continue
+            found[weak] = pred[weak]
+            found = _straighten(Q[:, -2], Q[:, -1], found)
             grown = _side_unview(np.concatenate([Q, found[:, None, :]], 1), side)
             e = _energy_pts(grown)
             if e < best[0]:
@@ -889,6 +895,35 @@ def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0
         if best[1] is None:
             return None
         P = best[1]
+
+
+def _straighten(p1: np.ndarray, p2: np.ndarray, new: np.ndarray, tol: float = 0.12) -> np.ndarray:
+    """Put back on the grid the corners of a new column that noise threw off it.
+
+    A corner whose triples (along its row: p1, p2, new; along the new column: its two
+    neighbours) bend by more than ``tol`` of their span is replaced by the mean of its row
+    extrapolation and its column neighbours: the final Eq. 5 refinement starts from there.
+    """
+    new = new.copy()
+    for _ in range(2):
+        row = np.linalg.norm(p1 + new - 2 * p2, axis=1) / np.maximum(
+            np.linalg.norm(new - p1, axis=1), 1e-9)
+        col = np.zeros(len(new))
+        if len(new) >= 3:
+            a, b, c = new[:-2], new[1:-1], new[2:]
+            e = np.linalg.norm(a + c - 2 * b, axis=1) / np.maximum(np.linalg.norm(a - c, axis=1), 1e-9)
+            col[1:-1] = np.maximum(col[1:-1], e)
+        bad = np.maximum(row, col) > tol
+        if not bad.any():
+            break
+        guess = 2 * p2 - p1
+        if len(new) >= 3:
+            mid = guess.copy()
+            mid[1:-1] = 0.5 * (guess[1:-1] + 0.5 * (new[:-2] + new[2:]))
+            guess = mid
+        worst = np.argmax(np.where(bad, np.maximum(row, col), -1))
+        new[worst] = guess[worst]
+    return new
 
 
 def _side_view(P, side):
