@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -37,14 +38,22 @@ PAPER = {"position_um": (108.70, 125.30, 22.33, 36.01), "orientation_deg": (0.26
                                                                               0.0789)}
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and its finished children (the image workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def run(protocol: Path, overrides: list[str], tmp: Path) -> tuple[dict, float]:
     loaded = load_protocol(protocol, overrides)
     store = Store(tmp / f"s{time.monotonic_ns()}.sqlite")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu_s()
     outcome = Runner(loaded, store).start()
     assert outcome.status == "completed", outcome
     doc = analyze_platform_run(store, outcome.run_id)
     wall = time.perf_counter() - t0
+    doc["_cpu_s"] = _cpu_s() - c0
     store.close()
     return doc, wall
 
@@ -74,7 +83,8 @@ def main() -> None:
             for seed in args.image_seeds:
                 doc, wall = run(CAL, [f"seed={seed}"], tmp)
                 s = summary(doc["calibration"])
-                s.update(seed=seed, wall_s=wall, n_failed=doc["n_failed"])
+                s.update(seed=seed, wall_s=wall, cpu_s=doc["_cpu_s"], n_failed=doc["n_failed"],
+                         load_average=os.getloadavg())
                 image.append(s)
                 print(json.dumps(s, indent=1))
             results["image_mode"] = image
@@ -149,7 +159,8 @@ def markdown(r: dict) -> str:
                 f"{P['after']['mean']:.2f} / {P['after']['max']:.2f} | "
                 f"{s['reduction_pct']['position']:.2f} % | {O['before']['mean']:.4f} / "
                 f"{O['before']['max']:.4f} | {O['after']['mean']:.4f} / {O['after']['max']:.4f} | "
-                f"{s['reduction_pct']['orientation']:.2f} % | {s['wall_s']:.1f} |")
+                f"{s['reduction_pct']['orientation']:.2f} % | {s['wall_s']:.1f} "
+                f"(CPU {s.get('cpu_s', float('nan')):.0f} s, load {s.get('load_average', [0])[0]:.1f}) |")
         lines += ["", "## Single-axis distance checks, image mode (max |d_e|, µm; paper < 5 µm "
                   "for X, Y)", "", "| seed | X | Y | Z | X vision only | Y vision only |",
                   "|---|---|---|---|---|---|"]
