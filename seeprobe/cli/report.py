@@ -76,30 +76,6 @@ def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
     return (x0, y0, w, h) if w > 0 and h > 0 else None
 
 
-def _calibration_analysis(source: str, store_path: Path | None, settings: dict) -> dict:
-    """The analysis document of a calibration run with the per-pose validation errors,
-    which the report plots along the circle (the paper's Figs. 12-13) and ``analyze --json``
-    leaves out for brevity."""
-    import inspect
-
-    from seeprobe.cli import platform as platform_cli
-    from seeprobe.cli.analyze import analysis_document
-
-    original = getattr(platform_cli, "validation_document", None)
-    if original is None or "per_pose" not in inspect.signature(original).parameters:
-        return analysis_document(source, store_path, **settings)
-
-    def with_per_pose(*args: Any, **kwargs: Any) -> dict:
-        kwargs["per_pose"] = True
-        return original(*args, **kwargs)
-
-    platform_cli.validation_document = with_per_pose
-    try:
-        return analysis_document(source, store_path, **settings)
-    finally:
-        platform_cli.validation_document = original
-
-
 def make_report(
     source: str,
     output: Path,
@@ -133,13 +109,10 @@ def make_report(
             raise UserError(str(exc)) from None
         run, frames = None, None
     else:
-        analysis = None
         if not (Path(source).suffix or "/" in source):
             run, table, frames = _run_inputs(source, store_path)
-            if run["kind"] == "five-axis-calibration":
-                analysis = _calibration_analysis(source, store_path, settings)
-        if analysis is None:  # also the clear error of a missing table file
-            analysis = analysis_document(source, store_path, **settings)
+        # (also the clear error of a missing table file)
+        analysis = analysis_document(source, store_path, **settings)
     try:
         info = build_report(output, analysis=analysis, table=table, run=run, frames=frames,
                             title=title, source=None if run else source,
