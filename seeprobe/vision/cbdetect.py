@@ -154,9 +154,35 @@ def corner_kernels(radius: int, angle_1: float, angle_2: float) -> list[np.ndarr
     return kernels
 
 
-def _template_response(img: np.ndarray, kernels: list[np.ndarray]) -> np.ndarray:
-    a1, a2, b1, b2 = (cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
-                      for k in kernels)
+def _quadrant_responses(img: np.ndarray, radius: int) -> list[np.ndarray]:
+    """Responses to the axis-aligned quadrant kernels A1..D1, computed separably.
+
+    ``G(x, y) = g(x) g(y)``: restricted to a quadrant (on the square of side 2r+1 rather
+    than the disc, where the Gaussian of sigma r/2 has fallen to < 2 %) the kernel is the
+    outer product of two half-Gaussians -- two 1-D passes instead of one 2-D filter.
+    """
+    r = int(radius)
+    x = np.arange(-r, r + 1, dtype=np.float64)
+    g = np.exp(-(x**2) / (2.0 * (0.5 * r) ** 2))
+    pos = np.where(x > 0, g, 0.0)
+    neg = np.where(x < 0, g, 0.0)
+    pos = (pos / pos.sum()).astype(np.float32)
+    neg = (neg / neg.sum()).astype(np.float32)
+
+    def sep(kx, ky):
+        return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_REPLICATE)
+
+    # (a1, a2) and (b1, b2) are opposite quadrants, as in corner_kernels(r, 0, pi/2)
+    return [sep(pos, neg), sep(neg, pos), sep(neg, neg), sep(pos, pos)]
+
+
+def _template_response(img: np.ndarray, kernels: list[np.ndarray] | None = None,
+                       radius: int | None = None) -> np.ndarray:
+    if kernels is None:
+        a1, a2, b1, b2 = _quadrant_responses(img, radius)
+    else:
+        a1, a2, b1, b2 = (cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
+                          for k in kernels)
     mu = 0.25 * (a1 + a2 + b1 + b2)
     # case 1: a bright, b dark; case 2: the reverse.
     case_1 = np.minimum(np.minimum(a1, a2) - mu, mu - np.maximum(b1, b2))
@@ -182,8 +208,9 @@ def corner_likelihood(gray01: np.ndarray, radii: tuple[int, ...] = DEFAULT_RADII
     img = np.asarray(gray01, np.float32)
     out = np.zeros_like(img)
     for r in radii:
-        for a_1, a_2 in ((0.0, np.pi / 2), (np.pi / 4, -np.pi / 4)):
-            np.maximum(out, _template_response(img, corner_kernels(r, a_1, a_2)), out=out)
+        np.maximum(out, _template_response(img, radius=r), out=out)  # A1..D1 (separable)
+        np.maximum(out, _template_response(img, corner_kernels(r, np.pi / 4, -np.pi / 4)),
+                   out=out)  # A2..D2
     return out
 
 
@@ -332,7 +359,9 @@ def _refine_candidates(
     gy_w = _sample(gy, pts)
     v1, v2, valid = _edge_orientations(gx_w, gy_w)
     mag = np.hypot(gx_w, gy_w)
-    strong = mag > 0.1 * np.maximum(np.percentile(mag, 95, axis=1, keepdims=True), 1e-9)
+    # "strong" = well above the window's typical magnitude (the edges carry ~1/5 of the
+    # pixels, so half the mean sits near a tenth of the edge gradient, libcbdetect's cut)
+    strong = mag > 0.5 * np.maximum(mag.mean(axis=1, keepdims=True), 1e-9)
     ox, oy = gx_w / np.maximum(mag, 1e-12), gy_w / np.maximum(mag, 1e-12)
     for _ in range(2):
         on1 = strong & (np.abs(ox * v1[:, :1] + oy * v1[:, 1:]) < 0.25)
@@ -481,16 +510,31 @@ def refine_corners_subpixel(
         return pts0, np.zeros(0, bool)
     hw = np.broadcast_to(np.asarray(half_window_px, np.float64), (K,)).copy()
     W = int(np.ceil(hw.max()))
-    offs = _offsets(W)
-    dist = np.hypot(offs[:, 0], offs[:, 1])[None]
-    weight = np.exp(-(dist**2) / (2.0 * (hw[:, None] / 2.0) ** 2)) * (dist <= hw[:, None])
-    if directions is not None:
+    if directions is None:
+        offs = np.broadcast_to(_offsets(W)[None], (K, (2 * W + 1) ** 2, 2))
+        dist = np.hypot(offs[..., 0], offs[..., 1])
+        weight = np.exp(-(dist**2) / (2.0 * (hw[:, None] / 2.0) ** 2)) * (dist <= hw[:, None])
+    else:
+        # sample only the two edge bands, in line coordinates (s along, d across): the set
+        # {c + s e + d n} is point-symmetric about c, and 2-3x smaller than the whole disc
         band = (np.maximum(2.0, 0.25 * hw) if band_px is None
                 else np.broadcast_to(np.asarray(band_px, np.float64), (K,)))
-        e1, e2 = (_unit(np.asarray(d, np.float64)) for d in directions)
-        d1 = np.abs(offs[None, :, 0] * e1[:, 1:] - offs[None, :, 1] * e1[:, :1])
-        d2 = np.abs(offs[None, :, 0] * e2[:, 1:] - offs[None, :, 1] * e2[:, :1])
-        weight = weight * ((d1 <= band[:, None]) | (d2 <= band[:, None]))
+        B = int(np.ceil(band.max()))
+        sd = np.stack(np.meshgrid(np.arange(-W, W + 1), np.arange(-B, B + 1), indexing="ij"),
+                      -1).reshape(-1, 2).astype(np.float64)
+        parts, weights = [], []
+        r = np.hypot(sd[:, 0], sd[:, 1])[None]
+        w_line = (np.exp(-(r**2) / (2.0 * (hw[:, None] / 2.0) ** 2)) * (r <= hw[:, None])
+                  * (np.abs(sd[None, :, 1]) <= band[:, None]))
+        for e in directions:
+            e = _unit(np.asarray(e, np.float64))
+            n = np.stack([-e[:, 1], e[:, 0]], 1)
+            parts.append(sd[None, :, :1] * e[:, None, :] + sd[None, :, 1:] * n[:, None, :])
+            weights.append(w_line)
+        offs = np.concatenate(parts, 1)
+        weight = np.concatenate(weights, 1)
+    keep = weight.max(0) > 0
+    offs, weight = offs[:, keep], weight[:, keep]
     pts = pts0.copy()
     ok = np.ones(K, bool)
     active = np.ones(K, bool)
@@ -498,10 +542,15 @@ def refine_corners_subpixel(
         idx = np.nonzero(active)[0]
         if len(idx) == 0:
             break
-        win = pts[idx, None, :] + offs[None]
+        if len(idx) == K:
+            win = pts[:, None, :] + offs
+            w_i = weight
+        else:
+            win = pts[idx, None, :] + offs[idx]
+            w_i = weight[idx]
         gx_w = _sample(gx, win)
         gy_w = _sample(gy, win)
-        new, good = _gradient_condition(gx_w, gy_w, win, weight[idx])
+        new, good = _gradient_condition(gx_w, gy_w, win, w_i)
         step = np.linalg.norm(new - pts[idx], axis=1)
         ok[idx[~good]] = False
         upd = idx[good]
@@ -955,7 +1004,7 @@ def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndar
     gx, gy = _gradients(img)
     corners = P.reshape(-1, 2)
     ok = np.ones(len(corners), bool)
-    for _ in range(2):  # the second pass uses directions from the refined grid
+    for _ in range(1):
         e_col, e_row, spacing = _grid_directions(corners.reshape(R, C, 2))
         hw = np.clip(0.6 * spacing.ravel(), 3.0, 40.0)
         band = np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma
