@@ -12,8 +12,6 @@ not available the rows say ``not recomputable`` with the reason.
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -122,40 +120,28 @@ def five_axis_rows(
 def run_platform_protocol(protocol: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict:
     """Run a five-axis protocol in-process and return its analysis JSON document.
 
-    Uses the five-axis room's ``analyze_platform_run`` (``seeprobe.run.five_axis``).
+    The run goes to a temporary store; the analysis is the one ``seeprobe analyze`` prints
+    (:func:`seeprobe.cli.platform.analyze_platform_run`).
 
     Raises
     ------
     LookupError
-        When the five-axis room or the protocol is not available (the reason is the message).
+        When the protocol is not in the project or the simulated run does not complete.
     """
     if not protocol.is_file():
         raise LookupError(f"{protocol.relative_to(ANALYSIS_DIR.parent)} is not in the project")
-    try:
-        module = importlib.import_module("seeprobe.run.five_axis")
-    except ImportError as exc:
-        raise LookupError(f"the five-axis room is not available ({exc})") from None
-    analyze = getattr(module, "analyze_platform_run", None)
-    if analyze is None:
-        raise LookupError("seeprobe.run.five_axis has no analyze_platform_run")
+    from seeprobe.cli.platform import analyze_platform_run
     from seeprobe.protocol import load_protocol
     from seeprobe.run.runner import Runner
     from seeprobe.store import Store
 
     loaded = load_protocol(protocol, list(overrides))
-    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp:
-        store = Store(Path(tmp) / "five-axis.sqlite")
-        try:
-            outcome = Runner(loaded, store).start()
-            if outcome.status != "completed":
-                raise LookupError(f"simulated run {outcome.run_id} ended {outcome.status}")
-            params = inspect.signature(analyze).parameters
-            doc = analyze(store, outcome.run_id) if len(params) >= 2 else analyze(outcome.run_id)
-        finally:
-            close = getattr(store, "close", None)
-            if close:
-                close()
-    return doc.to_dict() if hasattr(doc, "to_dict") else dict(doc)
+    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp, \
+            Store(Path(tmp) / "five-axis.sqlite") as store:
+        outcome = Runner(loaded, store).start()
+        if outcome.status != "completed":
+            raise LookupError(f"simulated run {outcome.run_id} ended {outcome.status}")
+        return analyze_platform_run(store, outcome.run_id)
 
 
 def reproduce_five_axis(spec: StudySpec | None = None, *,

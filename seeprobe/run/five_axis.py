@@ -536,11 +536,3 @@ def _read_motor_csv(path: Path) -> np.ndarray:
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")
     return frame[list(MOTOR_COLUMNS)].to_numpy(float)
-
-
-def analyze_platform_run(store: Any, run_id: str, **kwargs: Any) -> dict:
-    """The analysis of a five-axis run; it lives with the CLI (:mod:`seeprobe.cli.platform`),
-    forwarded here for callers that look for it next to the experiments."""
-    from seeprobe.cli.platform import analyze_platform_run as analyze
-
-    return analyze(store, run_id, **kwargs)
