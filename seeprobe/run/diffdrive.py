@@ -3,34 +3,25 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 
-from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.diffdrive import SimulatedDiffDrive
-from seeprobe.devices.manual import ManualSession, check_manual_config, diffdrive_prompt
-from seeprobe.devices.planar import make_sensor
-from seeprobe.protocol import ProtocolError, Step, expand, step_seed
-from seeprobe.run.experiment import Experiment, register
+from seeprobe.devices.manual import diffdrive_prompt
+from seeprobe.protocol import Step, expand, step_seed
+from seeprobe.run.experiment import register
+from seeprobe.run.planar import PlanarExperiment
 from seeprobe.store import SampleRecord
 
 
 @register("diffdrive-runs")
-class DiffDriveExperiment(Experiment):
+class DiffDriveExperiment(PlanarExperiment):
     """Each trial places the robot on the start template (sample ``start``), drives one
     path and lets it stop (sample ``end``); the camera measures each sample's pose."""
 
     def plan(self) -> list[Step]:
         p = self.protocol
-        if p.device.driver == "grbl":
-            raise ProtocolError(
-                ["device.driver: grbl drives machine axes; diffdrive-runs takes simulated or manual"]
-            )
-        if p.device.driver == "manual":
-            problems = check_manual_config(p.camera.model_dump(), self.base_dir)
-            if problems:
-                raise ProtocolError(problems)
+        self.check_device()
         self.robot = SimulatedDiffDrive(
             **p.device.model_dump(include=set(SimulatedDiffDrive.__dataclass_fields__))
         )
@@ -45,27 +36,6 @@ class DiffDriveExperiment(Experiment):
         self.steps = steps
         return steps
 
-    def open(self) -> dict[str, Any]:
-        p = self.protocol
-        self.sensor = make_sensor(p.measurement, p.camera.model_dump(), self.base_dir)
-        self.manual = None
-        if p.device.driver == "manual":  # operator-prompted trials (seeprobe.devices.manual)
-            try:
-                self.manual = ManualSession(p.camera.model_dump(), self.base_dir, self.operator,
-                                            getattr(self, "steps", None))
-            except ValueError as exc:
-                raise DeviceFault(str(exc)) from None
-        return {
-            "device": p.device.model_dump(),
-            "camera": p.camera.model_dump(),
-            "sensor": self.sensor.describe(),
-            **({"manual": self.manual.describe()} if self.manual else {}),
-        }
-
-    def close(self) -> None:
-        if getattr(self, "manual", None) is not None:
-            self.manual.close()
-
     def _start_truth(self, step: Step) -> tuple[float, float, float]:
         # The start placement of a trial is drawn from the trial's start-sample stream, so
         # the end sample finds the same start whether or not the run was resumed between.
@@ -76,15 +46,10 @@ class DiffDriveExperiment(Experiment):
         return self.robot.place(nominal, np.random.default_rng(device_seq))
 
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
-        if getattr(self, "manual", None) is not None:
-            repeats = self.protocol.repeats_of(
-                next(c for c in self.protocol.conditions if c.name == step.condition))
-            outcome, frames, extra = self.manual.run(
-                step, diffdrive_prompt(step, repeats, step.params["path"]))
-            if outcome == "skipped":
-                return self.sample_record(step, self.manual.skipped_frames(), extra=extra)
-            if outcome == "measured":
-                return self.sample_record(step, frames, extra=extra)
+        record = self.measure_manually(
+            step, diffdrive_prompt(step, self.repeats_of(step), step.params["path"]))
+        if record is not None:
+            return record
         device_seq, sensor_seq = seq.spawn(2)
         start = self._start_truth(step)
         if step.sample == "start":

@@ -103,30 +103,18 @@ class Experiment(ABC):
         extra = dict(extra or {})
         if len(ok) < len(frames):
             extra["frames_failed"] = len(frames) - len(ok)
+        reason = None
         if not ok:
             reason = next((f.get("reason") for f in frames if f.get("reason")), "no frame measured")
-            return SampleRecord(
-                condition=step.condition,
-                condition_index=step.condition_index,
-                trial=step.trial,
-                sample=step.sample,
-                sample_index=step.sample_index,
-                status="failed",
-                reason=reason,
-                values={},
-                nominal=dict(nominal if nominal is not None else step.nominal),
-                truth=truth,
-                extra=extra or None,
-                frames=list(frames),
-            )
         return SampleRecord(
             condition=step.condition,
             condition_index=step.condition_index,
             trial=step.trial,
             sample=step.sample,
             sample_index=step.sample_index,
-            status="ok",
-            values=frame_mean(ok),
+            status="ok" if ok else "failed",
+            reason=reason,
+            values=frame_mean(ok) if ok else {},
             nominal=dict(nominal if nominal is not None else step.nominal),
             truth=truth,
             extra=extra or None,
