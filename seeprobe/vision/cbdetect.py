@@ -38,7 +38,7 @@ import numpy as np
 
 __all__ = [
     "CheckerboardDetection",
-    "CornerCandidates",
+    "contrast_scores",
     "corner_kernels",
     "corner_likelihood",
     "detect_checkerboard",
@@ -265,33 +265,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------------------
 # 3. gradient-orientation check and scoring
 # ----------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class CornerCandidates:
-    """Candidate corners with their two edge directions and score (detection level).
-
-    Attributes
-    ----------
-    points_px : ndarray (K, 2)
-        (x, y) positions.
-    v1, v2 : ndarray (K, 2)
-        Unit edge directions of the two lines crossing at each corner.
-    score : ndarray (K,)
-        Gradient-pattern correlation times intensity contrast.
-    """
-
-    points_px: np.ndarray
-    v1: np.ndarray
-    v2: np.ndarray
-    score: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.points_px.shape[0])
-
-    def subset(self, keep: np.ndarray) -> CornerCandidates:
-        return CornerCandidates(self.points_px[keep], self.v1[keep], self.v2[keep],
-                                self.score[keep])
-
-
 def _edge_orientations(gx_w: np.ndarray, gy_w: np.ndarray, bins: int = 32):
     """Two dominant edge directions per window from the magnitude-weighted angle histogram.
 
