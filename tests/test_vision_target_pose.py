@@ -197,3 +197,20 @@ def test_failures_are_results_not_exceptions():
     assert not p.ok and "camera model" in p.error
     with pytest.raises(ValueError):
         estimate_target_pose(blank, CAM, BOARD, detector="nope")
+
+
+@pytest.mark.parametrize("detector", ["robust", "opencv"])
+def test_rectangular_board_four_labellings(detector):
+    board = parse_board("checkerboard:9x6:3")
+    T = board_pose([0.2, -0.15, 2.2], board=board)
+    img = _render(T, noise=2.0, seed=4, board=board)
+    p = estimate_target_pose(img, CAM, board, detector=detector, prior=(T[:3, :3], T[:3, 3]))
+    assert p.ok, p.error
+    assert p.labelling == "prior" and p.n_corners == 54
+    assert rot_err_deg(p.R, T[:3, :3]) < 0.05
+    assert np.linalg.norm(p.t_mm - T[:3, 3]) < 0.05
+    free = estimate_target_pose(img, CAM, board, detector=detector)
+    assert free.ok and free.labelling == "ambiguous"
+    # the guess is one of the 4 poses that fit: T S^-1 for a symmetry S of the rectangle
+    fits = [T @ np.linalg.inv(S) for _, _, S in board_symmetries(board)]
+    assert min(rot_err_deg(free.R, F[:3, :3]) for F in fits) < 0.05
