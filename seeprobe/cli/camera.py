@@ -15,6 +15,7 @@ from seeprobe.cli.common import (
     UserError,
     check_writable,
     emit_json,
+    load_camera_file,
     require_file,
     stderr_console,
     warn,
@@ -29,16 +30,6 @@ def _quiet_opencv() -> None:
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     except AttributeError:  # pragma: no cover - builds without the logging module
         pass
-
-
-def _load_camera(path: Path):
-    from seeprobe.vision.camera_model import load_camera
-
-    require_file(path, "camera file")
-    try:
-        return load_camera(path)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
 
 
 @app.command("calibrate-camera")
@@ -116,7 +107,7 @@ def track(
         amap = load_map(map_path)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    camera = _load_camera(camera_path) if camera_path is not None else None
+    camera = load_camera_file(camera_path) if camera_path is not None else None
     if refine not in ("edges", "subpix", "none"):
         raise UserError(f"--refine: expected edges, subpix or none, got {refine!r}")
     for image in images:

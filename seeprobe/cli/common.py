@@ -97,3 +97,14 @@ def check_writable(path: Path) -> Path:
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise UserError(f"{path}: cannot be written (permission denied)")
     return path
+
+
+def load_camera_file(path: Path):
+    """A CAMERA.yaml (or OpenCV FileStorage) file as a ``CameraModel``; exit 2 if it is not one."""
+    from seeprobe.vision.camera_model import load_camera
+
+    require_file(path, "camera file")
+    try:
+        return load_camera(path)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None

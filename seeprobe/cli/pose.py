@@ -13,19 +13,9 @@ from rich.console import Console
 from rich.table import Table
 
 from seeprobe.cli.app import app
-from seeprobe.cli.common import UserError, emit_json, require_file, stderr_console
+from seeprobe.cli.common import UserError, emit_json, load_camera_file, require_file, stderr_console
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
-
-
-def _load_camera(path: Path):
-    from seeprobe.vision.camera_model import load_camera
-
-    require_file(path, "camera file")
-    try:
-        return load_camera(path)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
 
 
 def _prior_entry(entry, where: str):
@@ -133,7 +123,7 @@ def pose(
         board = parse_board(target)
     except ValueError as exc:
         raise UserError(f"--target: {exc}") from None
-    cam = _load_camera(camera)
+    cam = load_camera_file(camera)
     for path in images:
         require_file(path, "image")
     priors = load_priors(prior, len(images)) if prior is not None else [None] * len(images)

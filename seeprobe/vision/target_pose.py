@@ -207,7 +207,7 @@ def dlt_pose(object_points: np.ndarray, normalized_points: np.ndarray) -> tuple[
     A[0::2, 2 * k :] = -xn[:, :1] * M
     A[1::2, k : 2 * k] = M
     A[1::2, 2 * k :] = -xn[:, 1:] * M
-    _, _, Vt = np.linalg.svd(A)
+    _, _, Vt = np.linalg.svd(A, full_matrices=False)  # only V is needed; U would be 2N x 2N
     P = np.linalg.inv(Tx) @ Vt[-1].reshape(3, k) @ TX  # de-normalise
     if planar:
         h1, h2, h3 = P[:, 0], P[:, 1], P[:, 2]
