@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from seeprobe.vision.boards import parse_board
+from seeprobe.vision.boards import centred_pose, parse_board
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.synthetic import (
     PlanarLayer,
@@ -28,12 +28,7 @@ CAM = CameraModel.from_focal(2800, (960, 600), dist_coeffs=(-0.05, 0.1, 0.001, -
 
 
 def board_pose(rotvec, centre_mm=(0.0, 0.0, 200.0), board=BOARD):
-    R = Rotation.from_rotvec(rotvec).as_matrix()
-    c = np.array([(board.cols - 1) * board.pitch_mm / 2, (board.rows - 1) * board.pitch_mm / 2, 0])
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = np.asarray(centre_mm) - R @ c
-    return T
+    return centred_pose(board, Rotation.from_rotvec(rotvec).as_matrix(), centre_mm)
 
 
 def rot_err_deg(Ra, Rb):

@@ -338,8 +338,7 @@ class _FiveAxisExperiment(Experiment):
         return {}
 
     def _board_centre(self) -> np.ndarray:
-        b = self.board
-        return np.array([(b.cols - 1) * b.pitch_mm / 2, (b.rows - 1) * b.pitch_mm / 2, 0.0])
+        return self.board.centre_mm
 
     def _finish_plan(self, steps: list[Step]) -> list[Step]:
         self._check_commands(steps)

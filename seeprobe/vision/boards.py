@@ -45,6 +45,18 @@ def _grid_points(cols: int, rows: int, pitch_mm: float) -> np.ndarray:
     return pts
 
 
+def _grid_centre(cols: int, rows: int, pitch_mm: float) -> np.ndarray:
+    return np.array([(cols - 1) * pitch_mm / 2, (rows - 1) * pitch_mm / 2, 0.0])
+
+
+def centred_pose(board, R: np.ndarray, centre_mm) -> np.ndarray:
+    """``T_cam_target`` (4x4) with rotation ``R`` that puts the board's centre at ``centre_mm``."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = np.asarray(centre_mm, dtype=np.float64) - R @ board.centre_mm
+    return T
+
+
 @dataclass(frozen=True)
 class CheckerboardSpec:
     """Plain checkerboard with ``cols x rows`` inner corners ``pitch_mm`` apart."""
@@ -77,6 +89,11 @@ class CheckerboardSpec:
     def object_points(self) -> np.ndarray:
         """Inner corners (cols*rows, 3) in mm in the target frame, flat index ``j*cols + i``."""
         return _grid_points(self.cols, self.rows, self.pitch_mm)
+
+    @property
+    def centre_mm(self) -> np.ndarray:
+        """Centre of the inner-corner grid in the target frame (mm)."""
+        return _grid_centre(self.cols, self.rows, self.pitch_mm)
 
     def spec(self) -> str:
         return f"checkerboard:{self.cols}x{self.rows}:{self.pitch_mm:g}"
@@ -124,6 +141,11 @@ class CharucoSpec:
     def object_points(self) -> np.ndarray:
         """Inner corners (cols*rows, 3) in mm, index = ChArUco corner id ``j*cols + i``."""
         return _grid_points(self.cols, self.rows, self.square_mm)
+
+    @property
+    def centre_mm(self) -> np.ndarray:
+        """Centre of the inner-corner grid in the target frame (mm)."""
+        return _grid_centre(self.cols, self.rows, self.square_mm)
 
     def cv_board(self) -> cv2.aruco.CharucoBoard:
         """The OpenCV board (its own frame has the board's outer corner at the origin; its

@@ -302,7 +302,7 @@ def board_symmetries(board) -> list[tuple[str, np.ndarray, np.ndarray]]:
     ident = ("identity", np.arange(len(X)), np.eye(4))
     if isinstance(board, CharucoSpec):
         return [ident]
-    c = np.array([(board.cols - 1) * board.pitch_mm / 2, (board.rows - 1) * board.pitch_mm / 2, 0])
+    c = board.centre_mm
     out = []
     names = {0: "rot0", 1: "rot90", 2: "rot180", 3: "rot270"}
     for flip in (False, True):
