@@ -249,6 +249,16 @@ def _print_summary(db: Store, run_id: str) -> None:
     value_cols = [c for c in table.columns[5:] if not c.startswith(("nominal_", "true_", "u_"))]
     if table.empty or not value_cols:
         return
+    if len(value_cols) > 6 or table.groupby(["condition", "sample"]).ngroups > 40:
+        # too wide or too long for a terminal table: counts per condition, statistics in analyze
+        grid = Table(title="Samples per condition")
+        for col in ("condition", "samples", "failed"):
+            grid.add_column(col, justify="left" if col == "condition" else "right")
+        for cond, rows in table.groupby("condition", sort=False):
+            grid.add_row(str(cond), str(len(rows)), str(int((rows["status"] != "ok").sum())))
+        console.print(grid)
+        console.print(f"next: seeprobe analyze {run_id}   ·   seeprobe report {run_id} -o report.pdf")
+        return
     multi = table.groupby("condition")["sample"].nunique().max() > 1
     grid = Table(title="Summary (mean ± std of the samples; no outlier removal)")
     grid.add_column("group", no_wrap=True)
