@@ -24,7 +24,7 @@ RESULTS = REPO / "benchmarks" / "results" / "runner_throughput.json"
 
 
 def measure_once(frames: int, repeats: int) -> dict[str, float]:
-    loaded = load_protocol(REPO / "protocols" / "nxt-arcs.yaml", [f"repeats={repeats}", f"frames={frames}"])
+    loaded = load_protocol(REPO / "protocols" / "nxt-arcs.yaml", ["measurement=ideal", f"repeats={repeats}", f"frames={frames}"])
     with tempfile.TemporaryDirectory() as tmp, Store(Path(tmp) / "b.sqlite") as store:
         runner = Runner(loaded, store)
         t0 = time.perf_counter()

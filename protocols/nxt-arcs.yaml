@@ -8,7 +8,7 @@ description: >
   2 % fast, so a straight run drifts left, as the study observed.
 kind: diffdrive-runs
 seed: 2019
-measurement: ideal        # ideal | camera (rendered images, ArUco) | corners (projected corners)
+measurement: camera       # camera: rendered images, ArUco tracking | corners: projected corners | ideal: truth + noise
 repeats: 20
 frames: 1
 samples: [start, end]

@@ -4,7 +4,7 @@
 title: youBot pick and place - three masses at three poses
 kind: arm-pick-place
 seed: 2019
-measurement: ideal
+measurement: ideal        # 9000 frames: ideal is instant, corners ~1 min, camera (rendered images) ~10-20 min
 repeats: 20
 frames: 50
 samples: [place]

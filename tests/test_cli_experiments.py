@@ -43,7 +43,7 @@ def test_validate_json_and_missing(capsys, tmp_path):
 
 def test_run_json_runs_export_round_trip(capsys, tmp_path):
     db = str(tmp_path / "s.sqlite")
-    code, out, _ = cli(capsys, "run", NXT, "--store", db, "--set", "repeats=3", "--seed", "7", "--json")
+    code, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", db, "--set", "repeats=3", "--seed", "7", "--json")
     assert code == 0
     doc = json.loads(out)
     assert set(doc) >= {"run_id", "status", "samples"} and doc["status"] == "completed"
@@ -73,7 +73,7 @@ def test_run_json_runs_export_round_trip(capsys, tmp_path):
 
 def test_run_summary_table_and_seed(capsys, tmp_path):
     db = str(tmp_path / "s.sqlite")
-    code, out, _ = cli(capsys, "run", NXT, "--store", db, "--set", "repeats=2")
+    code, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", db, "--set", "repeats=2")
     assert code == 0 and "straight/end" in out and "theta_deg" in out and "completed" in out
 
 
@@ -92,7 +92,7 @@ def test_run_summary_table_and_seed(capsys, tmp_path):
 def test_bad_input_exit_2_one_line(capsys, tmp_path, args, message):
     db = tmp_path / "s.sqlite"
     if args[0] == "export":
-        cli(capsys, "run", NXT, "--store", str(db), "--set", "repeats=1")
+        cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", str(db), "--set", "repeats=1")
     code, out, err = cli(capsys, *args, "--store", str(db), "--json")
     assert code == 2, err
     doc = json.loads(out)
@@ -102,17 +102,17 @@ def test_bad_input_exit_2_one_line(capsys, tmp_path, args, message):
 
 def test_resume_with_other_protocol_is_refused(capsys, tmp_path):
     db = str(tmp_path / "s.sqlite")
-    _, out, _ = cli(capsys, "run", NXT, "--store", db, "--set", "repeats=1", "--json")
+    _, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", db, "--set", "repeats=1", "--json")
     rid = json.loads(out)["run_id"]
-    code, out, _ = cli(capsys, "run", NXT, "--store", db, "--set", "repeats=2", "--resume", rid, "--json")
+    code, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", db, "--set", "repeats=2", "--resume", rid, "--json")
     assert code == 2 and "another effective protocol" in json.loads(out)["error"]
-    code, out, _ = cli(capsys, "run", NXT, "--store", db, "--set", "repeats=1", "--resume", rid, "--json")
+    code, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--store", db, "--set", "repeats=1", "--resume", rid, "--json")
     assert code == 2 and "already completed" in json.loads(out)["error"]
 
 
 def test_store_from_environment(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("SEEPROBE_STORE", str(tmp_path / "env.sqlite"))
-    code, _, _ = cli(capsys, "run", NXT, "--set", "repeats=1", "--json")
+    code, _, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--set", "repeats=1", "--json")
     assert code == 0 and (tmp_path / "env.sqlite").exists()
 
 

@@ -45,7 +45,7 @@ def nxt(tmp_path_factory):
     """One simulated NXT run (6 trials per path), its report and its analysis document."""
     folder = tmp_path_factory.mktemp("nxt")
     db = folder / "runs.sqlite"
-    assert main(["run", NXT, "--store", str(db), "--set", "repeats=6", "--yes"]) == 0
+    assert main(["run", NXT, "--store", str(db), "--set", "repeats=6", "--set", "measurement=ideal", "--yes"]) == 0
     with Store(db) as store:
         run = store.list_runs()[-1]
     out = folder / "nxt.pdf"

@@ -22,6 +22,7 @@ from seeprobe.store import Store, samples_table
 
 REPO = Path(__file__).resolve().parents[1]
 NXT = REPO / "protocols" / "nxt-arcs.yaml"
+IDEAL = "measurement=ideal"  # the fast sensor: these tests are about the runner, not the camera
 YOUBOT = REPO / "protocols" / "youbot-pick-place.yaml"
 
 
@@ -30,7 +31,7 @@ def values(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_nxt_run_stores_every_sample_with_truth(store_path):
-    loaded = load_protocol(NXT, ["repeats=4"])
+    loaded = load_protocol(NXT, [IDEAL, "repeats=4"])
     with Store(store_path) as store:
         outcome = Runner(loaded, store).start()
         assert outcome.status == "completed" and outcome.samples == 3 * 4 * 2
@@ -49,7 +50,7 @@ def test_nxt_run_stores_every_sample_with_truth(store_path):
 def test_same_seed_same_data_other_seed_other_data(tmp_path):
     def run(seed):
         with Store(tmp_path / f"s{seed}-{time.monotonic_ns()}.sqlite") as store:
-            rid = Runner(load_protocol(NXT, ["repeats=2", f"seed={seed}"]), store).start().run_id
+            rid = Runner(load_protocol(NXT, [IDEAL, "repeats=2", f"seed={seed}"]), store).start().run_id
             return values(samples_table(store, rid))
 
     pd.testing.assert_frame_equal(run(5), run(5))
@@ -87,7 +88,7 @@ def test_failed_measurement_is_kept_not_dropped(store_path, monkeypatch):
 
     monkeypatch.setattr(IdealPlanarSensor, "measure", flaky)
     with Store(store_path) as store:
-        outcome = Runner(load_protocol(NXT, ["repeats=2"]), store).start()
+        outcome = Runner(load_protocol(NXT, [IDEAL, "repeats=2"]), store).start()
         table = samples_table(store, outcome.run_id)
     assert outcome.status == "completed" and outcome.failed == 6 and len(table) == 12
     failed = table[table["status"] == "failed"]
@@ -95,7 +96,7 @@ def test_failed_measurement_is_kept_not_dropped(store_path, monkeypatch):
 
 
 def test_device_fault_fails_run_and_resume_completes(store_path, monkeypatch):
-    loaded = load_protocol(NXT, ["repeats=3"])
+    loaded = load_protocol(NXT, [IDEAL, "repeats=3"])
     calls = {"n": 0}
     real = DiffDriveExperiment.measure
 
@@ -121,11 +122,11 @@ def test_resume_needs_the_same_effective_protocol(store_path):
     from seeprobe.run import ResumeMismatch
 
     with Store(store_path) as store:
-        rid = Runner(load_protocol(NXT, ["repeats=1"]), store).start().run_id
+        rid = Runner(load_protocol(NXT, [IDEAL, "repeats=1"]), store).start().run_id
         with pytest.raises(ResumeMismatch):
-            Runner(load_protocol(NXT, ["repeats=2"]), store).resume(rid)
+            Runner(load_protocol(NXT, [IDEAL, "repeats=2"]), store).resume(rid)
         # the connection settings are not part of it
-        Runner(load_protocol(NXT, ["repeats=1", "device.port=/dev/ttyACM3"]), store).resume(rid)
+        Runner(load_protocol(NXT, [IDEAL, "repeats=1", "device.port=/dev/ttyACM3"]), store).resume(rid)
 
 
 def _count(db: Path) -> int:
@@ -144,7 +145,7 @@ def _count(db: Path) -> int:
 
 def test_sigkill_mid_run_then_resume_equals_uninterrupted(tmp_path):
     db = tmp_path / "runs.sqlite"
-    overrides = ["--set", "repeats=150", "--set", "frames=20"]
+    overrides = ["--set", IDEAL, "--set", "repeats=150", "--set", "frames=20"]
     cmd = [sys.executable, "-m", "seeprobe", "run", str(NXT), "--store", str(db), *overrides]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
@@ -173,7 +174,7 @@ def test_sigkill_mid_run_then_resume_equals_uninterrupted(tmp_path):
 def test_ctrl_c_exits_130_and_marks_interrupted(tmp_path):
     db = tmp_path / "runs.sqlite"
     cmd = [sys.executable, "-m", "seeprobe", "run", str(NXT), "--store", str(db),
-           "--set", "repeats=200", "--set", "frames=20"]
+           "--set", IDEAL, "--set", "repeats=200", "--set", "frames=20"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while _count(db) < 50 and time.monotonic() < deadline and proc.poll() is None:

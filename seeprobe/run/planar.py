@@ -37,7 +37,11 @@ class PlanarExperiment(Experiment):
 
     def open(self) -> dict[str, Any]:
         p = self.protocol
-        self.sensor = make_sensor(p.measurement, p.camera.model_dump(), self.base_dir)
+        # A simulated pose needs a simulated sensor; a manual trial with a real camera has none
+        # (its frames come from the camera), one with the synthetic camera is a rehearsal.
+        self.sensor = None
+        if p.device.driver != "manual" or p.camera.driver == "synthetic":
+            self.sensor = make_sensor(p.measurement, p.camera.model_dump(), self.base_dir)
         self.manual = None
         if p.device.driver == "manual":
             try:
@@ -48,7 +52,7 @@ class PlanarExperiment(Experiment):
         return {
             "device": p.device.model_dump(),
             "camera": p.camera.model_dump(),
-            "sensor": self.sensor.describe(),
+            "sensor": self.sensor.describe() if self.sensor else None,
             **({"manual": self.manual.describe()} if self.manual else {}),
         }
 
