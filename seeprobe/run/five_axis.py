@@ -242,7 +242,9 @@ class _FiveAxisExperiment(Experiment):
     def close(self) -> None:
         pool = getattr(self, "_pool", None)
         if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            # wait for the (sub-second) renders in flight: shutting down without waiting
+            # leaves the pool's wake-up pipe to a closed descriptor at interpreter exit
+            pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
         ctrl = getattr(self, "controller", None)
         if ctrl is not None:
