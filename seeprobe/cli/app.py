@@ -7,6 +7,7 @@ import os
 import sys
 
 import typer
+from rich.markup import escape
 
 try:  # typer >= 0.2x vendors click as typer._click
     from typer import _click as click
@@ -44,7 +45,9 @@ def _load_commands() -> None:
 def _fail(message: str, code: int, as_json: bool) -> int:
     if as_json:
         emit_json({"error": message, "exit_code": code})
-    stderr_console.print(f"[red]seeprobe: error:[/red] {message}", highlight=False, soft_wrap=True)
+    # the message is text, not markup: "[k1, k2, ...]" or "[0]" must survive
+    stderr_console.print(f"[red]seeprobe: error:[/red] {escape(message)}", highlight=False,
+                         soft_wrap=True)
     return code
 
 

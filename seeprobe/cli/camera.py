@@ -12,6 +12,7 @@ from rich.table import Table
 
 from seeprobe.cli.app import app
 from seeprobe.cli.common import (
+    RuntimeFault,
     UserError,
     check_writable,
     emit_json,
@@ -69,9 +70,12 @@ def calibrate_camera(
     for r in result.images_rejected:
         warn(f"{r.image}: rejected: {r.reason}")
     if output is not None:
-        save_camera(result.camera, output,
-                    comment=f"seeprobe calibrate-camera, board {spec.spec()}, "
-                            f"{result.images_used} views, RMS {result.rms_px:.3f} px")
+        try:
+            save_camera(result.camera, output,
+                        comment=f"seeprobe calibrate-camera, board {spec.spec()}, "
+                                f"{result.images_used} views, RMS {result.rms_px:.3f} px")
+        except OSError as exc:  # checked writable above: a disk that filled up
+            raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
         stderr_console.print(f"wrote {output}", highlight=False)
     if as_json:
         emit_json(result)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 
 #: Progress, logs and warnings go here; stdout carries only results.
 stderr_console = Console(stderr=True)
@@ -68,7 +69,7 @@ def emit_json(obj: Any) -> None:
 
 def warn(message: str) -> None:
     """A warning on stderr (never on stdout, which may carry JSON)."""
-    stderr_console.print(f"[yellow]warning:[/yellow] {message}", highlight=False)
+    stderr_console.print(f"[yellow]warning:[/yellow] {escape(message)}", highlight=False)
 
 
 def require_file(path: Path, what: str = "file") -> Path:
@@ -86,16 +87,25 @@ def require_file(path: Path, what: str = "file") -> Path:
 
 
 def check_writable(path: Path) -> Path:
-    """Raise :class:`UserError` unless ``path`` can be created or overwritten."""
+    """Raise :class:`UserError` unless ``path`` can be created or overwritten.
+
+    The check opens the file for appending (which changes nothing in an existing file) and
+    removes it again if it did not exist: permission bits alone miss read-only mounts and
+    pseudo file systems such as ``/proc``.
+    """
     parent = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
         raise UserError(f"{path}: is a directory, expected a file to write")
     if not parent.is_dir():
         raise UserError(f"{path}: cannot be written (folder {parent} does not exist)")
-    import os
-
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise UserError(f"{path}: cannot be written (permission denied)")
+    existed = path.exists()
+    try:
+        with path.open("ab"):
+            pass
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be written ({exc.strerror or exc})") from None
+    if not existed:
+        path.unlink(missing_ok=True)
     return path
 
 

@@ -92,10 +92,20 @@ def read_motors_csv(path: Path, *, need_image: bool) -> tuple[list[str | None], 
     if not path.is_file():
         raise UserError(f"{path}: no such file (expected columns image, "
                         f"{', '.join(MOTOR_COLUMNS)})")
+    import warnings
+
     try:
-        frame = pd.read_csv(path, skipinitialspace=True, comment="#")
+        with warnings.catch_warnings():
+            # index_col=False: a row with more fields than the header is an error, not a
+            # silent shift of the motor values into an index
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            frame = pd.read_csv(path, skipinitialspace=True, comment="#", index_col=False)
+    except pd.errors.ParserWarning:
+        raise UserError(f"{path}: cannot be read as CSV (a row has more fields than the "
+                        "header)") from None
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise UserError(f"{path}: cannot be read as CSV ({exc})") from None
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"{path}: cannot be read as CSV ({reason})") from None
     need = list(MOTOR_COLUMNS) + (["image"] if need_image else [])
     missing = [c for c in need if c not in frame.columns]
     if missing:

@@ -153,6 +153,9 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict[
         key = key.strip()
         if not sep or not key:
             raise ProtocolError([f"--set {item}: expected KEY=VALUE (e.g. repeats=5)"])
+        if not all(part.strip() for part in key.split(".")):
+            raise ProtocolError([f"--set {key}: empty part in the dotted key (e.g. "
+                                 "conditions.left.repeats)"])
         try:
             value = yaml.safe_load(raw) if raw.strip() else ""
         except yaml.YAMLError:

@@ -41,15 +41,31 @@ class YamlSource:
         return 1
 
 
-def _construct(node: yaml.Node, path: PathKey, lines: dict, problems: list[str], file: str) -> Any:
+def _scalar(node: yaml.Node, path: PathKey, problems: list[str], file: str) -> Any:
+    """A scalar node as the safe loader resolves it (int, float, bool, null, str, date)."""
+    try:
+        return yaml.constructor.SafeConstructor().construct_object(node, deep=True)
+    except yaml.YAMLError as exc:  # an unknown tag such as ``!foo``, bad ``!!binary``
+        reason = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        problems.append(f"{file}:{node.start_mark.line + 1}: {_dotted(path)}: {reason}")
+        return None
+
+
+def _construct(node: yaml.Node, path: PathKey, lines: dict, problems: list[str], file: str,
+               open_nodes: frozenset[int] = frozenset()) -> Any:
     lines[path] = node.start_mark.line + 1
+    if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
+        if id(node) in open_nodes:  # ``a: &x [*x]``: an alias inside its own anchor
+            problems.append(f"{file}:{node.start_mark.line + 1}: {_dotted(path)}: recursive alias")
+            return None
+        open_nodes = open_nodes | {id(node)}
     if isinstance(node, yaml.MappingNode):
         out: dict[Any, Any] = {}
         for key_node, value_node in node.value:
             key = (
                 key_node.value
                 if key_node.tag == "tag:yaml.org,2002:str"
-                else yaml.safe_load(yaml.serialize(key_node))
+                else _scalar(key_node, path, problems, file)
             )
             if isinstance(key, (dict, list)):
                 problems.append(f"{file}:{key_node.start_mark.line + 1}: a mapping key must be a scalar")
@@ -59,15 +75,15 @@ def _construct(node: yaml.Node, path: PathKey, lines: dict, problems: list[str],
                     f"{file}:{key_node.start_mark.line + 1}: {_dotted(path + (key,))}: duplicate key"
                 )
             child = path + (key,)
-            out[key] = _construct(value_node, child, lines, problems, file)
+            out[key] = _construct(value_node, child, lines, problems, file, open_nodes)
             lines[child] = key_node.start_mark.line + 1
         return out
     if isinstance(node, yaml.SequenceNode):
         return [
-            _construct(item, path + (i,), lines, problems, file) for i, item in enumerate(node.value)
+            _construct(item, path + (i,), lines, problems, file, open_nodes)
+            for i, item in enumerate(node.value)
         ]
-    # A scalar: let the safe loader resolve its type (int, float, bool, null, str).
-    return yaml.safe_load(yaml.serialize(node))
+    return _scalar(node, path, problems, file)
 
 
 def _dotted(path: PathKey) -> str:

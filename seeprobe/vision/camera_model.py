@@ -285,6 +285,15 @@ def _matrix(value: Any, path: Path, name: str, shape: tuple[int, ...]) -> np.nda
 
 
 def _load_opencv_storage(path: Path) -> CameraModel:
+    try:
+        return _read_opencv_storage(path)
+    except (cv2.error, SystemError) as exc:  # a syntax error, data that does not fit rows x cols
+        cause = exc.__cause__ if isinstance(exc, SystemError) and exc.__cause__ else exc
+        reason = getattr(cause, "err", None) or str(cause).strip().splitlines()[-1]
+        raise ValueError(f"{path}: cannot be read as OpenCV FileStorage YAML ({reason})") from None
+
+
+def _read_opencv_storage(path: Path) -> CameraModel:
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     try:
         if not fs.isOpened():
@@ -305,6 +314,9 @@ def _load_opencv_storage(path: Path) -> CameraModel:
         if dist is None:
             raise ValueError(f"{path}: dist_coeff (or distortion_coefficients): missing")
         dist = dist.reshape(-1)
+        if dist.size < 4:
+            raise ValueError(f"{path}: {dist_name}: expected 5 values [k1, k2, p1, p2, k3], "
+                             f"got {dist.size}")
         if dist.size > 5 and np.any(dist[5:] != 0):
             raise ValueError(f"{path}: {dist_name}: only the 5-coefficient model "
                              f"(k1 k2 p1 p2 k3) is supported, got {dist.size} values")
@@ -312,7 +324,11 @@ def _load_opencv_storage(path: Path) -> CameraModel:
         size = None
         if not w_node.empty() and not h_node.empty():
             size = (int(w_node.real()), int(h_node.real()))
-        return CameraModel(_matrix(K, path, "camera_matrix", (3, 3)), dist[:5], size)
+        try:
+            return CameraModel(_matrix(K, path, "camera_matrix", (3, 3)), dist[:5], size)
+        except ValueError as exc:
+            raise ValueError(exc.args[0] if str(exc).startswith(str(path))
+                             else f"{path}: {exc}") from None
     finally:
         fs.release()
 
@@ -385,5 +401,10 @@ def save_camera(model: CameraModel, path: str | Path, comment: str | None = None
         lines.append(f"rms_px: {doc['rms_px']!r}")
     if "std" in doc:
         lines.append("std: {" + ", ".join(f"{k}: {v!r}" for k, v in doc["std"].items()) + "}")
-    path.write_text("\n".join(lines) + "\n")
+    tmp = path.with_name(f".{path.name}.tmp")  # a failed write leaves the old file intact
+    try:
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path

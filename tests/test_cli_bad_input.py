@@ -1,0 +1,125 @@
+"""Careless input to every command: one line, exit 2, no traceback, one JSON document."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from seeprobe.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+NXT = str(REPO / "protocols" / "nxt-arcs.yaml")
+PLATFORM = str(REPO / "protocols" / "platforms" / "paper-platform.yaml")
+CAMERA = str(REPO / "protocols" / "platforms" / "camera.yaml")
+
+
+def cli(capsys, *args: str) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def failed(capsys, *args: str, code: int = 2) -> str:
+    """Run with --json: exit ``code``, one error document; without: one stderr line."""
+    got, out, err = cli(capsys, *args, "--json")
+    doc = json.loads(out)
+    assert got == code and doc["exit_code"] == code, (got, out, err)
+    assert "internal error" not in doc["error"] and "\n" not in doc["error"]
+    got, out, err = cli(capsys, *args)
+    assert got == code and out == "" and "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.endswith(doc["error"]), (last, doc["error"])  # markup is not eaten
+    return doc["error"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("garbage:\n", "kind: missing field"),  # an empty value
+    ("title: !foo x\nkind: diffdrive-runs\n", "title: could not determine a constructor"),
+    ("a: &x [*x]\n", "a[0]: recursive alias"),
+    ("a: &x {b: *x}\n", "a.b: recursive alias"),
+    ("title: !!binary A@@\n", "title: failed to decode base64"),
+])
+def test_validate_odd_yaml_is_a_protocol_problem(capsys, tmp_path, text, message):
+    bad = tmp_path / "p.yaml"
+    bad.write_text(text)
+    code, out, err = cli(capsys, "validate", str(bad))
+    assert code == 2 and out == "" and "internal error" not in err
+    assert f"{bad}:1: {message}" in err
+
+
+@pytest.mark.parametrize("key", ["..", "conditions..repeats", ".repeats", "repeats."])
+def test_set_with_an_empty_key_part(capsys, key):
+    message = failed(capsys, "validate", NXT, "--set", f"{key}=3")
+    assert message.startswith(f"--set {key}: empty part")
+
+
+def test_opencv_camera_file_that_does_not_fit(capsys, tmp_path):
+    img = tmp_path / "i.png"
+    img.write_bytes(b"")
+    cam = tmp_path / "cv.yaml"
+    cam.write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
+                   "   dt: d\n   data: [1, 2]\n")
+    message = failed(capsys, "pose", str(img), "--camera", str(cam), "--target",
+                     "checkerboard:7x7:25")
+    assert message.startswith(f"{cam}: cannot be read as OpenCV FileStorage YAML")
+    cam.write_text("%YAML:1.0\n---\ncamera_matrix: [[[\n")
+    message = failed(capsys, "track", str(img), "--map", str(cam), "--camera", str(cam))
+    cam.write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
+                   "   dt: d\n   data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\ndist_coeff: !!opencv-matrix\n"
+                   "   rows: 1\n   cols: 2\n   dt: d\n   data: [1, 2]\n")
+    message = failed(capsys, "pose", str(img), "--camera", str(cam), "--target",
+                     "checkerboard:7x7:25")
+    # the "[k1, k2, ...]" of the message survives the console (it is not markup)
+    assert message == f"{cam}: dist_coeff: expected 5 values [k1, k2, p1, p2, k3], got 2"
+
+
+@pytest.mark.parametrize("command", [
+    ["calibrate-camera", CAMERA, "--board", "checkerboard:7x7:25", "-o"],
+    ["calibrate-platform", "nope", "--platform", PLATFORM, "-o"],
+    ["reproduce", "five-axis", "-o"],
+])
+def test_output_on_a_pseudo_file_system_is_refused_before_work(capsys, command):
+    # root may write anywhere by permission bits; /proc still refuses a new file
+    message = failed(capsys, *command, "/proc/seeprobe-audit.out")
+    assert message == "/proc/seeprobe-audit.out: cannot be written (No such file or directory)"
+
+
+def test_check_writable_leaves_no_file_behind(tmp_path):
+    from seeprobe.cli.common import check_writable
+
+    target = tmp_path / "new.csv"
+    check_writable(target)
+    assert not target.exists()
+    target.write_text("kept")
+    check_writable(target)
+    assert target.read_text() == "kept"
+
+
+def test_motors_csv_row_wider_than_header(capsys, tmp_path):
+    motors = tmp_path / "m.csv"
+    motors.write_text("x_mm,y_mm,z_mm,a_deg,c_deg\n1,2,3,4,5,6,7\n")
+    message = failed(capsys, "predict-pose", PLATFORM, "--motors", str(motors))
+    assert message == f"{motors}: cannot be read as CSV (a row has more fields than the header)"
+    motors.write_text("x_mm,y_mm,z_mm,a_deg,c_deg\n1,2,3,4,5\n")
+    code, out, _ = cli(capsys, "predict-pose", PLATFORM, "--motors", str(motors), "--json")
+    assert code == 0 and len(json.loads(out)) == 1
+
+
+def test_save_camera_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
+    from seeprobe.vision.camera_model import load_camera, save_camera
+
+    camera = load_camera(CAMERA)
+    target = tmp_path / "cam.yaml"
+    target.write_text("old\n")
+
+    def boom(self, *a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", boom)
+    with pytest.raises(OSError):
+        save_camera(camera, target)
+    monkeypatch.undo()
+    assert target.read_text() == "old\n"
+    assert list(tmp_path.iterdir()) == [target]
