@@ -123,3 +123,65 @@ def test_save_camera_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypat
     monkeypatch.undo()
     assert target.read_text() == "old\n"
     assert list(tmp_path.iterdir()) == [target]
+
+
+def test_recursive_alias_in_a_platform_file(capsys, tmp_path):
+    platform = tmp_path / "p.yaml"
+    platform.write_text("axes: &x {x: *x}\n")
+    motors = tmp_path / "m.csv"
+    motors.write_text("x_mm,y_mm,z_mm,a_deg,c_deg\n1,2,3,4,5\n")
+    message = failed(capsys, "predict-pose", str(platform), "--motors", str(motors))
+    assert message.startswith(f"{platform}:1: axes.x: ")
+
+
+def test_camera_file_with_wrong_types_of_rms_and_std(capsys, tmp_path):
+    cam = tmp_path / "c.yaml"
+    base = "camera_matrix: [[1,0,0],[0,1,0],[0,0,1]]\ndist_coeffs: [0,0,0,0,0]\n"
+    img = tmp_path / "i.png"
+    img.write_bytes(b"")
+    for extra, message in (("rms_px: true\n", "rms_px: expected a number"),
+                           ("std: {fx: abc}\n", "std.fx: expected a number, got 'abc'")):
+        cam.write_text(base + extra)
+        assert failed(capsys, "pose", str(img), "--camera", str(cam), "--target",
+                      "checkerboard:7x7:25") == f"{cam}: {message}"
+
+
+def test_another_programs_sqlite_file_is_not_a_store(capsys, tmp_path):
+    import sqlite3
+
+    db = tmp_path / "other.sqlite"
+    con = sqlite3.connect(db)
+    con.execute("CREATE TABLE runs (x INTEGER)")  # a clash with the store's own table
+    con.commit()
+    con.close()
+    expected = f"{db}: is not a seeprobe store (an SQLite file with other tables: runs)"
+    for args in (["runs"], ["export", "r1"], ["analyze", "r1"],
+                 ["run", NXT, "--set", "measurement=ideal"]):
+        assert failed(capsys, *args, "--store", str(db)) == expected
+    con = sqlite3.connect(db)
+    tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master")]
+    mode = con.execute("PRAGMA journal_mode").fetchone()[0]
+    con.close()
+    assert tables == ["runs"] and mode == "delete"  # the file is left as it was
+
+
+def test_export_keeps_the_old_csv_when_the_disk_fills(capsys, tmp_path, monkeypatch):
+    import pandas as pd
+
+    store = tmp_path / "s.sqlite"
+    code, out, _ = cli(capsys, "run", NXT, "--set", "measurement=ideal", "--set",
+                       "repeats=1", "--store", str(store), "--json")
+    run_id = json.loads(out)["run_id"]
+    target = tmp_path / "t.csv"
+    target.write_text("old\n")
+
+    def full(self, path, **kwargs):
+        Path(path).write_text("half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", full)
+    message = failed(capsys, "export", run_id, "--store", str(store), "-o", str(target),
+                     code=1)
+    assert message == f"{target}: cannot be written (No space left on device)"
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir() if "t.csv" in p.name) == ["t.csv"]

@@ -328,7 +328,12 @@ def export_cmd(
         typer.echo(table.to_csv(index=False), nl=False)
         return
     check_writable(output)
-    tmp = output.with_name(f".{output.name}.tmp")
-    table.to_csv(tmp, index=False)
-    tmp.replace(output)
+    tmp = output.with_name(f".{output.name}.tmp")  # a failed write keeps the old file
+    try:
+        table.to_csv(tmp, index=False)
+        tmp.replace(output)
+    except OSError as exc:  # checked writable above: a disk that filled up
+        raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     stderr_console.print(f"wrote {len(table)} rows to {output}", highlight=False)

@@ -112,16 +112,19 @@ def _lines(text: str) -> dict[tuple, int]:
     """Line (1-based) of every mapping key / sequence item path in a YAML text."""
     out: dict[tuple, int] = {}
 
-    def walk(node: yaml.Node, path: tuple) -> None:
+    def walk(node: yaml.Node, path: tuple, above: frozenset[int] = frozenset()) -> None:
         out.setdefault(path, node.start_mark.line + 1)
+        if id(node) in above:  # ``a: &x [*x]``: an alias inside its own anchor
+            return
+        above = above | {id(node)}
         if isinstance(node, yaml.MappingNode):
             for k, v in node.value:
                 key = path + (k.value,)
                 out[key] = k.start_mark.line + 1
-                walk(v, key)
+                walk(v, key, above)
         elif isinstance(node, yaml.SequenceNode):
             for i, v in enumerate(node.value):
-                walk(v, path + (i,))
+                walk(v, path + (i,), above)
 
     try:
         root = yaml.compose(text)

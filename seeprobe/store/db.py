@@ -187,6 +187,7 @@ class Store:
         try:
             self._db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
             self._db.row_factory = sqlite3.Row
+            self._check_foreign()  # before WAL mode, which would persist in another's file
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")  # WAL: durable at checkpoint, never corrupt
             self._db.execute("PRAGMA foreign_keys=ON")
@@ -197,6 +198,18 @@ class Store:
             )
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{self.path}: cannot be used as a store ({exc})") from None
+
+    def _check_foreign(self) -> None:
+        """Refuse another program's SQLite file rather than add tables to it (or fail on
+        its own ``runs`` table)."""
+        tables = {r[0] for r in self._db.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not tables:
+            return  # a new (or empty) file: the schema is created
+        if "meta" not in tables:  # the schema's first table (a store being created has it)
+            self._db.close()
+            raise StoreError(f"{self.path}: is not a seeprobe store (an SQLite file with other "
+                             f"tables: {', '.join(sorted(tables)[:5])})")
 
     def close(self) -> None:
         self._db.close()

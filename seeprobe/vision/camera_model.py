@@ -373,11 +373,14 @@ def load_camera(path: str | Path) -> CameraModel:
             raise ValueError(f"{path}: image_size: expected [width, height] in pixels")
         size = (int(size[0]), int(size[1]))
     rms = doc.get("rms_px")
-    if rms is not None and not isinstance(rms, (int, float)):
+    if rms is not None and (isinstance(rms, bool) or not isinstance(rms, (int, float))):
         raise ValueError(f"{path}: rms_px: expected a number")
     std = doc.get("std")
     if std is not None and not isinstance(std, dict):
         raise ValueError(f"{path}: std: expected a mapping {{fx: .., fy: .., ...}}")
+    for key, value in (std or {}).items():
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ValueError(f"{path}: std.{key}: expected a number, got {value!r}")
     try:
         return CameraModel(K, d, size, None if rms is None else float(rms), std)
     except ValueError as exc:
