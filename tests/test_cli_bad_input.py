@@ -185,3 +185,27 @@ def test_export_keeps_the_old_csv_when_the_disk_fills(capsys, tmp_path, monkeypa
     assert message == f"{target}: cannot be written (No space left on device)"
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir() if "t.csv" in p.name) == ["t.csv"]
+
+
+def test_report_of_a_run_whose_id_holds_a_dot(capsys, tmp_path):
+    protocol = tmp_path / "nxt.v2.yaml"
+    protocol.write_text(Path(NXT).read_text())
+    store = tmp_path / "s.sqlite"
+    code, out, _ = cli(capsys, "run", str(protocol), "--set", "measurement=ideal", "--set",
+                       "repeats=3", "--set", f"camera.map={REPO / 'protocols/maps/nxt-a0.yaml'}",
+                       "--store", str(store), "--json")
+    run_id = json.loads(out)["run_id"]
+    assert code == 0 and run_id.startswith("nxt.v2-")
+    pdf = tmp_path / "r.pdf"
+    code, out, err = cli(capsys, "report", run_id, "--store", str(store), "-o", str(pdf),
+                         "--json")
+    assert code == 0 and json.loads(out)["pages"] > 0 and pdf.stat().st_size > 0, err
+    assert failed(capsys, "report", "nope.v2", "--store", str(store), "-o", str(pdf)) == \
+        f"no run 'nope.v2' in store {store}"
+
+
+def test_seed_beyond_the_stores_integers(capsys, tmp_path):
+    big = str(2**63)
+    message = failed(capsys, "run", NXT, "--seed", big, "--store", str(tmp_path / "s.sqlite"))
+    assert message.startswith("--set seed: Input should be less than or equal to") and \
+        not (tmp_path / "s.sqlite").exists()

@@ -108,11 +108,16 @@ def make_report(
         except TableError as exc:
             raise UserError(str(exc)) from None
         run, frames = None, None
-    else:
-        if not (Path(source).suffix or "/" in source):
-            run, table, frames = _run_inputs(source, store_path)
-        # (also the clear error of a missing table file)
+    elif Path(source).is_dir():  # analyze reads a raw NXT data folder; its table reports too
         analysis = analysis_document(source, store_path, **settings)
+        from seeprobe.reproduce.nxt_data import load_nxt_runs
+
+        table, run, frames = load_nxt_runs(Path(source)), None, None
+    else:
+        # first: the clear error of a missing table file; then a run id, which may hold a
+        # dot (the protocol file "nxt.v2.yaml" makes runs "nxt.v2-...")
+        analysis = analysis_document(source, store_path, **settings)
+        run, table, frames = _run_inputs(source, store_path)
     try:
         info = build_report(output, analysis=analysis, table=table, run=run, frames=frames,
                             title=title, source=None if run else source,

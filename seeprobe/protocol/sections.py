@@ -102,7 +102,9 @@ class ProtocolBase(StrictModel):
 
     title: Annotated[str, Field(min_length=1)]
     description: str = ""
-    seed: Annotated[StrictInt, Field(ge=0, description="an integer >= 0")] = 0
+    # the store keeps the seed as an SQLite INTEGER (64-bit signed)
+    seed: Annotated[StrictInt, Field(ge=0, le=2**63 - 1,
+                                     description="an integer from 0 to 2**63 - 1")] = 0
     measurement: Literal["ideal", "camera", "corners"] = "ideal"
     repeats: Repeats = 1
     frames: Annotated[StrictInt, Field(ge=1)] = 1
