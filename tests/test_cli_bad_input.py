@@ -21,12 +21,12 @@ def cli(capsys, *args: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-def failed(capsys, *args: str, code: int = 2) -> str:
+def failed(capsys, *args: str, code: int = 2, internal: bool = False) -> str:
     """Run with --json: exit ``code``, one error document; without: one stderr line."""
     got, out, err = cli(capsys, *args, "--json")
     doc = json.loads(out)
     assert got == code and doc["exit_code"] == code, (got, out, err)
-    assert "internal error" not in doc["error"] and "\n" not in doc["error"]
+    assert ("internal error" in doc["error"]) == internal and "\n" not in doc["error"]
     got, out, err = cli(capsys, *args)
     assert got == code and out == "" and "Traceback" not in err
     last = err.strip().splitlines()[-1]
@@ -209,3 +209,14 @@ def test_seed_beyond_the_stores_integers(capsys, tmp_path):
     message = failed(capsys, "run", NXT, "--seed", big, "--store", str(tmp_path / "s.sqlite"))
     assert message.startswith("--set seed: Input should be less than or equal to") and \
         not (tmp_path / "s.sqlite").exists()
+
+
+def test_an_unexpected_multi_line_exception_is_one_line(capsys, monkeypatch):
+    import seeprobe.cli.experiments as experiments
+
+    def broken(*args, **kwargs):
+        raise ValueError("first line\n  second line\n")
+
+    monkeypatch.setattr(experiments, "load_protocol", broken)
+    message = failed(capsys, "run", NXT, code=1, internal=True)
+    assert message.startswith("internal error: ValueError: first line; second line; (set")

@@ -43,6 +43,8 @@ def _load_commands() -> None:
 
 
 def _fail(message: str, code: int, as_json: bool) -> int:
+    # one line, whatever the exception's text (a YAML error, for one, spans several)
+    message = "; ".join(line.strip() for line in str(message).splitlines() if line.strip())
     if as_json:
         emit_json({"error": message, "exit_code": code})
     # the message is text, not markup: "[k1, k2, ...]" or "[0]" must survive
