@@ -220,3 +220,9 @@ def test_an_unexpected_multi_line_exception_is_one_line(capsys, monkeypatch):
     monkeypatch.setattr(experiments, "load_protocol", broken)
     message = failed(capsys, "run", NXT, code=1, internal=True)
     assert message.startswith("internal error: ValueError: first line; second line; (set")
+
+
+def test_nxt_data_folder_with_binary_marker_files(capsys, tmp_path):
+    (tmp_path / "start.txt").write_bytes(b"ELF\x00\xd0\xff" * 10)
+    message = failed(capsys, "analyze", str(tmp_path))
+    assert message == f"{tmp_path / 'start.txt'}: is not UTF-8 text (byte 4), expected marker lines"

@@ -61,7 +61,14 @@ def load_nxt_runs(data_dir: str | Path) -> pd.DataFrame:
             continue
         found = True
         trial = 0
-        for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise NxtDataError(f"{path}: is not UTF-8 text (byte {exc.start}), expected marker"
+                               " lines") from None
+        except OSError as exc:
+            raise NxtDataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+        for lineno, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
             trial += 1
