@@ -226,3 +226,19 @@ def test_nxt_data_folder_with_binary_marker_files(capsys, tmp_path):
     (tmp_path / "start.txt").write_bytes(b"ELF\x00\xd0\xff" * 10)
     message = failed(capsys, "analyze", str(tmp_path))
     assert message == f"{tmp_path / 'start.txt'}: is not UTF-8 text (byte 4), expected marker lines"
+
+
+def test_five_axis_run_analysis_refuses_bad_settings(capsys, tmp_path):
+    store = tmp_path / "s.sqlite"
+    code, out, _ = cli(capsys, "run", str(REPO / "protocols" / "five-axis-calibration.yaml"),
+                       "--set", "measurement=ideal", "--set", "identification.poses=12",
+                       "--set", "validation.poses=4", "--store", str(store), "--json")
+    run_id = json.loads(out)["run_id"]
+    for flags, message in ((["--outliers", "bogus"], "outlier policy 'bogus': expected"),
+                           (["--metric", "nope"], "unknown metric 'nope'"),
+                           (["--alpha", "7"], "alpha 7.0 must lie in (0, 1)"),
+                           (["--pairs", "x"], "pairs 'x': expected one of")):
+        assert failed(capsys, "analyze", run_id, "--store", str(store), *flags).startswith(
+            message)
+    code, out, _ = cli(capsys, "analyze", run_id, "--store", str(store), "--json")
+    assert code == 0 and json.loads(out)["calibration"]["rank"] > 0

@@ -106,6 +106,7 @@ def analysis_document(
         chosen, policy, level = _resolve_settings(section, metrics, outliers, alpha)
         pairs = pairs or str(section.get("pairs") or "all")
         if run.kind in PLATFORM_KINDS:
+            _check_settings(policy, level, chosen, pairs)  # refused, not silently ignored
             try:
                 from seeprobe.cli.platform import analyze_platform_run
             except (ImportError, AttributeError):
@@ -123,6 +124,19 @@ def analysis_document(
         return doc
     finally:
         store.close()
+
+
+def _check_settings(policy: str, level: float, chosen, pairs: str) -> None:
+    """The checks ``analyze_table`` makes of --outliers/--alpha/--metric/--pairs, for the
+    five-axis analyses that do not go through it."""
+    from seeprobe.stats.analysis import PAIRS, AnalysisError, _check_inputs
+
+    try:
+        _check_inputs(policy, level, chosen)
+    except AnalysisError as exc:
+        raise UserError(str(exc)) from None
+    if pairs not in PAIRS:
+        raise UserError(f"pairs {pairs!r}: expected one of {', '.join(PAIRS)}")
 
 
 def _analyze(table, policy: str, level: float, chosen, source: str, pairs: str = "all") -> dict:
