@@ -242,3 +242,22 @@ def test_five_axis_run_analysis_refuses_bad_settings(capsys, tmp_path):
             message)
     code, out, _ = cli(capsys, "analyze", run_id, "--store", str(store), "--json")
     assert code == 0 and json.loads(out)["calibration"]["rank"] > 0
+
+
+def test_plan_time_problems_name_file_and_line(capsys, tmp_path):
+    code, out, err = cli(capsys, "validate", NXT, "--set", "device.driver=grbl")
+    assert code == 2 and out == ""
+    assert err.strip() == (f"{NXT}:17: device.driver: grbl drives machine axes; diffdrive-runs"
+                           " takes simulated or manual")
+    message = failed(capsys, "run", NXT, "--set", "device.driver=grbl", "--store",
+                     str(tmp_path / "s.sqlite"))
+    assert message.startswith(f"{NXT}:17: device.driver: grbl")
+
+
+def test_protocol_problems_are_printed_as_text_not_markup(capsys, tmp_path):
+    bad = tmp_path / "p.yaml"
+    bad.write_text('title: t\nkind: diffdrive-runs\nrepeats: "[red]x"\nconditions: [{name: a}]\n')
+    code, _, err = cli(capsys, "validate", str(bad))
+    assert code == 2 and "(got '[red]x')" in err
+    code, _, err = cli(capsys, "validate", NXT, "--set", "conditions=[nope]")
+    assert code == 2 and "got '[nope]'" in err

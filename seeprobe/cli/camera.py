@@ -128,7 +128,7 @@ def track(
         r = tracker.track(image)
         results.append(r)
         if not r.ok:
-            stderr_console.print(f"{image}: {r.error}", highlight=False)
+            stderr_console.print(f"{image}: {r.error}", highlight=False, markup=False)
     if as_json:
         emit_json([r.to_dict() for r in results])
         return

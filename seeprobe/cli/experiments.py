@@ -25,6 +25,7 @@ from seeprobe.cli.common import (
 )
 from seeprobe.devices.base import DeviceFault
 from seeprobe.protocol import LoadedProtocol, ProtocolError, load_protocol
+from seeprobe.protocol.loader import locate_problems
 from seeprobe.store import (
     RunNotFound,
     Store,
@@ -59,7 +60,7 @@ def open_existing_store(path: Path | None) -> Store:
 
 def _protocol_errors(exc: ProtocolError) -> UserError:
     for line in exc.problems[:-1]:
-        stderr_console.print(line, highlight=False, soft_wrap=True)
+        stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
     return UserError(exc.problems[-1] if len(exc.problems) == 1 else
                      f"{exc.problems[-1]}  ({len(exc.problems)} problems)")
 
@@ -90,7 +91,7 @@ def validate_cmd(
     if problems:
         out = Console(stderr=True, highlight=False, soft_wrap=True)
         for line in problems:
-            out.print(line)
+            out.print(line, markup=False)
         raise typer.Exit(2)
     for item in checked:
         typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
@@ -101,7 +102,10 @@ def _count_steps(loaded: LoadedProtocol) -> int:
     from seeprobe.run import experiment_class
 
     experiment = experiment_class(loaded.kind)(loaded.model, loaded.base_dir)
-    return len(experiment.plan())
+    try:
+        return len(experiment.plan())
+    except ProtocolError as exc:
+        raise ProtocolError(locate_problems(loaded, exc.problems)) from None
 
 
 def _operator(loaded: LoadedProtocol, yes: bool, bar: Progress | None = None):

@@ -134,7 +134,8 @@ def pose(
         rows.append({"image": str(path), **result.to_dict()})
         if not as_json:
             stderr_console.print(f"[{i + 1}/{len(images)}] {path}: "
-                                 f"{'ok' if result.ok else result.error}", highlight=False)
+                                 f"{'ok' if result.ok else result.error}", highlight=False,
+                                 markup=False)
     if as_json:
         emit_json(rows)
     else:

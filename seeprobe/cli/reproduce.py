@@ -151,12 +151,12 @@ def reproduce_cmd(
         raise UserError(str(exc)) from None
     except ProtocolError as exc:
         for line in exc.problems[:-1]:
-            stderr_console.print(line, highlight=False, soft_wrap=True)
+            stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
         raise UserError(exc.problems[-1] if exc.problems else str(exc)) from None
     except RuntimeError as exc:  # a simulated run that did not complete
         raise RuntimeFault(str(exc)) from None
     for finding in result.findings:
-        stderr_console.print(f"- {finding}", highlight=False, soft_wrap=True)
+        stderr_console.print(f"- {finding}", highlight=False, soft_wrap=True, markup=False)
     if output is not None:
         _write_pdf(result, output, data_dir)
         stderr_console.print(f"wrote {output}", highlight=False)

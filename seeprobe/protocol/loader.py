@@ -267,4 +267,27 @@ def _display_path(path: PathKey, data: Any) -> str:
     return out or "(top level)"
 
 
-__all__ = ["LoadedProtocol", "ProtocolError", "apply_overrides", "dotted", "load_protocol"]
+def locate_problems(loaded: LoadedProtocol, problems: list[str]) -> list[str]:
+    """``FILE:LINE: field.path: message`` for problems found after loading (planning, device
+    settings) that name only their field, e.g. ``device.driver: ...``."""
+    import re
+
+    file = str(loaded.path) if loaded.path else "<protocol>"
+    try:
+        src = parse_yaml_text(read_protocol_file(loaded.path), file) if loaded.path else None
+    except ProtocolError:
+        src = None
+    out = []
+    for problem in problems:
+        if problem.startswith((file, "<protocol>")):
+            out.append(problem)
+            continue
+        head = problem.split(":", 1)[0]
+        field = re.fullmatch(r"[A-Za-z_][\w-]*(\.[A-Za-z_][\w-]*)*", head)
+        line = src.line_of(tuple(head.split("."))) if src is not None and field else 1
+        out.append(f"{file}:{line}: {problem}")
+    return out
+
+
+__all__ = ["LoadedProtocol", "ProtocolError", "apply_overrides", "dotted", "load_protocol",
+           "locate_problems"]

@@ -14,6 +14,7 @@ from typing import Any
 
 from seeprobe.devices.base import DeviceFault
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
+from seeprobe.protocol.loader import locate_problems
 from seeprobe.run.experiment import Experiment, experiment_class
 from seeprobe.store import RunNotFound, Store, StoreError
 
@@ -102,7 +103,10 @@ class Runner:
         except LookupError as exc:
             raise ProtocolError([f"{loaded.path or '<protocol>'}:1: kind: {exc}"]) from None
         self.experiment: Experiment = cls(loaded.model, loaded.base_dir, operator=operator)
-        self.steps = self.experiment.plan()  # validation before any motion happens here
+        try:
+            self.steps = self.experiment.plan()  # validation before any motion happens here
+        except ProtocolError as exc:
+            raise ProtocolError(locate_problems(loaded, exc.problems)) from None
 
     @property
     def seed(self) -> int:
@@ -160,7 +164,7 @@ class Runner:
             return self.experiment.open()
         except ValueError as exc:
             self._close_quietly()
-            raise ProtocolError([f"{self.loaded.path or '<protocol>'}: {exc}"]) from None
+            raise ProtocolError(locate_problems(self.loaded, [str(exc)])) from None
         except BaseException:
             self._close_quietly()
             raise
