@@ -261,3 +261,18 @@ def test_protocol_problems_are_printed_as_text_not_markup(capsys, tmp_path):
     assert code == 2 and "(got '[red]x')" in err
     code, _, err = cli(capsys, "validate", NXT, "--set", "conditions=[nope]")
     assert code == 2 and "got '[nope]'" in err
+
+
+def test_inline_platform_camera_without_dist_coeffs(capsys, tmp_path):
+    text = Path(PLATFORM).read_text().replace(
+        "camera: camera.yaml", "camera: {camera_matrix: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}")
+    platform = tmp_path / "p.yaml"
+    platform.write_text(text)
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "a.png").write_bytes(b"")
+    (data / "motors.csv").write_text("image,x_mm,y_mm,z_mm,a_deg,c_deg\n" + "".join(
+        f"a.png,{i},{i % 3},{i % 5},{5 * (i % 7) - 15},{40 * i - 170}\n" for i in range(10)))
+    message = failed(capsys, "calibrate-platform", str(data), "--platform", str(platform),
+                     "--workers", "0")
+    assert message.endswith(f"{platform}: camera: dist_coeffs: missing")

@@ -47,7 +47,7 @@ def _pose(values: dict[str, Any]) -> np.ndarray:
 
 
 def _camera_of(platform: Platform, data_dir: Path | None = None):
-    from seeprobe.vision.camera_model import CameraModel, load_camera
+    from seeprobe.vision.camera_model import camera_from_doc, load_camera
 
     try:
         if data_dir is not None and (data_dir / "camera.yaml").is_file():
@@ -55,9 +55,7 @@ def _camera_of(platform: Platform, data_dir: Path | None = None):
         if isinstance(platform.camera, Path):
             return load_camera(platform.camera)
         if isinstance(platform.camera, dict):
-            d = platform.camera
-            return CameraModel(np.array(d["camera_matrix"], float), np.array(d["dist_coeffs"]),
-                               tuple(d["image_size"]) if d.get("image_size") else None)
+            return camera_from_doc(platform.camera, f"{platform.path}: camera")
     except (ValueError, KeyError) as exc:
         raise UserError(f"camera: {exc}") from None
     where = f"{data_dir}/camera.yaml" if data_dir is not None else "the platform's camera"

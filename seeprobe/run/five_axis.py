@@ -95,7 +95,7 @@ class _FiveAxisExperiment(Experiment):
 
     def _setup(self) -> None:
         from seeprobe.vision.boards import CheckerboardSpec, parse_board
-        from seeprobe.vision.camera_model import CameraModel, load_camera
+        from seeprobe.vision.camera_model import CameraModel, camera_from_doc, load_camera
 
         p = self.protocol
         if p.device.driver == "manual":
@@ -125,9 +125,7 @@ class _FiveAxisExperiment(Experiment):
             elif isinstance(self.platform.camera, Path):
                 camera = load_camera(self.platform.camera)
             elif isinstance(self.platform.camera, dict):
-                d = self.platform.camera
-                camera = CameraModel(np.array(d["camera_matrix"]), np.array(d["dist_coeffs"]),
-                                     tuple(d["image_size"]) if d.get("image_size") else None)
+                camera = camera_from_doc(self.platform.camera, f"{self.platform.path}: camera")
             else:
                 camera = CameraModel.from_focal(p.camera.focal_px, tuple(p.camera.image_size),
                                                 p.camera.dist_coeffs)

@@ -354,6 +354,12 @@ def load_camera(path: str | Path) -> CameraModel:
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         raise ValueError(f"{path}{where}: not valid YAML") from None
+    return camera_from_doc(doc, path)
+
+
+def camera_from_doc(doc: Any, path: str | Path) -> CameraModel:
+    """A camera model from a parsed CAMERA.yaml mapping; ``path`` names it in the errors
+    (a file, or e.g. ``PLATFORM.yaml: camera`` for an inline one). Raises ``ValueError``."""
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: expected a mapping with camera_matrix, dist_coeffs, "
                          f"image_size")
