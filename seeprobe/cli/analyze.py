@@ -52,6 +52,19 @@ def _open_store(store_path: Path | None) -> Store:
         raise UserError(str(exc)) from None
 
 
+def _nxt_table(path: Path):
+    """The long table of a folder of the NXT study's raw marker files."""
+    from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
+
+    if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
+        raise UserError(f"{path}: is a directory, expected a table file, a run id or a"
+                        " folder of raw NXT marker files (start/forward/left/right.txt)")
+    try:
+        return load_nxt_runs(path)
+    except NxtDataError as exc:
+        raise UserError(str(exc)) from None
+
+
 def analysis_document(
     source: str,
     store_path: Path | None,
@@ -70,29 +83,19 @@ def analysis_document(
     from seeprobe.stats.table import TableError, read_table  # scipy loads only when used
 
     path = Path(source)
-    if path.is_file():
-        try:
-            table = read_table(path)
-        except TableError as exc:
-            raise UserError(str(exc)) from None
+    if path.is_file() or path.is_dir():
+        if path.is_file():
+            try:
+                table = read_table(path)
+            except TableError as exc:
+                raise UserError(str(exc)) from None
+            origin = {"table": str(path)}
+        else:
+            table = _nxt_table(path)
+            origin = {"nxt_data": str(path), "units": "pixels, y up (seeprobe.reproduce.nxt_data)"}
         chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
         doc = _analyze(table, policy, level, chosen, str(path), pairs or "all")
-        doc["source"] = {"table": str(path)}
-        return doc
-    if path.is_dir():
-        from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
-
-        if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
-            raise UserError(f"{path}: is a directory, expected a table file, a run id or a"
-                            " folder of raw NXT marker files (start/forward/left/right.txt)")
-        try:
-            table = load_nxt_runs(path)
-        except NxtDataError as exc:
-            raise UserError(str(exc)) from None
-        chosen, policy, level = _resolve_settings({}, metrics, outliers, alpha)
-        doc = _analyze(table, policy, level, chosen, str(path), pairs or "all")
-        doc["source"] = {"nxt_data": str(path), "units": "pixels, y up (seeprobe.reproduce."
-                         "nxt_data)"}
+        doc["source"] = origin
         return doc
     if path.suffix.lower() in TABLE_SUFFIXES or "/" in source:
         raise UserError(f"{path}: no such table file")
