@@ -192,17 +192,24 @@ def _draw_prediction_ellipse(ax, g: PoseGroup, color: str, *, with_mean: bool = 
                    linewidths=1.0, zorder=6)
 
 
+def _panel_grid(n: int, ncols: int, *, row_height_in: float):
+    """A text-wide grid of ``n`` panels, at most ``ncols`` a row: ``(fig, axes, ncols)``."""
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    height = row_height_in * nrows + 0.3
+    fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
+                             layout="none")
+    _grid_margins(fig, height, title_lines=2, rows=nrows)
+    for k in range(n, nrows * ncols):  # the empty cells of the last row
+        axes[k // ncols][k % ncols].set_visible(False)
+    return fig, axes, ncols
+
+
 def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
     """One zoomed panel per group: samples, heading arrows, mean, 95 % prediction ellipse
     (solid) and 95 % confidence ellipse of the mean (dashed); the nominal pose when near."""
-    n = len(groups)
-    ncols = max(1, min(ncols, n))
-    nrows = math.ceil(n / ncols)
     with plt.rc_context(RC):
-        height = 2.45 * nrows + 0.3
-        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
-                                 layout="none")
-        _grid_margins(fig, height, title_lines=2, rows=nrows)
+        fig, axes, ncols = _panel_grid(len(groups), ncols, row_height_in=2.45)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             color = COLORS[k % len(COLORS)]
@@ -245,8 +252,6 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
             ax.set_xlabel(f"{g.labels[0]} ({g.units[0]})")
             ax.set_ylabel(f"{g.labels[1]} ({g.units[1]})")
             ax.tick_params(axis="x", labelrotation=30)
-        for k in range(n, nrows * ncols):
-            axes[k // ncols][k % ncols].set_visible(False)
         return fig
 
 
@@ -308,14 +313,8 @@ def _unit_in(label_text: str) -> str:
 def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
     """Centred position scatter per group with its principal axes (2·√λ long) and the share
     of variance each explains."""
-    n = len(groups)
-    ncols = max(1, min(ncols, n))
-    nrows = math.ceil(n / ncols)
     with plt.rc_context(RC):
-        height = 2.35 * nrows + 0.3
-        fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
-                                 layout="none")
-        _grid_margins(fig, height, title_lines=2, rows=nrows)
+        fig, axes, ncols = _panel_grid(len(groups), ncols, row_height_in=2.35)
         for k, g in enumerate(groups):
             ax = axes[k // ncols][k % ncols]
             used = g.used
@@ -338,8 +337,6 @@ def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
                          fontsize=7.5)
             ax.set_xlabel(f"{g.labels[0]} − mean ({g.units[0]})")
             ax.set_ylabel(f"{g.labels[1]} − mean ({g.units[1]})")
-        for k in range(n, nrows * ncols):
-            axes[k // ncols][k % ncols].set_visible(False)
         return fig
 
 
