@@ -151,21 +151,20 @@ def reproduce_five_axis(spec: StudySpec | None = None, *,
     spec = spec or load_spec("five-axis")
     params = spec.raw.get("parameters") or {}
     ov = list(params.get("overrides") or []) if overrides is None else list(overrides)
-    calibration = distance = None
-    cal_reason = dist_reason = "not simulated (simulate=False)"
-    if simulate:
+
+    def simulated(protocol_key: str, section: str) -> tuple[dict | None, str | None]:
+        """One section of a simulated run's analysis, or ``None`` and the reason."""
+        if not simulate:
+            return None, "not simulated (simulate=False)"
         try:
-            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["calibration_protocol"], ov)
-            calibration = doc.get("calibration")
-            cal_reason = None if calibration else "the analysis JSON has no 'calibration'"
+            doc = run_platform_protocol(ANALYSIS_DIR.parent / params[protocol_key], ov)
         except LookupError as exc:
-            cal_reason = f"not simulated: {exc}"
-        try:
-            doc = run_platform_protocol(ANALYSIS_DIR.parent / params["distance_protocol"], ov)
-            distance = doc.get("distance_check")
-            dist_reason = None if distance else "the analysis JSON has no 'distance_check'"
-        except LookupError as exc:
-            dist_reason = f"not simulated: {exc}"
+            return None, f"not simulated: {exc}"
+        part = doc.get(section)
+        return part, None if part else f"the analysis JSON has no {section!r}"
+
+    calibration, cal_reason = simulated("calibration_protocol", "calibration")
+    distance, dist_reason = simulated("distance_protocol", "distance_check")
     rows = five_axis_rows(spec, calibration, distance, calibration_reason=cal_reason,
                           distance_reason=dist_reason)
     stands = spec.raw.get("simulation_stands_for") or {}
