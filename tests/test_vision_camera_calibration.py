@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -208,13 +210,13 @@ def test_joint_distortion_effect_matches_monte_carlo():
 WEBCAM_CAM = CameraModel.from_focal(533.0, (640, 480), dist_coeffs=(-0.28, 0.03, 0, 0, 0.14))
 
 
-def _webcam_like_views(picks=(1, 3, 5)):
+def _webcam_like_views(picks=(1, 3, 5), outer_squares=(1.0, 1.0)):
     """9x6 board, ~25-30 px squares, strong barrel distortion, tilts to 45°, boards out to
     the image corners, blooming, gamma, JPEG (benchmarks/detector_real_like.py's set)."""
     board = parse_board("checkerboard:9x6:25")
     poses = spread_board_poses(board, 12, np.random.default_rng(14), z_mm=(380.0, 520.0))
     rng = np.random.default_rng(1)
-    tex = checkerboard_texture(board)
+    tex = checkerboard_texture(board, outer_squares=outer_squares)
     out = []
     for k in picks:
         img = render(WEBCAM_CAM, [PlanarLayer(tex, poses[k])],
@@ -245,6 +247,91 @@ def test_webcam_like_renders_corners_are_unbiased_for_both_detectors():
         ok, c = cv2.findChessboardCornersSB(gray, board.pattern_size, cv2.CALIB_CB_ACCURACY)
         worst_sb = max(worst_sb, _errors(c.reshape(-1, 2), truth)[0])
     assert worst_sb > 0.15
+
+
+def _outward_px(corners, reference, rows, cols):
+    """Mean offset (px) of the first and last columns' corners along their rows, off the board."""
+    D = np.linalg.norm(corners[:, None] - reference[None], axis=2)
+    E = (corners[D.argmin(0)] - reference).reshape(rows, cols, 2)
+    G = reference.reshape(rows, cols, 2)
+    out = []
+    for end, inner in ((0, 1), (-1, -2)):
+        u = G[:, end] - G[:, inner]
+        out.append(np.sum(E[:, end] * u, 1) / np.linalg.norm(u, axis=1))
+    return float(np.mean(out))
+
+
+def test_outer_squares_cut_short_do_not_pull_the_border_corners_off_the_board():
+    """Issue #14's mechanism, rendered: the outer columns of squares cut to half a square
+    (as on OpenCV's left*.jpg board). A window that reaches as far as the inner neighbours
+    takes in the cut edge, which runs across the line, and pulls the corner outward (robust:
+    +0.5 px, cornerSubPix with 11 px windows on the real views: 1-4 px)."""
+    board, views = _webcam_like_views(picks=(0, 2, 4), outer_squares=(0.5, 1.0))
+    for gray, truth in views:
+        for detector in ("opencv", "robust"):
+            v = detect_board(gray, board, detector=detector)
+            assert isinstance(v, BoardView), detector
+            rms, _ = _errors(v.image_points, truth)
+            outward = _outward_px(v.image_points, truth, board.rows, board.cols)
+            assert rms < 0.08 and abs(outward) < 0.03, (detector, rms, outward)
+
+
+# -- OpenCV's sample calibration photographs (Debian package opencv-doc) ----------------------
+OPENCV_SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
+
+
+def _opencv_sample_grays(names):
+    if not (OPENCV_SAMPLES / f"{names[0]}.jpg").exists():
+        pytest.skip(f"OpenCV's sample photographs are absent ({OPENCV_SAMPLES}: install the "
+                    f"Debian package opencv-doc)")
+    return [cv2.imread(str(OPENCV_SAMPLES / f"{n}.jpg"), cv2.IMREAD_GRAYSCALE) for n in names]
+
+
+def _subpix5(gray, board):
+    """OpenCV's recipe with a fixed 5x5 half-window (11x11 px): short enough for the cut
+    outer squares of these views at every distance, so it serves as the reference."""
+    ok, c = cv2.findChessboardCorners(gray, board.pattern_size,
+                                      cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    assert ok
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
+    return cv2.cornerSubPix(gray, c, (5, 5), (-1, -1), crit).reshape(-1, 2)
+
+
+def _plain_rms(corner_sets, board):
+    obj = [board.object_points().astype(np.float32)] * len(corner_sets)
+    img = [np.asarray(c, np.float32).reshape(-1, 1, 2) for c in corner_sets]
+    return float(cv2.calibrateCamera(obj, img, (640, 480), None, None)[0])
+
+
+def test_real_views_with_cut_outer_squares_robust_corners_stay_on_the_board():
+    """left*.jpg (9x6, ~30 px squares, k1 -0.28, outer columns cut to half a square): the
+    robust corners of the cut columns sat 0.75-1.3 px off the board (calibration RMS 0.39 px
+    against 0.20 px from cornerSubPix); now they agree with cornerSubPix to < 0.2 px and
+    calibrate within 1.1x of it, the calibrate-camera default within 1.02x."""
+    board = parse_board("checkerboard:9x6:25")
+    grays = _opencv_sample_grays(["left01", "left03", "left08", "left12"])
+    ref, robust, default = [], [], []
+    for gray in grays:
+        ref.append(_subpix5(gray, board))
+        v = detect_board(gray, board, detector="robust")
+        assert isinstance(v, BoardView)
+        robust.append(v.image_points)
+        assert abs(_outward_px(v.image_points, ref[-1], board.rows, board.cols)) < 0.2
+        default.append(detect_board(gray, board).image_points)
+    rms_ref = _plain_rms(ref, board)
+    assert _plain_rms(robust, board) <= 1.1 * rms_ref
+    assert _plain_rms(default, board) <= 1.02 * rms_ref
+
+
+def test_real_views_calibrate_camera_default_window_stops_short_of_the_cut_edge():
+    """right02/right05.jpg: the board is close (~50 px squares), so cornerSubPix's window of
+    40 % of the neighbours' distance (11 px) reached past the cut outer squares: the first
+    column's corners went 1-4 px off the board. The window now stops short of the cut."""
+    board = parse_board("checkerboard:9x6:25")
+    for gray in _opencv_sample_grays(["right02", "right05"]):
+        v = detect_board(gray, board)
+        assert isinstance(v, BoardView)
+        assert abs(_outward_px(v.image_points, _subpix5(gray, board), board.rows, board.cols)) < 0.2
 
 
 def test_poorly_conditioned_charuco_set_is_iterated_past_opencvs_cap():

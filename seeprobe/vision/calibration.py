@@ -35,7 +35,7 @@ import numpy as np
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacobian_columns
-from seeprobe.vision.cbdetect import grid_neighbour_distance
+from seeprobe.vision.cbdetect import grid_neighbour_distance, line_reach_px
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
            "calibrate_views", "calibrate_images", "calibrate_to_convergence",
@@ -100,13 +100,17 @@ class CalibrationResult:
         }
 
 
-def subpix_windows(corners: np.ndarray, cols: int, rows: int) -> np.ndarray:
+def subpix_windows(corners: np.ndarray, cols: int, rows: int,
+                   reach_px: np.ndarray | None = None) -> np.ndarray:
     """cornerSubPix half-width of every corner: 40 % of its nearest neighbour's distance
     along the rows *and* the columns (int, 2..11 px).
 
     A tilted board is foreshortened along one grid direction only; a window taken from the
     row spacing alone then reaches the neighbouring corners along the columns, whose edges
     pull the corner (1-2 px on ~20-30 px squares, benchmarks/results/detector_real_like.json).
+    ``reach_px`` (N, 2), how far each corner's two edge lines run clear
+    (:func:`~seeprobe.vision.cbdetect.line_reach_px`), replaces the neighbour distances: at
+    the border it is shorter where the outer squares are cut short.
 
     Examples
     --------
@@ -115,7 +119,10 @@ def subpix_windows(corners: np.ndarray, cols: int, rows: int) -> np.ndarray:
     [4, 4, 4, 4, 4, 4]
     """
     G = np.asarray(corners, np.float64).reshape(rows, cols, 2)
-    nearest = np.minimum(grid_neighbour_distance(G, 0), grid_neighbour_distance(G, 1))
+    if reach_px is None:
+        nearest = np.minimum(grid_neighbour_distance(G, 0), grid_neighbour_distance(G, 1))
+    else:
+        nearest = np.asarray(reach_px, np.float64).reshape(rows, cols, 2).min(axis=-1)
     nearest[~np.isfinite(nearest)] = 20.0
     return np.clip((0.4 * nearest).astype(int), 2, 11).ravel()
 
@@ -153,8 +160,12 @@ def _opencv_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags)
     if found:
-        windows = subpix_windows(corners, board.cols, board.rows)
         smooth = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), SUBPIX_BLUR_PX)
+        # the window stops short of the next edge across each line: a neighbour's, or at
+        # the border the end of an outer square cut short (right02/05.jpg of OpenCV's
+        # samples: 1-4 px off the board with 11 px windows on 50 px squares)
+        reach = line_reach_px(smooth, corners.reshape(board.rows, board.cols, 2).astype(np.float64))
+        windows = subpix_windows(corners, board.cols, board.rows, reach)
         return _corner_subpix(smooth, corners, windows), "findChessboardCorners+cornerSubPix"
     found, corners = cv2.findChessboardCornersSB(
         gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE

@@ -42,9 +42,11 @@ __all__ = [
     "corner_kernels",
     "corner_likelihood",
     "detect_checkerboard",
+    "edge_run_px",
     "estimate_noise_sigma",
     "grid_neighbour_distance",
     "grow_boards",
+    "line_reach_px",
     "non_maximum_suppression",
     "refine_corners_subpixel",
     "score_corners",
@@ -1002,6 +1004,88 @@ def grid_neighbour_distance(P: np.ndarray, axis: int) -> np.ndarray:
                       np.pad(d, after, constant_values=np.inf))
 
 
+def edge_run_px(img: np.ndarray, corners: np.ndarray, outward: np.ndarray, across: np.ndarray,
+                spacing_px: np.ndarray, across_px: np.ndarray) -> np.ndarray:
+    """Length (px) of the edge that leaves each corner along ``outward``, up to ``spacing_px``.
+
+    The contrast across the line ``c + s u`` (the mean of ``I(c + s u + d v) - I(c + s u - d v)``
+    with ``v`` the other edge line's direction and ``d`` = 0.15..0.35 of ``across_px``, the
+    spacing along it: the samples stay inside the two squares the edge separates however
+    sheared the grid) is followed outward from the corner: the edge ends where it falls below
+    half its largest value within half a spacing. A border corner has no neighbour off the
+    board, so this is the only measure of how far its outer squares reach; printed boards
+    often cut them short.
+
+    Parameters
+    ----------
+    img : ndarray (H, W)
+        Smoothed grey image.
+    corners, outward, across : ndarray (K, 2)
+        Corner positions, the edge direction pointing off the board and the other edge
+        line's direction (any lengths).
+    spacing_px, across_px : ndarray (K,)
+        Grid spacing along and across the line (the inner neighbours' distances).
+
+    Returns
+    -------
+    ndarray (K,)
+        Edge length, ``spacing_px`` where the edge runs at least that far.
+
+    Examples
+    --------
+    >>> img = np.zeros((60, 60), np.float32)
+    >>> img[30:, 30:45] = 1.0  # an edge along y = 30 from x = 30 to x = 45
+    >>> float(edge_run_px(img, np.array([[30.0, 30.0]]), np.array([[1.0, 0.0]]),
+    ...                   np.array([[0.0, 1.0]]), np.array([25.0]), np.array([25.0]))[0])
+    15.0
+    """
+    c = np.asarray(corners, np.float64)
+    u = _unit(np.asarray(outward, np.float64))
+    v = _unit(np.asarray(across, np.float64))
+    sp = np.asarray(spacing_px, np.float64)
+    s = np.arange(0.5, max(1.0, float(sp.max())) + 0.5, 0.5)  # (S,)
+    d = np.asarray(across_px, np.float64)[:, None] * np.array([0.15, 0.25, 0.35])[None]  # (K, D)
+    on = c[:, None, None, :] + s[None, :, None, None] * u[:, None, None, :]
+    off = d[:, None, :, None] * v[:, None, None, :]
+    prof = (_sample(img, on + off) - _sample(img, on - off)).mean(axis=2)  # (K, S)
+    near = s[None] <= 0.5 * sp[:, None]
+    sign = np.sign(np.sum(np.where(near, prof, 0.0), 1))
+    p = prof * sign[:, None]
+    peak_s = np.where(near, p, -np.inf).argmax(1)
+    ref = p[np.arange(len(c)), peak_s]
+    ended = (p < 0.5 * ref[:, None]) & (np.arange(len(s))[None] > peak_s[:, None])
+    ended &= s[None] <= sp[:, None]
+    first = np.where(ended.any(1), ended.argmax(1), -1)
+    run = np.where(first >= 0, s[np.maximum(first, 0)], sp)
+    return np.where(ref > 0, run, sp)
+
+
+def line_reach_px(img: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """How far (px) each corner of a grid (R, C, 2) sees its two edge lines run clear (R*C, 2).
+
+    Column 0: the line along the rows, column 1: along the columns. Inside the board that is
+    the nearer neighbour along the line (its corner's edges cross the line there); at the
+    board's border, where one side has no neighbour, also the length of the edge that leaves
+    the board (:func:`edge_run_px`).
+    """
+    e_col, e_row, _ = _grid_directions(P)
+    along = np.stack([grid_neighbour_distance(P, 1), grid_neighbour_distance(P, 0)], -1)
+    along = np.where(np.isfinite(along), along, along[..., ::-1])
+    for line, axis, other in ((0, 1, e_row), (1, 0, e_col)):
+        if P.shape[axis] < 2:
+            continue
+        for end, inner in ((0, 1), (-1, -2)):
+            edge = np.take(P, end, axis=axis)  # (n, 2) corners on that border
+            out = edge - np.take(P, inner, axis=axis)
+            sp = np.take(along[..., line], end, axis=axis)
+            across = np.take(along[..., 1 - line], end, axis=axis)
+            run = edge_run_px(img, edge, out, np.take(other, end, axis=axis), sp, across)
+            idx = [slice(None), slice(None), line]
+            idx[axis] = end
+            along[tuple(idx)] = np.minimum(sp, run)
+    return along.reshape(-1, 2)
+
+
 def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
     R, C, _ = P.shape
     # at least 1 px: Eq. 5 weights g g^T, which is biased by a few 0.01 px on sharp,
@@ -1011,15 +1095,19 @@ def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndar
     gx, gy = _gradients(img)
     corners = P.reshape(-1, 2)
     e_col, e_row, _ = _grid_directions(P)
-    # each edge line reaches 0.6 of the way to its nearer neighbour along that line: on a
-    # board foreshortened 2:1 one window for both lines (from the shorter spacing) starved
-    # the long line and, taken from the mean spacing, let the short one reach the next
-    # corner's edges (0.07 -> 0.04 px on 21 px squares, benchmarks/detector_real_like.py)
-    along = np.stack([grid_neighbour_distance(P, 1).ravel(),
-                      grid_neighbour_distance(P, 0).ravel()], 1)
-    along = np.where(np.isfinite(along), along, along[:, ::-1])
-    hw = np.clip(0.6 * along, 3.0, 40.0)
-    band = np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma
+    # each edge line reaches 0.6 of the way to the next feature along it: the neighbouring
+    # corner, whose edges cross the line (on a board foreshortened 2:1 one window for both
+    # lines starved the long line or let the short one reach the next corner's edges, 0.07 ->
+    # 0.04 px on 21 px squares, benchmarks/detector_real_like.py), or, at the border, the end
+    # of the outer square, whose boundary edge runs across the line and pulls the corner off
+    # the board (OpenCV's left*.jpg: outer columns cut to half a square, 0.4-1.8 px outward)
+    reach = line_reach_px(img, P)
+    hw = np.clip(0.6 * reach, 3.0, 40.0)
+    # a band stays within 0.4 of the other line's reach (cornerSubPix's window rule): the
+    # edge parallel to a line nearest to it is where the outer square is cut, across the
+    # other line (21 px squares cut to half: 0.17 -> 0.06 px, inside the board no change)
+    band = np.minimum(np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma,
+                      np.maximum(0.4 * reach[:, ::-1], 2.0))
     corners, ok = refine_corners_subpixel(
         gx, gy, corners, hw, directions=(e_col.reshape(-1, 2), e_row.reshape(-1, 2)),
         band_px=band)

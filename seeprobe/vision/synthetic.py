@@ -527,11 +527,14 @@ def _texels_per(length_mm: float, target_mm: float) -> int:
 
 
 def checkerboard_texture(board: CheckerboardSpec, margin_mm: float | None = None,
-                         texels_per_square: int = 32) -> Texture:
+                         texels_per_square: int = 32,
+                         outer_squares: tuple[float, float] = (1.0, 1.0)) -> Texture:
     """Checkerboard in the target frame (inner corner (i, j) at (i, j) * pitch), white margin.
 
     The square touching inner corner (0, 0) from below-left is black. ``margin_mm`` (default
-    one pitch) is rounded to whole texels.
+    one pitch) is rounded to whole texels. ``outer_squares`` (along x, along y) is the
+    fraction of a square the outermost columns / rows keep: printed boards are often cut
+    short there (OpenCV's sample views left*.jpg: the outer columns are about half a square).
     """
     p = board.pitch_mm
     n = int(texels_per_square)
@@ -542,6 +545,11 @@ def checkerboard_texture(board: CheckerboardSpec, margin_mm: float | None = None
     r = np.arange(sy * n) // n
     c = np.arange(sx * n) // n
     squares = ((r[:, None] + c[None, :]) % 2).astype(np.float32)  # 0 = black at (0, 0)
+    cut_x, cut_y = (int(round((1.0 - f) * n)) for f in outer_squares)
+    if cut_x:
+        squares[:, :cut_x] = squares[:, -cut_x:] = 1.0
+    if cut_y:
+        squares[:cut_y] = squares[-cut_y:] = 1.0
     img = np.pad(squares, m, constant_values=1.0)
     return Texture(img, texel, (-p - m * texel, -p - m * texel))
 
