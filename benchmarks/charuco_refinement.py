@@ -1,7 +1,12 @@
 """ChArUco calibration: CharucoDetector's own corners against a second cornerSubPix.
 
-No real ChArUco set is available here (OpenCV's tutorial views ship in no package), so the
-views are rendered (:mod:`seeprobe.vision.synthetic`): a 5x7 board of 40 mm squares, 30 mm
+No real multi-view ChArUco set is available here: OpenCV's tutorial views img_00..03 (its
+published calibration tutorial_camera_charuco.yml, RMS 0.182 px) ship in no package. Debian's
+``opencv-doc`` has two single real views of that tutorial's 5x7 board (choriginal.jpg,
+chocclusion.jpg; the second shows one corner): one view cannot be calibrated, so
+``real_single_view`` fits only the pose of choriginal.jpg with OpenCV's published
+intrinsics and compares the reprojection RMS of both corner sets. The calibration views are
+rendered (:mod:`seeprobe.vision.synthetic`): a 5x7 board of 40 mm squares, 30 mm
 DICT_6X6 markers, 640x480 camera with f = 533 px and barrel distortion (k1 -0.28, k2 0.03,
 k3 0.14), tilts to 45°, optics blur, gamma 0.6, blooming, sensor noise and JPEG (q 75).
 Side by side on the same views, each judged against the true camera:
@@ -43,15 +48,52 @@ TRUTH = CameraModel.from_focal(533.0, (640, 480), dist_coeffs=(-0.28, 0.03, 0.0,
 BOARD = parse_board("charuco:5x7:40:30:DICT_6X6_250")
 
 
+OPENCV_DOC = Path("/usr/share/doc/opencv-doc")
+CRIT = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)
+
+
+def real_single_view() -> dict | None:
+    """Pose-only fit of OpenCV's real view choriginal.jpg with OpenCV's published intrinsics."""
+    image = OPENCV_DOC / "opencv4/html/choriginal.jpg"
+    calib = OPENCV_DOC / "examples/aruco/tutorial_camera_charuco.yml"
+    if not (image.exists() and calib.exists()):
+        return None
+    fs = cv2.FileStorage(str(calib), cv2.FILE_STORAGE_READ)
+    K, D = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat()
+    board = parse_board("charuco:5x7:40:20:DICT_6X6_250")  # the tutorial's board
+    gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
+    v = detect_board(gray, board, image.name)
+    if not isinstance(v, BoardView):
+        return {"image": str(image), "error": v.reason}
+    own = v.image_points.astype(np.float32).reshape(-1, 1, 2)
+    sub = cv2.cornerSubPix(gray, own.copy(), (5, 5), (-1, -1), CRIT)
+    obj = v.object_points.astype(np.float32)
+    out = {"image": str(image), "camera": str(calib), "corners": len(obj),
+           "published_calibration_rms_px": float(fs.getNode("avg_reprojection_error").real())}
+    for name, c in (("charuco", own), ("charuco+cornerSubPix5", sub)):
+        _, rv, tv = cv2.solvePnP(obj, c, K, D)
+        rv, tv = cv2.solvePnPRefineLM(obj, c, K, D, rv, tv)
+        e = cv2.projectPoints(obj, rv, tv, K, D)[0].reshape(-1, 2) - c.reshape(-1, 2)
+        out[f"{name}_pose_fit_rms_px"] = float(np.sqrt(np.mean(np.sum(e**2, 1))))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--views", type=int, default=15)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/charuco_refinement.json")
+    ap.add_argument("--real-only", action="store_true",
+                    help="recompute real_single_view only, keep the rendered part of --out")
     args = ap.parse_args()
+    if args.real_only:
+        doc = json.loads(args.out.read_text())
+        doc["real_single_view"] = real_single_view()
+        args.out.write_text(json.dumps(doc, indent=2) + "\n")
+        print(json.dumps(doc["real_single_view"], indent=1))
+        return
     rng = np.random.default_rng(14)
     tex = charuco_texture(BOARD)
     own, resub, err_own, err_sub = [], [], [], []
-    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)
     for k, T in enumerate(spread_board_poses(BOARD, args.views, rng)):
         img = render(TRUTH, [PlanarLayer(tex, T)], RenderEffects(supersample=3, blur_sigma_px=1.0),
                      rng=rng)
@@ -60,7 +102,7 @@ def main() -> None:
         if not isinstance(v, BoardView):
             continue
         sub = cv2.cornerSubPix(gray, v.image_points.astype(np.float32).reshape(-1, 1, 2), (5, 5),
-                               (-1, -1), crit).reshape(-1, 2)
+                               (-1, -1), CRIT).reshape(-1, 2)
         truth = TRUTH.project(v.object_points, T)
         own.append(v)
         resub.append(BoardView(v.image, v.image_size, sub.astype(np.float64), v.object_points,
@@ -79,14 +121,15 @@ def main() -> None:
                 "converged": r.converged, "warnings": list(r.warnings)}
 
     a, b = summary(own, err_own), summary(resub, err_sub)
-    doc = {"data": "rendered (no real ChArUco set available)", "board": BOARD.spec(),
+    doc = {"data": "rendered (no real multi-view ChArUco set available)", "board": BOARD.spec(),
            "camera_truth": {"fx": TRUTH.fx, "fy": TRUTH.fy, "cx": TRUTH.cx, "cy": TRUTH.cy,
                             "dist_coeffs": TRUTH.dist_coeffs.tolist()},
            "views": len(own), "charuco": a, "charuco+cornerSubPix5": b,
            "rms_ratio_default_over_own": 1.0,
            "rms_ratio_resubpix_over_own": b["rms_px"] / a["rms_px"],
            "target": "default = CharucoDetector's own corners (ratio 1.0 <= 1.07); a second "
-                     "cornerSubPix only where it helps"}
+                     "cornerSubPix only where it helps",
+           "real_single_view": real_single_view()}
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
     print(json.dumps({k: doc[k] for k in ("views", "rms_ratio_resubpix_over_own")}, indent=1))
     for name in ("charuco", "charuco+cornerSubPix5"):

@@ -1,28 +1,38 @@
-"""Corner bias on real-like views: rendered 9x6 webcam set + the real 7x7 webcam set.
+"""Corner bias on real and real-like views: rendered 9x6 webcam sets + three real sets.
 
 Issue #14 reports that on a real 640x480 set of a 9x6 board (~30 px squares, strong barrel
 distortion k1 -0.28 k2 0.03 k3 0.14 at f 533 px, grey JPEG, tilts to 45°, boards in the
 image corners) the robust detector's corners sit 0.08-0.30 px radially outward from the
-board centre. Two parts, each side by side in one run:
+board centre. That set is OpenCV's sample calibration photographs (Debian package
+``opencv-doc``: left01..14.jpg, right01..14.jpg, no 10): their board's outer columns of
+squares are cut to about half a square, which is what pulled the border corners outward.
+Two parts, each side by side in one run:
 
 1. **rendered** -- that set rendered with known truth (:func:`spread_board_poses`,
    :func:`webcam_response`: blooming, gamma 0.6, noise, JPEG q 75) at three square sizes
-   (~30, ~21, ~17 px) and optics blurs; per detector the corner RMS error against the
-   projected truth, the mean radial error (outward from the board centre, border and inner
-   corners apart, and the worst view) and a calibration (``calibrate_views``) from its corners
-   with its fx error.
-2. **webcam** -- ``../shared/data/webcam-checkerboard-7x7`` (19 real views): calibration RMS
-   from the corners ``pose --detector robust`` reports against the OpenCV recipes
-   (cornerSubPix 5/7/11, SB with CALIB_CB_ACCURACY, the ``calibrate-camera`` default), and the
-   pose distances of the two pose detectors against their combined random uncertainty.
+   (~30, ~21, ~17 px) and optics blurs, plus the ~30 px set with the outer columns cut to half
+   a square; per detector the corner RMS error against the projected truth, the mean radial
+   error (outward from the board centre, border and inner corners apart, and the worst view)
+   and a calibration (``calibrate_views``) from its corners with its fx error.
+2. **real** -- ``../shared/data/webcam-checkerboard-7x7`` (19 views) and OpenCV's left*/right*
+   (13 views each): calibration RMS (plain ``cv2.calibrateCamera``) from the corners
+   ``pose --detector robust`` reports against the OpenCV recipes (cornerSubPix 5/7/11, SB with
+   CALIB_CB_ACCURACY, the ``calibrate-camera`` default), ``calibrate-camera`` itself with both
+   detectors, and the pose distances of the two pose detectors against their combined random
+   uncertainty. The sample board's square is 25 mm (``square_size`` of OpenCV's own
+   left_intrinsics.yml, whose calibration of left* states RMS 0.393 px).
 
-Run: ``python benchmarks/detector_real_like.py``.
+Run: ``python benchmarks/detector_real_like.py [--skip-rendered]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -35,7 +45,7 @@ from seeprobe.vision.calibration import (
     calibrate_views,
     detect_board,
 )
-from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.camera_model import CameraModel, save_camera
 from seeprobe.vision.cbdetect import detect_checkerboard
 from seeprobe.vision.synthetic import (
     PlanarLayer,
@@ -45,7 +55,7 @@ from seeprobe.vision.synthetic import (
     spread_board_poses,
     webcam_response,
 )
-from seeprobe.vision.target_pose import _board_order, estimate_target_pose
+from seeprobe.vision.target_pose import _board_order, pose_from_corners
 
 REPO = Path(__file__).resolve().parents[1]
 CAM = CameraModel.from_focal(533.0, (640, 480), dist_coeffs=(-0.28, 0.03, 0.0, 0.0, 0.14))
@@ -98,11 +108,13 @@ def rendered(args) -> dict:
     border[[0, -1]] = True
     border[:, [0, -1]] = True
     border = border.ravel()
-    tex = checkerboard_texture(BOARD9)
     out = {}
-    for label, z_scale, blur in (("squares~30px_blur1.0", 1.0, 1.0),
-                                 ("squares~21px_blur1.5", 1.4, 1.5),
-                                 ("squares~17px_blur2.0", 1.7, 2.0)):
+    for label, z_scale, blur, cut in (("squares~30px_blur1.0", 1.0, 1.0, 1.0),
+                                      ("squares~21px_blur1.5", 1.4, 1.5, 1.0),
+                                      ("squares~17px_blur2.0", 1.7, 2.0, 1.0),
+                                      ("squares~30px_blur1.0_outer_columns_cut_to_0.5", 1.0, 1.0,
+                                       0.5)):
+        tex = checkerboard_texture(BOARD9, outer_squares=(cut, 1.0))
         rng = np.random.default_rng(14)
         Ts = spread_board_poses(BOARD9, args.views, rng,
                                 z_mm=(380.0 * z_scale, 520.0 * z_scale))
@@ -155,9 +167,7 @@ def _calib_rms(corners, board, size):
     return float(cv2.calibrateCamera(obj, img, size, None, None)[0])
 
 
-def webcam(data: Path) -> dict:
-    board = parse_board("checkerboard:7x7:25")
-    images = sorted(data.glob("*.jpg"))
+def real(images: list[Path], board) -> dict:
     grays = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images]
     size = (grays[0].shape[1], grays[0].shape[0])
     rms = {}
@@ -171,41 +181,80 @@ def webcam(data: Path) -> dict:
     robust_cal = calibrate_images(images, board, detector="robust")
     rms["calibrate-camera --detector robust"] = robust_cal.rms_px
     ours = ("robust", "calibrate-camera_default", "calibrate-camera --detector opencv",
-            "calibrate-camera --detector robust")
+            "calibrate-camera --detector robust", "pose --detector robust --json corners_px")
     best_cv = min(v for k, v in rms.items() if k not in ours)
     best_subpix = min(v for k, v in rms.items() if k not in ours and k != "SB_accuracy")
-    # pose distances of both pose detectors through the default calibration
-    cam = default.camera
+    # the command line itself: corners_px and pose distances of `pose --json` with both
+    # detectors, through the default calibration
+    cli = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        # without its std/covariance: `pose` then states the random part alone (the
+        # intrinsics' systematic part is common to both detectors and cancels in the diff)
+        cam = dataclasses.replace(default.camera, std=None, covariance=None,
+                                  covariance_parameters=None)
+        cam_path = save_camera(cam, Path(tmp) / "CAMERA.yaml")
+        for det in ("robust", "opencv"):
+            out = subprocess.run(
+                [sys.executable, "-m", "seeprobe", "pose", "--camera", str(cam_path),
+                 "--target", board.spec(), "--detector", det, "--json", "--workers", "1",
+                 *map(str, images)], capture_output=True, text=True, check=True)
+            cli[det] = {Path(d["image"]).name: d for d in json.loads(out.stdout)}
+    found = [p.name for p in images if cli["robust"][p.name]["ok"]]
+    rms["pose --detector robust --json corners_px"] = _calib_rms(
+        [np.array(cli["robust"][n]["corners_px"]) for n in found], board, size)
     rows = []
-    for p, g in zip(images, grays, strict=True):
-        a = estimate_target_pose(g, cam, board, detector="robust")
-        b = estimate_target_pose(g, cam, board, detector="opencv")
-        if not (a.ok and b.ok):
+    for name, gray in zip((p.name for p in images), grays, strict=True):
+        a, b = cli["robust"][name], cli["opencv"][name]
+        if not (a["ok"] and b["ok"]):
             continue
-        da, db = float(np.linalg.norm(a.t_mm)), float(np.linalg.norm(b.t_mm))
-        ua = float(np.sqrt(a.t_mm @ a.covariance[3:, 3:] @ a.t_mm) / da)
-        ub = float(np.sqrt(b.t_mm @ b.covariance[3:, 3:] @ b.t_mm) / db)
-        rows.append({"image": p.name, "robust_mm": da, "opencv_mm": db, "diff_mm": da - db,
+        # a third opinion through the same pose solver: calibrate-camera's default corners
+        c = pose_from_corners(_default(gray, board), cam, board)
+        ta, tb = np.array(a["t_mm"]), np.array(b["t_mm"])
+        assert not any(a["u_systematic_t_mm"]) and not any(b["u_systematic_t_mm"])
+        Ca = np.array(a["covariance_rotvec_rad_t_mm"])[3:, 3:]  # random only (see above)
+        Cb = np.array(b["covariance_rotvec_rad_t_mm"])[3:, 3:]
+        da, db = float(np.linalg.norm(ta)), float(np.linalg.norm(tb))
+        ua, ub = float(np.sqrt(ta @ Ca @ ta) / da), float(np.sqrt(tb @ Cb @ tb) / db)
+        dc = float(np.linalg.norm(c.t_mm))
+        uc = float(np.sqrt(c.t_mm @ c.covariance[3:, 3:] @ c.t_mm) / dc)
+        rows.append({"image": name, "robust_mm": da, "opencv_mm": db, "diff_mm": da - db,
                      "u_combined_random_mm": float(np.hypot(ua, ub)),
-                     "diff_over_u": (da - db) / float(np.hypot(ua, ub))})
+                     "diff_over_u": (da - db) / float(np.hypot(ua, ub)),
+                     "cornerSubPix_default_mm": dc,
+                     "diff_robust_minus_default_mm": da - dc,
+                     "diff_robust_minus_default_over_u": (da - dc) / float(np.hypot(ua, uc))})
     z = np.array([r["diff_over_u"] for r in rows])
+    zd = np.array([r["diff_robust_minus_default_over_u"] for r in rows])
+    zd_mm = np.array([r["diff_robust_minus_default_mm"] for r in rows])
     return {"views": len(images), "calibration_rms_px": rms, "best_opencv_rms_px": best_cv,
-            "ratio_robust_to_best_opencv": rms["robust"] / best_cv,
+            "images_robust_pose_found": len(found),
+            "ratio_robust_to_best_opencv": rms["pose --detector robust --json corners_px"] / best_cv,
             "ratio_default_to_best_opencv": rms["calibrate-camera_default"] / best_cv,
             "best_cornerSubPix_rms_px": best_subpix,
             "ratio_default_to_best_cornerSubPix": rms["calibrate-camera_default"] / best_subpix,
+            "ratio_calibrate_camera_default_to_best_opencv":
+                rms["calibrate-camera --detector opencv"] / best_cv,
             "calibrate-camera_robust_converged": robust_cal.converged,
             "pose_distance": {"per_view": rows,
                               "mean_diff_mm": float(np.mean([r["diff_mm"] for r in rows])),
                               "max_abs_diff_over_u": float(np.max(np.abs(z))),
                               "views_within_1u": int(np.sum(np.abs(z) <= 1)),
                               "views_within_2u": int(np.sum(np.abs(z) <= 2)),
-                              "rms_diff_over_u": float(np.sqrt(np.mean(z**2)))}}
+                              "rms_diff_over_u": float(np.sqrt(np.mean(z**2))),
+                              "robust_vs_default_corners": {
+                                  "mean_diff_mm": float(np.mean(zd_mm)),
+                                  "max_abs_diff_over_u": float(np.max(np.abs(zd))),
+                                  "views_within_1u": int(np.sum(np.abs(zd) <= 1)),
+                                  "views_within_2u": int(np.sum(np.abs(zd) <= 2))}}}
+
+
+OPENCV_SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--views", type=int, default=12)
+    ap.add_argument("--skip-rendered", action="store_true")
     ap.add_argument("--data", type=Path, default=REPO.parent / "shared/data/webcam-checkerboard-7x7")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/detector_real_like.json")
     args = ap.parse_args()
@@ -214,12 +263,24 @@ def main() -> None:
                                "dist_coeffs": CAM.dist_coeffs.tolist()},
            "rendered_board": BOARD9.spec(),
            "rendered_effects": "supersample 3, optics blur, blooming 0.3, gamma 0.6, noise 1.5, "
-                               "JPEG q75; tilts 10-45 deg, boards spread to the image corners",
-           "rendered": rendered(args)}
-    if args.data.is_dir():
-        doc["webcam"] = webcam(args.data)
-        print(json.dumps({k: v for k, v in doc["webcam"].items() if k != "pose_distance"}, indent=1))
-        print({k: v for k, v in doc["webcam"]["pose_distance"].items() if k != "per_view"})
+                               "JPEG q75; tilts 10-45 deg, boards spread to the image corners"}
+    if not args.skip_rendered:
+        doc["rendered"] = rendered(args)
+    elif args.out.exists():  # keep the last rendered part
+        doc["rendered"] = json.loads(args.out.read_text()).get("rendered")
+    sets = {"webcam-checkerboard-7x7": (sorted(args.data.glob("*.jpg")),
+                                        parse_board("checkerboard:7x7:25")),
+            "opencv-doc left*.jpg": (sorted(OPENCV_SAMPLES.glob("left[0-9][0-9].jpg")), BOARD9),
+            "opencv-doc right*.jpg": (sorted(OPENCV_SAMPLES.glob("right[0-9][0-9].jpg")), BOARD9)}
+    doc["real"] = {}
+    for name, (images, board) in sets.items():
+        if not images:
+            print(f"{name}: absent, skipped", flush=True)
+            continue
+        res = real(images, board)
+        doc["real"][name] = res
+        print(name, json.dumps({k: v for k, v in res.items() if k != "pose_distance"}, indent=1))
+        print({k: v for k, v in res["pose_distance"].items() if k != "per_view"}, flush=True)
     doc["targets"] = ("robust corners: calibration RMS <= 1.1x the best OpenCV corners; pose "
                       "distances within the combined random uncertainty; calibrate-camera default "
                       "<= 1.02x the best OpenCV recipe")
