@@ -20,11 +20,13 @@ intrinsics covariance when the camera states one
 (:func:`seeprobe.vision.target_pose.systematic_pose_covariance`), the reprojection RMS,
 and the 6×6 covariance of ``[t (mm), δ (rad)]`` with ``R = exp([δ]×)·R_est`` (the
 residual convention of the identification) under ``cov``.
-The PnP is seeprobe's one solver, :func:`seeprobe.vision.target_pose.solve_pnp`.
+The PnP and the labelling are seeprobe's one solver,
+:func:`seeprobe.vision.target_pose.pose_from_corners`, in every mode.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +37,7 @@ from scipy.spatial.transform import Rotation
 from seeprobe.conventions.pose import pose_values
 from seeprobe.vision.boards import CheckerboardSpec
 from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.target_pose import estimate_target_pose, pose_from_corners
 
 
 def _project(camera: CameraModel, obj: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -63,52 +66,18 @@ def pose_covariance(
     return sigma_px**2 * np.linalg.inv(A.T @ A)
 
 
-def _labellings(rows: int, cols: int) -> list[np.ndarray]:
-    """Index maps of the grid symmetries (4 turns × flip for a square board, else 4)."""
-    idx = np.arange(rows * cols).reshape(rows, cols)
-    out = []
-    for flip in (False, True):
-        g = idx.T if flip else idx
-        for k in range(4):
-            r = np.rot90(g, k)
-            if r.shape == (rows, cols):
-                out.append(r.ravel())
-    return out
-
-
-def label_by_prior(corners_px: np.ndarray, board: CheckerboardSpec, camera: CameraModel,
-                   T_prior: np.ndarray) -> tuple[np.ndarray, float]:
-    """Reorder detected grid corners ``(rows*cols, 2)`` to the board's labelling nearest the
-    prior's projection; returns the corners and the mean distance (px) to the prediction."""
-    pred = _project(camera, board.object_points(), T_prior)
-    best, best_d = corners_px, np.inf
-    for perm in _labellings(board.rows, board.cols):
-        cand = corners_px[perm]
-        d = float(np.mean(np.linalg.norm(cand - pred, axis=1)))
-        if d < best_d:
-            best, best_d = cand, d
-    return best, best_d
-
-
-def solve_pose(corners_px: np.ndarray, board: CheckerboardSpec, camera: CameraModel,
-               T_prior: np.ndarray) -> tuple[np.ndarray, float]:
-    """PnP from the prior (seeprobe's one solver, ``target_pose.solve_pnp``); pose, RMS px."""
-    from seeprobe.vision.target_pose import solve_pnp
-
-    R, t, res, _ = solve_pnp(board.object_points(), corners_px, camera, T_prior[:3, :3],
-                             T_prior[:3, 3])
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, t
-    return T, float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
-
-
-def _systematic(camera: CameraModel, board: CheckerboardSpec, T: np.ndarray) -> np.ndarray | None:
-    """Covariance on ``[rotvec, t]`` from the camera's stated intrinsics covariance, or None."""
-    if not camera.intrinsics_covariance()[0]:
-        return None
-    from seeprobe.vision.target_pose import systematic_pose_covariance
-
-    return systematic_pose_covariance(board.object_points(), camera, T[:3, :3], T[:3, 3])
+def _pose_frame(res, camera: CameraModel, board: CheckerboardSpec, extra: dict | None = None,
+                sigma_floor_px: float = 1e-6) -> dict:
+    """The frame of a :class:`seeprobe.vision.target_pose.TargetPose` (seeprobe's one PnP and
+    labelling chooser): the pose with its identification covariance (see the module)."""
+    if not res.ok:
+        return failed_frame(res.error or "no board found")
+    T = res.T_cam_target
+    rms = float(res.reprojection_rms_px)
+    sigma = max(per_coordinate_sigma(rms, len(board.object_points())), sigma_floor_px)
+    stated = bool(camera.intrinsics_covariance()[0])  # us_ only where the camera states one
+    return _frame(T, pose_covariance(camera, board.object_points(), T, sigma), rms, extra,
+                  cov_systematic=res.covariance_systematic if stated else None)
 
 
 def per_coordinate_sigma(rms_px: float, n_points: int) -> float:
@@ -187,11 +156,10 @@ class CornerPoseSensor:
         if np.any(px < 0) or np.any(px[:, 0] > w - 1) or np.any(px[:, 1] > h - 1):
             return failed_frame("board partly outside the image")
         px = px + rng.normal(size=px.shape) * self.sigma_px
-        T, rms = solve_pose(px, self.board, self.camera, T_prior)
-        sigma = max(per_coordinate_sigma(rms, len(obj)), 1e-6)
-        return _frame(T, pose_covariance(self.camera, obj, T, sigma), rms,
-                      {"corners_px": px.tolist()},
-                      cov_systematic=_systematic(self.camera, self.board, T))
+        res = pose_from_corners(px, self.camera, self.board, prior=(T_prior[:3, :3],
+                                                                   T_prior[:3, 3]),
+                                detector="corners")
+        return _pose_frame(res, self.camera, self.board, {"corners_px": px.tolist()})
 
     def describe(self) -> dict[str, Any]:
         return {"sensor": "corners", "sigma_px": self.sigma_px, "board": self.board.spec(),
@@ -270,8 +238,7 @@ class ImagePoseSensor:
             img, cam, (u0, v0) = self.render(T_true, T_prior, rng)
         except ValueError as exc:
             return failed_frame(str(exc))
-        return measure_image(img, cam, self.board, T_prior, offset=(u0, v0),
-                             full_camera=self.camera)
+        return measure_image(img, cam, self.board, T_prior, offset=(u0, v0))
 
     def describe(self) -> dict[str, Any]:
         return {"sensor": "camera", "noise_sigma": self.noise_sigma,
@@ -281,34 +248,22 @@ class ImagePoseSensor:
 
 
 def _crop_camera(camera: CameraModel, u0: int, v0: int, w: int, h: int) -> CameraModel:
-    """The same camera seen through a crop at ``(u0, v0)``: its principal point shifted."""
+    """The same camera seen through a crop at ``(u0, v0)``: its principal point shifted (its
+    stated uncertainty kept: the crop is the same calibration)."""
     K = camera.camera_matrix.copy()
     K[0, 2] -= u0
     K[1, 2] -= v0
-    return CameraModel(K, camera.dist_coeffs, (w, h))
+    return dataclasses.replace(camera, camera_matrix=K, image_size=(w, h))
 
 
 def measure_image(image: np.ndarray, camera: CameraModel, board: CheckerboardSpec,
-                  T_prior: np.ndarray, *, offset: tuple[int, int] = (0, 0),
-                  full_camera: CameraModel | None = None) -> dict:
+                  T_prior: np.ndarray, *, offset: tuple[int, int] = (0, 0)) -> dict:
     """Pose of the board in one image (``camera`` is the image's camera; ``offset`` its place
-    in ``full_camera``'s frame, reported corners are in full-frame pixels)."""
-    from seeprobe.vision.target_pose import estimate_target_pose
-
-    obj = board.object_points()
+    in the full frame, reported corners are in full-frame pixels)."""
     res = estimate_target_pose(image, camera, board, detector="robust",
                                prior=(T_prior[:3, :3], T_prior[:3, 3]))
-    if not res.ok:
-        return failed_frame(res.error or "no board found")
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(res.R)
-    T[:3, 3] = np.asarray(res.t_mm).ravel()
-    rms = float(res.reprojection_rms_px)
-    corners = None if res.corners_px is None else np.asarray(res.corners_px, float)
-    sigma = max(per_coordinate_sigma(rms, len(obj)), 1e-4)
-    cov = pose_covariance(camera, obj, T, sigma)
     extra: dict[str, Any] = {"roi_u0_px": offset[0], "roi_v0_px": offset[1]}
-    if corners is not None:  # full-frame pixels: what a refinement of the camera needs
-        extra["corners_px"] = (corners.reshape(-1, 2) + np.asarray(offset, float)).tolist()
-    return _frame(T, cov, rms, extra,
-                  cov_systematic=_systematic(full_camera or camera, board, T))
+    if res.ok and res.corners_px is not None:  # full-frame pixels: what a camera refinement needs
+        extra["corners_px"] = (np.asarray(res.corners_px, float).reshape(-1, 2)
+                               + np.asarray(offset, float)).tolist()
+    return _pose_frame(res, camera, board, extra, sigma_floor_px=1e-4)
