@@ -146,10 +146,8 @@ def pose_corners(rng, draws: int = 1000) -> dict:
 
 
 def pose_cli(rng, images: int = 40) -> dict:
-    import contextlib
-    import io
-
-    from seeprobe.cli.app import main as cli
+    """What ``seeprobe pose`` answers (:func:`seeprobe.api.pose`, the command's entry point)."""
+    from seeprobe import api
     from seeprobe.vision.synthetic import PlanarLayer, RenderEffects, checkerboard_texture, render
 
     true_cam = CameraModel(K_TRUE, D_TRUE, (640, 480))
@@ -164,11 +162,8 @@ def pose_cli(rng, images: int = 40) -> dict:
             save_camera(_file_camera(rng), f"{tmp}/{i}.yaml")
             prior = {"R": T[:3, :3].tolist(), "t_mm": T[:3, 3].tolist()}
             Path(f"{tmp}/{i}.json").write_text(json.dumps(prior))
-            out = io.StringIO()
-            with contextlib.redirect_stdout(out):
-                cli(["pose", f"{tmp}/{i}.png", "--camera", f"{tmp}/{i}.yaml", "--target",
-                     BOARD.spec(), "--prior", f"{tmp}/{i}.json", "--json"])
-            doc = json.loads(out.getvalue())[0]
+            doc = api.pose([f"{tmp}/{i}.png"], f"{tmp}/{i}.yaml", BOARD.spec(),
+                           prior=Path(f"{tmp}/{i}.json"), workers=1)[0]
             if doc["ok"]:
                 err.append(np.array(doc["t_mm"]) - T[:3, 3])
                 u.append(doc["u_t_mm"])
@@ -232,21 +227,13 @@ def track(rng, draws: int = 150, declared: bool = True) -> dict:
 def nxt_run(repeats: int = 8) -> dict:
     """A camera-mode (rendered) NXT run through ``seeprobe run``: per-sample error against the
     simulated truth over the stored u_ (random) and sqrt(u_^2 + us_^2) (combined)."""
-    import contextlib
-    import io
-
-    from seeprobe.cli.app import main as cli
-    from seeprobe.store import Store, samples_table
+    from seeprobe import api
 
     with tempfile.TemporaryDirectory() as tmp:
-        out = io.StringIO()
-        with contextlib.redirect_stdout(out):
-            cli(["run", str(REPO / "protocols" / "nxt-arcs.yaml"), "--store", f"{tmp}/s.sqlite",
-                 "--set", f"repeats={repeats}", "--yes", "--json"])
-        run_id = json.loads(out.getvalue())["run_id"]
-        store = Store(f"{tmp}/s.sqlite")
-        t = samples_table(store, run_id, truth=True)
-        store.close()
+        loaded = api.load_protocol(REPO / "protocols" / "nxt-arcs.yaml", [f"repeats={repeats}"])
+        with api.open_store(f"{tmp}/s.sqlite") as store:
+            run_id = api.runner(loaded, store).start().run_id
+            t = api.export_table(store, run_id, truth=True)
     ok = t[t.status == "ok"]
     res = {"samples": len(ok)}
     for c in ("x_mm", "y_mm", "theta_deg"):

@@ -11,7 +11,9 @@ Every analysis document names the protocol kind it comes from under ``"protocol_
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +28,8 @@ from seeprobe.kinds.analysis import (
     protocol_doc,
     resolve_settings,
 )
-from seeprobe.kinds.export_images import ExportImagesError, export_images
+from seeprobe.kinds.export_images import ExportImagesError
+from seeprobe.kinds.export_images import export_images as _export_images
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step
 from seeprobe.protocol import load_protocol as _load_protocol
 from seeprobe.protocol import load_protocol_text as _load_protocol_text
@@ -39,24 +42,47 @@ from seeprobe.store import open_store as _open_store
 __all__ = [
     "AnalysisSettings",
     "ExportImagesError",
-    "RunObserver",
     "Kind",
+    "ProtocolError",
+    "Reproduction",
     "ResumeMismatch",
+    "RunObserver",
+    "StoreError",
+    "StoreUnavailable",
     "analyze",
     "analyze_run",
+    "calibrate_camera",
     "calibrate_platform",
     "catalogue",
+    "check_resume",
+    "copy_runs",
     "export_images",
+    "export_table",
     "get_kind",
     "kinds",
+    "list_devices",
+    "list_runs",
+    "load_camera",
+    "load_priors",
     "load_protocol",
     "load_protocol_text",
     "observe_runs",
+    "open_executor",
     "open_store",
+    "operator_for",
     "package_versions",
     "plan",
+    "pose",
     "predict_pose",
+    "report",
+    "reproduce",
+    "resolve_run",
+    "run_summary",
     "runner",
+    "track",
+    "use_executor",
+    "write_report",
+    "write_table",
 ]
 
 #: file suffixes that name a table, so a missing one is "no such table file", not a run id
@@ -216,31 +242,41 @@ def analyze(source: str, store_path: str | Path | None = None, *,
 def calibrate_platform(data_dir: Path, platform: Path, *, method: str = "gauss-newton",
                        fix: Sequence[str] = (), executor: Any = None,
                        encoder_noise_um: float = 0.0, encoder_noise_deg: float = 0.0,
-                       refine_camera: bool = True,
+                       refine_camera: bool = True, output: Path | None = None,
                        on_image: Callable[[int, int], None] | None = None,
                        say: Callable[[str], None] | None = None) -> tuple[dict, dict]:
     """Identify a platform's geometry (and, with ``refine_camera``, the camera's intrinsics)
-    from DATA_DIR; returns ``(JSON document, MODEL.yaml document)``. The images are
-    measured on ``executor`` (:func:`seeprobe.execute.make_executor`; default: a local
-    pool of the CPU count). ``on_image(done, total)`` after each measured image,
-    ``say(message)`` at each stage."""
-    from seeprobe.execute import make_executor
+    from DATA_DIR; returns ``(JSON document, MODEL.yaml document)``, and with ``output``
+    writes the MODEL.yaml there (``doc["model"]`` names it). The images are measured on ``executor``
+    (:func:`open_executor`; default: a local pool of the CPU count). ``on_image(done,
+    total)`` after each measured image, ``say(message)`` at each stage."""
+    import yaml
+
+    from seeprobe.conventions.files import check_writable
     from seeprobe.kinds.five_axis.offline import calibrate_data_dir
 
     if method not in ("gauss-newton", "lm"):
         raise InputError(f"--method: expected gauss-newton or lm, got {method!r}")
     if encoder_noise_um < 0 or encoder_noise_deg < 0:
         raise InputError("--encoder-noise-um/--encoder-noise-deg: must be >= 0")
-    if executor is None:
-        with make_executor() as own:
-            return calibrate_platform(data_dir, platform, method=method, fix=fix,
-                                      executor=own, encoder_noise_um=encoder_noise_um,
-                                      encoder_noise_deg=encoder_noise_deg,
-                                      refine_camera=refine_camera, on_image=on_image, say=say)
-    return calibrate_data_dir(data_dir, platform, method=method, fix=tuple(fix),
-                              executor=executor, encoder_noise_um=encoder_noise_um,
-                              encoder_noise_deg=encoder_noise_deg,
-                              refine_camera=refine_camera, on_image=on_image, say=say)
+    if output is not None:
+        check_writable(output)
+    with contextlib.ExitStack() as stack:
+        executor = executor or stack.enter_context(open_executor())
+        doc, model = calibrate_data_dir(data_dir, platform, method=method, fix=tuple(fix),
+                                        executor=executor, encoder_noise_um=encoder_noise_um,
+                                        encoder_noise_deg=encoder_noise_deg,
+                                        refine_camera=refine_camera, on_image=on_image,
+                                        say=say)
+    if output is not None:
+        try:
+            output.write_text(yaml.safe_dump(model, sort_keys=False, default_flow_style=None))
+        except OSError as exc:
+            raise InputError(f"{output}: cannot be written ({exc.strerror})") from None
+        doc["model"] = str(output)
+        if say is not None:
+            say(f"wrote {output}")
+    return doc, model
 
 
 def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
@@ -345,3 +381,587 @@ def report(source: str, output: Path, *, store_path: str | Path | None = None,
         raise RuntimeFault(f"{output}: writing the report failed ({exc.strerror or exc})") \
             from None
     return info.to_dict()
+
+
+# -- stores and runs ----------------------------------------------------------------------
+def resolve_run(store: RunStore, ref: str) -> str:
+    """The run id ``ref`` names in ``store`` (a whole id, ``latest`` or a unique prefix);
+    bad input with the candidates when a prefix is ambiguous, or when no run matches."""
+    try:
+        return store.resolve_run_id(ref)
+    except RunNotFound as exc:
+        raise InputError(str(exc)) from None
+
+
+def resolve_run_in(store_path: str | Path | None, ref: str) -> str:
+    """:func:`resolve_run` in the store ``store_path`` names (which must exist)."""
+    with open_store(store_path, must_exist=True) as store:
+        return resolve_run(store, ref)
+
+
+def check_resume(store: RunStore, ref: str, loaded: LoadedProtocol) -> str:
+    """The id of the run ``ref`` names, if ``loaded`` may continue it: made with the same
+    effective protocol, and not completed."""
+    run_id = resolve_run(store, ref)
+    run = store.get_run(run_id)
+    if run.protocol_hash != loaded.hash:
+        raise InputError(
+            f"run {run_id} was made with another effective protocol (hash "
+            f"{run.protocol_hash[:12]} != {loaded.hash[:12]}): resume with the same "
+            "protocol file and --set overrides")
+    if run.status == "completed":
+        raise InputError(f"run {run_id} is already completed ({run.samples} samples)")
+    return run_id
+
+
+def operator_for(loaded: LoadedProtocol, *, yes: bool = False, pause: Any = None) -> Any:
+    """The operator of a ``manual`` device (answers from stdin with ``yes``; ``pause()`` is a
+    context manager around each prompt), ``None`` for any other device."""
+    if loaded.model.device.driver != "manual":  # type: ignore[attr-defined]
+        return None
+    from seeprobe.devices.operator import make_operator
+
+    return make_operator(yes=yes, pause=pause)
+
+
+def list_runs(store: str | Path | None = None, *, all_runs: bool = False
+              ) -> tuple[list[dict[str, Any]], str, int]:
+    """``(rows, store location, hidden)``: the runs oldest first as ``runs --json`` shows
+    them; failed runs that hold no sample are hidden (counted) unless ``all_runs``."""
+    from seeprobe.store import default_store, is_listed, is_server_url, run_listing
+
+    target = store or default_store()
+    if not is_server_url(target) and not Path(target).exists():
+        return [], str(target), 0  # no store file yet: no runs
+    with open_store(target) as db:
+        runs, location = db.list_runs(), db.location
+    shown = [r for r in runs if all_runs or is_listed(r)]
+    return [run_listing(r) for r in shown], location, len(runs) - len(shown)
+
+
+def run_summary(store: RunStore, run_id: str) -> dict[str, Any]:
+    """What ``run`` prints of a stored run: per group n, failed and the mean ± std of each
+    value column (circular for ``_deg``; no outlier removal). ``groups`` is ``None`` when
+    the table is too wide or too long for a terminal (``conditions`` gives the counts)."""
+    import math
+
+    from scipy.stats import circmean, circstd
+
+    from seeprobe.store import samples_table
+
+    run = store.get_run(run_id)
+    table = samples_table(store, run_id)
+    doc: dict[str, Any] = {"run_id": run_id, "status": run.status, "samples": run.samples,
+                           "failed": run.failed, "protocol": run.protocol_name,
+                           "seed": run.seed, "value_columns": [], "conditions": [],
+                           "groups": None}
+    cols = [c for c in table.columns[5:]
+            if not c.startswith(("nominal_", "true_", "u_", "us_"))]
+    if table.empty or not cols:
+        return doc
+    doc["value_columns"] = cols
+    doc["conditions"] = [(str(c), len(rows), int((rows["status"] != "ok").sum()))
+                         for c, rows in table.groupby("condition", sort=False)]
+    if len(cols) > 6 or table.groupby(["condition", "sample"]).ngroups > 40:
+        return doc
+    multi = table.groupby("condition")["sample"].nunique().max() > 1
+
+    def mean_std(values, col: str) -> tuple[float, float]:
+        if not col.endswith("_deg"):
+            return float(values.mean()), float(values.std(ddof=1))
+        v = values.dropna()
+        return (circmean(v, high=180, low=-180) if len(v) else math.nan,
+                circstd(v, high=180, low=-180) if len(v) > 1 else math.nan)
+
+    doc["groups"] = []
+    for (cond, sample), rows in table.groupby(["condition", "sample"], sort=False):
+        ok = rows[rows["status"] == "ok"]
+        doc["groups"].append({"group": f"{cond}/{sample}" if multi else str(cond),
+                              "n": len(ok), "failed": len(rows) - len(ok),
+                              "mean_std": [mean_std(ok[c], c) for c in cols]})
+    return doc
+
+
+def export_table(store: RunStore, run_id: str, *, frames: bool = False, truth: bool = False):
+    """The run's long measurement table (one row per frame with ``frames``; ``truth`` adds
+    the simulated ground truth), a ``pandas.DataFrame``."""
+    from seeprobe.store import frames_table, samples_table
+
+    try:
+        return frames_table(store, run_id) if frames else samples_table(store, run_id,
+                                                                          truth=truth)
+    except RunNotFound as exc:
+        raise InputError(str(exc)) from None
+
+
+def table_records(table) -> list[dict[str, Any]]:
+    """A table as JSON records (missing values ``null``)."""
+    return table.astype(object).where(table.notna(), None).to_dict(orient="records")
+
+
+def write_table(table, output: Path) -> dict[str, Any]:
+    """Write ``table`` as CSV to ``output`` (a failed write keeps the old file); returns
+    ``{"path", "rows", "columns"}``."""
+    from seeprobe.conventions.files import check_writable
+
+    check_writable(output)
+    tmp = output.with_name(f".{output.name}.tmp")
+    try:
+        table.to_csv(tmp, index=False)
+        tmp.replace(output)
+    except OSError as exc:  # checked writable above: a disk that filled up
+        raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    return {"path": str(output), "rows": len(table), "columns": list(table.columns)}
+
+
+def export_images(store: RunStore, run_id: str, folder: Path,
+                  progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
+    """Write the camera frames of simulated run ``run_id`` to ``folder`` (a DATA_DIR for
+    ``calibrate-platform``, map frames for ``track``); returns what was written."""
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--images {folder}: is a file, expected a folder")
+    try:
+        return _export_images(store, run_id, folder, progress=progress)
+    except ExportImagesError as exc:
+        raise InputError(str(exc)) from None
+    except OSError as exc:
+        raise RuntimeFault(f"{folder}: cannot be written ({exc.strerror or exc})") from None
+
+
+def copy_runs(source: str | Path, destination: str | Path, run_ids: Sequence[str] = ()):
+    """Copy runs (default all) from one store to another (:func:`seeprobe.store.copy.copy_runs`);
+    returns ``(CopyResult, destination location)``."""
+    from seeprobe.store.copy import CopyConflict
+    from seeprobe.store.copy import copy_runs as _copy
+
+    with open_store(source, must_exist=True) as src, open_store(destination) as dst:
+        if src.location == dst.location:
+            raise InputError(f"{src.location}: source and destination are the same store")
+        try:
+            return _copy(src, dst, tuple(run_ids)), dst.location
+        except (RunNotFound, CopyConflict) as exc:
+            raise InputError(str(exc)) from None
+
+
+# -- executors for per-image work ---------------------------------------------------------
+#: Below this many images the default (no ``workers``) runs in this process: starting the
+#: worker processes (imports, detectors) costs more than a few images take.
+POOL_MIN_IMAGES = 8
+
+#: ``progress(done, total, image, reason)`` after each image (``reason`` None when it gave
+#: a result)
+ImageProgress = Callable[[int, int, Any, "str | None"], None]
+
+
+def open_executor(workers: int | None = None, scheduler: str | None = None,
+                  n_images: int | None = None):
+    """The executor ``--workers``/``--scheduler`` ask for (:func:`seeprobe.execute.make_executor`);
+    bad values are bad input."""
+    import os
+
+    from seeprobe.execute import SCHEDULER_ENV, ExecutorError, make_executor
+
+    if (workers is None and n_images is not None and n_images < POOL_MIN_IMAGES
+            and not (scheduler or os.environ.get(SCHEDULER_ENV))):
+        workers = 1
+    try:
+        return make_executor(workers, scheduler)
+    except ExecutorError as exc:
+        raise InputError(str(exc)) from None
+
+
+@contextlib.contextmanager
+def use_executor(workers: int | None = None, scheduler: str | None = None):
+    """Inside the block, the rendered frames of a run go to the executor ``workers`` /
+    ``scheduler`` ask for; without either, each kind's default (the CPU count, a five-axis
+    protocol's ``optics.workers``)."""
+    import os
+
+    from seeprobe.execute import SCHEDULER_ENV
+    from seeprobe.execute import use_executor as _use
+
+    if workers is None and not (scheduler or os.environ.get(SCHEDULER_ENV)):
+        yield None
+        return
+    with open_executor(workers, scheduler) as executor, _use(executor):
+        yield executor
+
+
+def _map_images(fn, jobs: list[tuple], names: list, *, context, workers, scheduler,
+                progress: ImageProgress | None, error_of=None) -> list:
+    """``executor.map`` over one job per image, ``progress`` as each result arrives
+    (``error_of(value)``: why an ok job's value failed); results in input order."""
+    done = [0]
+
+    def report(r) -> None:
+        done[0] += 1
+        if progress is not None:
+            reason = r.error if not r.ok else (error_of(r.value) if error_of else None)
+            progress(done[0], len(jobs), names[r.index], reason)
+
+    with open_executor(workers, scheduler, len(jobs)) as executor:
+        return executor.map(fn, jobs, context=context, progress=report)
+
+
+def _quiet_opencv() -> None:
+    # OpenCV logs decoder failures itself; the results carry the reason already.
+    import cv2
+
+    try:
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    except AttributeError:  # pragma: no cover - builds without the logging module
+        pass
+
+
+def _images(paths: Sequence[str | Path]) -> list[Path]:
+    from seeprobe.conventions.files import require_file
+
+    out = [Path(p) for p in paths]
+    for p in out:
+        require_file(p, "image")
+    return out
+
+
+def _board(text: str, option: str):
+    from seeprobe.vision.boards import parse_board
+
+    try:
+        return parse_board(text)
+    except ValueError as exc:
+        raise InputError(f"{option}: {exc}") from None
+
+
+def load_camera(path: str | Path):
+    """A CAMERA.yaml (or OpenCV FileStorage) file as a ``CameraModel``."""
+    from seeprobe.conventions.files import require_file
+    from seeprobe.vision.camera_model import load_camera as _load
+
+    require_file(Path(path), "camera file")
+    try:
+        return _load(path)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+# -- calibrate-camera, track, pose --------------------------------------------------------
+def _detect_view(context: tuple, image: str):
+    """One image's board view or rejection (an executor job; ``context`` = board, detector)."""
+    from seeprobe.vision.calibration import detect_board
+
+    _quiet_opencv()
+    board, detector = context
+    return detect_board(image, board, detector=detector)
+
+
+def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str = "opencv",
+                     fix_k3: bool = False, zero_tangent: bool = False,
+                     output: Path | None = None, workers: int | None = None,
+                     scheduler: str | None = None, progress: ImageProgress | None = None,
+                     say: Callable[[str], None] | None = None):
+    """Zhang calibration from board views (``board``: ``checkerboard:COLSxROWS:PITCH_MM`` or
+    ``charuco:...``); with ``output`` the CAMERA.yaml is written. Returns the
+    :class:`seeprobe.vision.calibration.CalibrationResult`."""
+    from seeprobe.conventions.files import check_writable
+    from seeprobe.execute import Context
+    from seeprobe.vision.calibration import DETECTORS, Rejection, calibrate_views
+    from seeprobe.vision.camera_model import save_camera
+
+    _quiet_opencv()
+    spec = _board(board, "--board")
+    if detector not in DETECTORS:
+        raise InputError(f"--detector: expected one of {', '.join(DETECTORS)}, got {detector!r}")
+    paths = _images(images)
+    if output is not None:
+        check_writable(output)
+    say = say or (lambda _m: None)
+    say(f"calibrating from {len(paths)} images of {spec.spec()}")
+    done = _map_images(_detect_view, [(str(p),) for p in paths], paths,
+                       context=Context.of((spec, detector)), workers=workers,
+                       scheduler=scheduler, progress=progress,
+                       error_of=lambda v: f"rejected: {v.reason}" if isinstance(
+                           v, Rejection) else None)
+    found = [r.value if r.ok else Rejection(str(paths[r.index]), r.error) for r in done]
+    try:
+        result = calibrate_views([v for v in found if not isinstance(v, Rejection)],
+                                 rejected=[v for v in found if isinstance(v, Rejection)],
+                                 board=spec.spec(), fix_k3=fix_k3, zero_tangent=zero_tangent)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    if output is not None:
+        try:
+            save_camera(result.camera, output,
+                        comment=f"seeprobe calibrate-camera, board {spec.spec()}, "
+                                f"{result.images_used} views, RMS {result.rms_px:.3f} px")
+        except OSError as exc:  # checked writable above: a disk that filled up
+            raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
+        say(f"wrote {output}")
+    return result
+
+
+def _track_image(tracker, image: str):
+    """One image's track result (an executor job; ``tracker`` is the context)."""
+    _quiet_opencv()
+    return tracker.track(image)
+
+
+def track(images: Sequence[str | Path], map_path: str | Path,
+          camera_path: str | Path | None = None, *, refine: str = "edges",
+          workers: int | None = None, scheduler: str | None = None,
+          progress: ImageProgress | None = None,
+          warn: Callable[[str], None] | None = None) -> list:
+    """The robot's pose on an ArUco map in each image (without a camera file: a sheet-plane
+    homography, never ``ok``, and ``warn`` says so); one
+    :class:`seeprobe.vision.aruco_map.TrackResult` an image."""
+    from seeprobe.conventions.files import require_file
+    from seeprobe.execute import Context
+    from seeprobe.vision.aruco_map import MapTracker, TrackResult, load_map
+
+    _quiet_opencv()
+    require_file(Path(map_path), "map file")
+    try:
+        amap = load_map(map_path)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    camera = load_camera(camera_path) if camera_path is not None else None
+    if refine not in ("edges", "subpix", "none"):
+        raise InputError(f"--refine: expected edges, subpix or none, got {refine!r}")
+    paths = _images(images)
+    try:
+        tracker = MapTracker(amap, camera, refine=refine)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    if camera is None and warn is not None:
+        warn("no --camera: a homography on the sheet plane corrects neither the robot markers'"
+             " height (parallax) nor the lens distortion; no result is ok (the estimate is"
+             " under uncorrected_mm)")
+    # the tracker holds OpenCV detectors (not picklable): a worker builds its own
+    context = Context.prebuilt(tracker, MapTracker, amap, camera, refine)
+    done = _map_images(_track_image, [(str(p),) for p in paths], paths, context=context,
+                       workers=workers, scheduler=scheduler, progress=progress,
+                       error_of=lambda r: None if r.ok else r.error)
+    return [r.value if r.ok else TrackResult(image=str(paths[r.index]), ok=False,
+                                             error=r.error) for r in done]
+
+
+def _prior_entry(entry, where: str):
+    """One prior: a mapping with ``R`` (3x3) and ``t_mm`` (3); ``None`` for an unknown one."""
+    import numpy as np
+
+    if entry is None:
+        return None
+    if not isinstance(entry, dict):
+        raise InputError(f"{where}: expected a mapping with R and t_mm")
+    if entry.get("ok") is False:
+        return None  # an earlier `pose --json` result that found nothing
+    for key in ("R", "t_mm"):
+        if key not in entry:
+            raise InputError(f"{where}: {key}: missing")
+    try:
+        R = np.asarray(entry["R"], dtype=np.float64)
+        t = np.asarray(entry["t_mm"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: R and t_mm must be numbers") from None
+    if R.shape != (3, 3):
+        raise InputError(f"{where}: R: expected a 3x3 matrix, got shape {R.shape}")
+    if t.shape != (3,):
+        raise InputError(f"{where}: t_mm: expected 3 numbers, got shape {t.shape}")
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+        raise InputError(f"{where}: R and t_mm must be finite")
+    if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-3 or np.linalg.det(R) < 0:
+        raise InputError(f"{where}: R: not a rotation matrix (R^T R != I or det R < 0)")
+    return R, t
+
+
+def load_priors(path: Path, n_images: int) -> list:
+    """Priors of ``T_cam_target`` from YAML/JSON: one ``{R, t_mm}`` for every image, or a
+    list in image order (an earlier ``pose --json`` output: entries with ``"ok": false`` give
+    no prior for that image)."""
+    import json
+
+    import yaml
+
+    from seeprobe.conventions import yaml_line
+    from seeprobe.conventions.files import require_file
+
+    require_file(path, "prior file")
+    text = path.read_text(errors="replace")
+    is_json = path.suffix.lower() == ".json"
+    try:
+        doc = json.loads(text) if is_json else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        line = yaml_line(exc)
+        where = f":{line}" if line else ""
+        raise InputError(f"{path}{where}: not valid {'JSON' if is_json else 'YAML'}") from None
+    if isinstance(doc, dict) and "poses" in doc:
+        doc = doc["poses"]
+    if isinstance(doc, dict):
+        return [_prior_entry(doc, str(path))] * n_images
+    if isinstance(doc, list):
+        if len(doc) != n_images:
+            raise InputError(f"{path}: {len(doc)} priors for {n_images} images "
+                             f"(give one pose, or one per image in image order)")
+        return [_prior_entry(e, f"{path}: [{i}]") for i, e in enumerate(doc)]
+    raise InputError(f"{path}: expected a mapping with R and t_mm, or a list of them")
+
+
+def _pose_of_image(context: tuple, path: str, prior):
+    """One image's target pose (an executor job; ``context`` = camera, board, detector)."""
+    import cv2
+
+    from seeprobe.vision.target_pose import estimate_target_pose
+
+    cam, board, detector = context
+    img = cv2.imread(path, cv2.IMREAD_ANYDEPTH | cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"{path}: cannot be read as an image")
+    return estimate_target_pose(img, cam, board, detector=detector, prior=prior)
+
+
+def pose(images: Sequence[str | Path], camera_path: str | Path, target: str, *,
+         detector: str = "robust", prior: Path | None = None, workers: int | None = None,
+         scheduler: str | None = None, progress: ImageProgress | None = None
+         ) -> list[dict[str, Any]]:
+    """``T_cam_target`` of the board ``target`` in each image: one ``{"image", **TargetPose
+    .to_dict()}`` (or ``{"image", "ok": false, "error"}``) an image; ``prior`` (a file)
+    picks the labelling."""
+    import cv2
+
+    from seeprobe.execute import Context
+    from seeprobe.vision.target_pose import DETECTORS
+
+    if detector not in DETECTORS:
+        raise InputError(f"--detector: must be one of {', '.join(DETECTORS)}, got {detector!r}")
+    board = _board(target, "--target")
+    cam = load_camera(camera_path)
+    paths = _images(images)
+    priors = load_priors(prior, len(paths)) if prior is not None else [None] * len(paths)
+    for path in paths:  # bad input before any work (the header only; decoded in the jobs)
+        if not cv2.haveImageReader(str(path)):
+            raise InputError(f"{path}: cannot be read as an image")
+    done = _map_images(_pose_of_image, [(str(p), q) for p, q in zip(paths, priors, strict=True)],
+                       paths, context=Context.of((cam, board, detector)), workers=workers,
+                       scheduler=scheduler, progress=progress,
+                       error_of=lambda r: None if r.ok else r.error)
+    return [{"image": str(path), **(r.value.to_dict() if r.ok else
+                                    {"ok": False, "error": r.error})}
+            for path, r in zip(paths, done, strict=True)]
+
+
+# -- devices ------------------------------------------------------------------------------
+def list_devices(*, probe: bool = False, baud: int = 115200, max_index: int = 4
+                 ) -> dict[str, Any]:
+    """The serial ports (with ``probe`` each one's GRBL banner: it resets an Arduino) and
+    the cameras that open: ``{"serial_ports", "cameras", "cameras_tried"}``."""
+    from seeprobe.devices.ports import list_cameras, list_serial_ports
+
+    ports = list_serial_ports(probe=probe, baud=baud)
+    cameras, tried = list_cameras(max_index)
+    return {"serial_ports": ports, "cameras": cameras, "cameras_tried": tried}
+
+
+# -- reproduce ----------------------------------------------------------------------------
+#: the environment variable naming the see-nxt data folder when ``--data`` is not given
+NXT_DATA_ENV = "SEEPROBE_NXT_DATA"
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """A study's audit (:class:`seeprobe.reproduce.ReproductionResult`), the data folder it
+    read, the overrides of its simulated runs and those runs (id, protocol, seed, ...)."""
+
+    result: Any
+    data_dir: Path | None
+    overrides: tuple[str, ...]
+    runs: tuple[dict[str, Any], ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``reproduce --json`` prints."""
+        doc = self.result.to_dict()
+        doc["provenance"] = {**doc.get("provenance", {}),
+                             "data": None if self.data_dir is None else str(self.data_dir),
+                             "overrides": list(self.overrides), "versions": package_versions()}
+        doc["simulated_runs"] = list(self.runs)
+        return doc
+
+
+def reproduction_sections(result: Any) -> list[tuple[str, list[dict]]]:
+    """A reproduction's rows grouped into its PDF's sections, as (heading, rows)."""
+    from seeprobe.reproduce.pdf import pdf_sections
+
+    return pdf_sections(result)
+
+
+def reproduction_data_dir(study: str, data: Path | None) -> Path | None:
+    """The data folder ``study`` reads (``data``, else ``$SEEPROBE_NXT_DATA``); ``None`` for
+    a study that reads none."""
+    from seeprobe.reproduce import STUDIES
+    from seeprobe.reproduce.nxt_sheet import EXPECTED_FILES
+
+    if study not in STUDIES:
+        raise InputError(f"unknown study {study!r} (known: {', '.join(STUDIES)})")
+    if not STUDIES[study]:
+        return None
+    if data is not None:
+        return data
+    import os
+
+    env = os.environ.get(NXT_DATA_ENV)
+    if not env:
+        raise InputError(f"reproduce {study}: pass --data DIR (or set ${NXT_DATA_ENV}), the"
+                         f" folder with {', '.join(EXPECTED_FILES)} -- the authors publish"
+                         " them at https://github.com/njanirudh/SEE-Project")
+    return Path(env)
+
+
+def reproduce(study: str, data: Path | None = None, *, overrides: Sequence[str] = (),
+              output: Path | None = None,
+              on_run: Callable[[dict[str, Any]], None] | None = None,
+              on_step: Callable[[int, int], None] | None = None,
+              warn: Callable[[str], None] | None = None,
+              say: Callable[[str], None] | None = None) -> Reproduction:
+    """Re-derive and audit a seed's published numbers (``analysis/STUDY.yaml``); with
+    ``output`` also its PDF. ``on_run(run)`` when a simulated run starts, ``on_step(done,
+    total)`` after each of its samples; ``warn`` for ignored options."""
+    from seeprobe.conventions.files import check_writable
+    from seeprobe.reproduce import reproduce as _reproduce
+    from seeprobe.reproduce.nxt_data import NxtDataError
+    from seeprobe.reproduce.pdf import write_reproduction_pdf
+    from seeprobe.reproduce.spec import SpecError
+
+    warn = warn or (lambda _m: None)
+    data_dir = reproduction_data_dir(study, data)
+    if data is not None and data_dir is None:
+        warn(f"{study} reads no data; --data ignored")
+    if output is not None:
+        check_writable(output)
+    options = {}
+    if overrides and study != "see-nxt":
+        options["overrides"] = list(overrides)
+    elif overrides:
+        warn(f"{study} runs no protocol; --set ignored")
+    if say is not None:
+        say(f"reproducing {study} ...")
+    runs: list[dict[str, Any]] = []
+
+    def started(run_id, loaded, planned):
+        runs.append({"run_id": run_id, "protocol": loaded.name, "seed": int(loaded.model.seed),
+                     "overrides": list(loaded.overrides), "protocol_hash": loaded.hash,
+                     "planned": planned})
+        if on_run is not None:
+            on_run(runs[-1])
+
+    try:
+        with observe_runs(RunObserver(started=started, step=on_step or (lambda d, t: None))):
+            result = _reproduce(study, data_dir, figures=output is not None, **options)
+    except (NxtDataError, SpecError) as exc:
+        raise InputError(str(exc)) from None
+    except RuntimeError as exc:  # a simulated run that did not complete
+        raise RuntimeFault(str(exc)) from None
+    if output is not None:
+        try:
+            write_reproduction_pdf(result, output, data_dir)
+        except OSError as exc:
+            raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
+    return Reproduction(result, data_dir, tuple(overrides), tuple(runs))

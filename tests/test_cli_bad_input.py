@@ -87,7 +87,7 @@ def test_output_on_a_pseudo_file_system_is_refused_before_work(capsys, command):
 
 
 def test_check_writable_leaves_no_file_behind(tmp_path):
-    from seeprobe.cli.common import check_writable
+    from seeprobe.conventions.files import check_writable
 
     target = tmp_path / "new.csv"
     check_writable(target)

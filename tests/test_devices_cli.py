@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 from serial.tools.list_ports_common import ListPortInfo
 
-from seeprobe.cli import devices as devices_cli
+from seeprobe.devices import ports as devices_ports
 from seeprobe.cli.app import main
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -30,7 +30,7 @@ def test_devices_json_lists_ports_and_cameras_that_open(monkeypatch, tmp_path, c
     writer.release()
     monkeypatch.setattr("serial.tools.list_ports.comports",
                         lambda: [fake_port("/dev/ttyUSB0", 0x1A86, 0x7523), fake_port("/dev/ttyS0")])
-    monkeypatch.setattr(devices_cli, "_camera_candidates",
+    monkeypatch.setattr(devices_ports, "_camera_candidates",
                         lambda max_index: [str(video), str(tmp_path / "video9")])
     assert main(["devices", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -45,7 +45,7 @@ def test_devices_json_lists_ports_and_cameras_that_open(monkeypatch, tmp_path, c
 def test_devices_probe_reads_the_grbl_banner(monkeypatch, capsys):
     with GrblEmulator() as emu:
         monkeypatch.setattr("serial.tools.list_ports.comports", lambda: [fake_port(emu.port)])
-        monkeypatch.setattr(devices_cli, "_camera_candidates", lambda max_index: [])
+        monkeypatch.setattr(devices_ports, "_camera_candidates", lambda max_index: [])
         assert main(["devices", "--probe"]) == 0
         out = capsys.readouterr()
         assert emu.port in out.out and "Grbl 1.1h" in out.out

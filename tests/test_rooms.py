@@ -34,8 +34,8 @@ MAY_IMPORT: dict[str, set[str]] = {
             "kinematics", "devices", "execute"},
     "reproduce": {"api", "kinds", "stats", "kinematics", "report", "store", "vision", "devices",
                   "protocol"},
-    "cli": {"api", "store", "protocol", "vision", "devices", "reproduce", "kinematics",
-            "report", "stats", "execute"},
+    # the command line parses, calls api and prints
+    "cli": {"api"},
     # the public interface of plugins: names re-exported (by string) from the rooms
     "plugin": {"kinds", "protocol", "run", "store", "devices", "stats", "report", "kinematics"},
     # package metadata and ``python -m seeprobe``
@@ -49,7 +49,8 @@ def _room(path: Path) -> str:
     return rel.parts[0] if len(rel.parts) > 1 else rel.stem
 
 
-def _imports(path: Path) -> list[tuple[int, str]]:
+def _all_imports(path: Path) -> list[tuple[int, str]]:
+    """Every module a file imports (absolute imports), with its line."""
     tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
     out = []
     for node in ast.walk(tree):
@@ -60,7 +61,11 @@ def _imports(path: Path) -> list[tuple[int, str]]:
             if node.module == "seeprobe":  # from seeprobe import api (not __version__)
                 out += [(node.lineno, f"seeprobe.{a.name}") for a in node.names
                         if not a.name.startswith("__")]
-    return [(line, name) for line, name in out if name.split(".")[0] == "seeprobe"]
+    return out
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    return [(line, name) for line, name in _all_imports(path) if name.split(".")[0] == "seeprobe"]
 
 
 def _imported_room(module: str) -> str | None:
@@ -92,6 +97,36 @@ def test_every_import_follows_the_rooms_table():
 def test_nothing_outside_the_cli_imports_it():
     users = {room for room, allowed in MAY_IMPORT.items() if "cli" in allowed}
     assert users == {"__main__"}
+
+
+#: what a command-line module may import besides seeprobe: the standard library and the
+#: command-line libraries; numbers, tables, images and files are api's
+CLI_LIBRARIES = {"typer", "rich", "click"}
+
+
+def _cli_library_violations(package: Path) -> list[str]:
+    import sys
+
+    bad = []
+    for path in sorted((package / "cli").rglob("*.py")):
+        for line, module in _all_imports(path):
+            top = module.split(".")[0]
+            if top not in {"seeprobe", "__future__"} | CLI_LIBRARIES | sys.stdlib_module_names:
+                bad.append(f"{path.relative_to(package.parent)}:{line}: cli imports {module}")
+    return bad
+
+
+def test_the_cli_imports_only_api_and_the_command_line_libraries():
+    """The CLI only parses and prints: its work (numpy, pandas, OpenCV, YAML, the rooms)
+    is behind :mod:`seeprobe.api`."""
+    assert _cli_library_violations(PACKAGE) == []
+
+
+def test_the_cli_checker_sees_domain_work(tmp_path):
+    fake = tmp_path / "seeprobe"
+    (fake / "cli").mkdir(parents=True)
+    (fake / "cli" / "x.py").write_text("import typer\nimport numpy as np\n")
+    assert _cli_library_violations(fake) == ["seeprobe/cli/x.py:2: cli imports numpy"]
 
 
 @pytest.mark.parametrize("leaf", LEAVES)

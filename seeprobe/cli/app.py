@@ -317,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         code = 0
     except Exception as exc:  # a bug: one line by default, the traceback on request
-        from seeprobe.store import StoreError, StoreUnavailable
+        from seeprobe.api import StoreError, StoreUnavailable
 
         if os.environ.get("SEEPROBE_DEBUG"):
             raise

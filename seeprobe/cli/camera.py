@@ -5,48 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
-import cv2
 import typer
 from rich.console import Console
 from rich.table import Table
 
+from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import (
-    RuntimeFault,
-    UserError,
-    check_writable,
-    emit_json,
-    finish_batch,
-    load_camera_file,
-    require_file,
-    stderr_console,
-    warn,
-)
-from seeprobe.cli.options import (
-    JsonOpt,
-    SchedulerOpt,
-    StrictOpt,
-    WorkersOpt,
-    map_images,
-    open_executor,
-)
-
-
-def _quiet_opencv() -> None:
-    # OpenCV logs decoder failures itself; the results carry the reason already.
-    try:
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    except AttributeError:  # pragma: no cover - builds without the logging module
-        pass
-
-
-def _detect_view(context: tuple, image: str):
-    """One image's board view or rejection (an executor job; ``context`` = board, detector)."""
-    from seeprobe.vision.calibration import detect_board
-
-    _quiet_opencv()
-    board, detector = context
-    return detect_board(image, board, detector=detector)
+from seeprobe.cli.common import emit_json, finish_batch, image_progress, say, warn
+from seeprobe.cli.options import JsonOpt, SchedulerOpt, StrictOpt, WorkersOpt
 
 
 @app.command("calibrate-camera")
@@ -67,46 +33,11 @@ def calibrate_camera(
     as_json: JsonOpt = False,
 ) -> None:
     """Zhang calibration (k1 k2 p1 p2 k3) from checkerboard or ChArUco views."""
-    from seeprobe.execute import Context
-    from seeprobe.vision.boards import parse_board
-    from seeprobe.vision.calibration import DETECTORS, Rejection, calibrate_views
-    from seeprobe.vision.camera_model import save_camera
-
-    _quiet_opencv()
-    try:
-        spec = parse_board(board)
-    except ValueError as exc:
-        raise UserError(f"--board: {exc}") from None
-    if detector not in DETECTORS:
-        raise UserError(f"--detector: expected one of {', '.join(DETECTORS)}, got {detector!r}")
-    for image in images:
-        require_file(image, "image")
-    if output is not None:
-        check_writable(output)
-    stderr_console.print(f"calibrating from {len(images)} images of {spec.spec()}",
-                         highlight=False)
-    with open_executor(workers, scheduler, len(images)) as executor:
-        done = map_images(executor, _detect_view, [(str(p),) for p in images], images,
-                          context=Context.of((spec, detector)),
-                          error_of=lambda v: f"rejected: {v.reason}" if isinstance(
-                              v, Rejection) else None)
-    found = [r.value if r.ok else Rejection(str(images[r.index]), r.error) for r in done]
-    try:
-        result = calibrate_views([v for v in found if not isinstance(v, Rejection)],
-                                 rejected=[v for v in found if isinstance(v, Rejection)],
-                                 board=spec.spec(), fix_k3=fix_k3, zero_tangent=zero_tangent)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    result = api.calibrate_camera(images, board, detector=detector, fix_k3=fix_k3,
+                                  zero_tangent=zero_tangent, output=output, workers=workers,
+                                  scheduler=scheduler, progress=image_progress, say=say)
     for w in result.warnings:
         warn(w)
-    if output is not None:
-        try:
-            save_camera(result.camera, output,
-                        comment=f"seeprobe calibrate-camera, board {spec.spec()}, "
-                                f"{result.images_used} views, RMS {result.rms_px:.3f} px")
-        except OSError as exc:  # checked writable above: a disk that filled up
-            raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
-        stderr_console.print(f"wrote {output}", highlight=False)
     if as_json:
         emit_json(result)
         return
@@ -124,19 +55,6 @@ def calibrate_camera(
     out.print(table)
 
 
-def _track_image(tracker, image: str):
-    """One image's track result (an executor job; ``tracker`` is the context)."""
-    _quiet_opencv()
-    return tracker.track(image)
-
-
-def _track_failure(image: Path, error: str | None):
-    """A job that raised, as the tracker reports a failed image."""
-    from seeprobe.vision.aruco_map import TrackResult
-
-    return TrackResult(image=str(image), ok=False, error=error)
-
-
 @app.command("track")
 def track(
     images: Annotated[list[Path], typer.Argument(help="images of the map", show_default=False)],
@@ -151,36 +69,8 @@ def track(
     as_json: JsonOpt = False,
 ) -> None:
     """Robot pose (x_mm, y_mm, theta_deg) on an ArUco map, one result per image."""
-    from seeprobe.vision.aruco_map import MapTracker, load_map
-
-    _quiet_opencv()
-    require_file(map_path, "map file")
-    try:
-        amap = load_map(map_path)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-    camera = load_camera_file(camera_path) if camera_path is not None else None
-    if refine not in ("edges", "subpix", "none"):
-        raise UserError(f"--refine: expected edges, subpix or none, got {refine!r}")
-    for image in images:
-        require_file(image, "image")
-    try:
-        tracker = MapTracker(amap, camera, refine=refine)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-    if camera is None:
-        warn("no --camera: a homography on the sheet plane corrects neither the robot markers'"
-             " height (parallax) nor the lens distortion; no result is ok (the estimate is"
-             " under uncorrected_mm)")
-    from seeprobe.execute import Context
-
-    with open_executor(workers, scheduler, len(images)) as executor:
-        # the tracker holds OpenCV detectors (not picklable): a worker builds its own
-        context = Context.prebuilt(tracker, MapTracker, amap, camera, refine)
-        done = map_images(executor, _track_image, [(str(p),) for p in images], images,
-                          context=context, error_of=lambda r: None if r.ok else r.error)
-    results = [r.value if r.ok else _track_failure(images[r.index], r.error)
-               for r in done]
+    results = api.track(images, map_path, camera_path, refine=refine, workers=workers,
+                        scheduler=scheduler, progress=image_progress, warn=warn)
     if as_json:
         emit_json([r.to_dict() for r in results])
         finish_batch(sum(r.ok for r in results), len(results), strict=strict)

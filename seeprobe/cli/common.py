@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.markup import escape
 
 from seeprobe.conventions import InputError, RuntimeFault, jsonable  # noqa: F401 - re-exported
-from seeprobe.conventions.files import check_writable, require_file  # noqa: F401 - re-exported
 
 #: Progress, logs and warnings go here; stdout carries only results.
 stderr_console = Console(stderr=True)
@@ -49,33 +47,9 @@ def warn(message: str) -> None:
     stderr_console.print(f"[yellow]warning:[/yellow] {escape(message)}", highlight=False)
 
 
-def load_camera_file(path: Path):
-    """A CAMERA.yaml (or OpenCV FileStorage) file as a ``CameraModel``; exit 2 if it is not one."""
-    from seeprobe.vision.camera_model import load_camera
-
-    require_file(path, "camera file")
-    try:
-        return load_camera(path)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-
-
-def open_run_store(target: str | Path | None, *, must_exist: bool = False):
-    """The store of ``--store`` (:func:`seeprobe.api.open_store`)."""
-    from seeprobe import api
-
-    return api.open_store(target, must_exist=must_exist)
-
-
-def resolve_run(store: Any, ref: str) -> str:
-    """The run id ``ref`` names in ``store`` (a whole id, ``latest`` or a unique prefix);
-    exit 2 with the candidates when a prefix is ambiguous, or when no run matches."""
-    from seeprobe.store import RunNotFound
-
-    try:
-        return store.resolve_run_id(ref)  # one resolver in the store layer, every backend
-    except RunNotFound as exc:
-        raise UserError(str(exc)) from None
+def say(message: str) -> None:
+    """A progress message on stderr."""
+    stderr_console.print(message, highlight=False)
 
 
 def image_progress(i: int, n: int, image: Any, error: str | None) -> None:

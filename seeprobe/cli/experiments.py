@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
 from pathlib import Path
 from typing import Annotated
 
-import pandas as pd
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -21,10 +19,8 @@ from seeprobe.cli.common import (
     Interrupted,
     RuntimeFault,
     UserError,
-    check_writable,
     emit_json,
-    open_run_store,
-    resolve_run,
+    progress_bar,
     stderr_console,
 )
 from seeprobe.cli.options import (
@@ -35,28 +31,10 @@ from seeprobe.cli.options import (
     StoreOpt,
     WorkersOpt,
     default_report_path,
-    open_executor,
 )
 from seeprobe.conventions import DeviceFault
-from seeprobe.protocol import LoadedProtocol, ProtocolError
-from seeprobe.store import (
-    RunNotFound,
-    RunStore,
-    default_store,
-    frames_table,
-    is_server_url,
-    samples_table,
-)
 
-
-def open_store(target: str | None) -> RunStore:
-    """The store named by ``--store``, ``$SEEPROBE_STORE`` or the default file."""
-    return open_run_store(target)
-
-
-def open_existing_store(target: str | None) -> RunStore:
-    """Like :func:`open_store`, but a store file that does not exist yet is an error."""
-    return open_run_store(target, must_exist=True)
+ProtocolError = api.ProtocolError
 
 
 def _protocol_errors(exc: ProtocolError) -> UserError:
@@ -98,11 +76,7 @@ def validate_cmd(
         typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
 
 
-def _operator(loaded: LoadedProtocol, yes: bool, bar: Progress | None = None):
-    if loaded.model.device.driver != "manual":  # type: ignore[attr-defined]
-        return None
-    from seeprobe.devices.operator import make_operator
-
+def _operator(loaded, yes: bool, bar: Progress | None = None):
     @contextlib.contextmanager
     def pause():  # the progress bar would redraw over the operator's prompt
         if bar is not None:
@@ -113,7 +87,7 @@ def _operator(loaded: LoadedProtocol, yes: bool, bar: Progress | None = None):
             if bar is not None:
                 bar.start()
 
-    return make_operator(yes=yes, pause=pause)
+    return api.operator_for(loaded, yes=yes, pause=pause)
 
 
 @app.command("run")
@@ -146,22 +120,10 @@ def run_cmd(
         loaded = api.load_protocol(protocol, overrides)
     except ProtocolError as exc:
         raise _protocol_errors(exc) from None
-    db = open_store(store)
+    db = api.open_store(store)
     if resume is not None:
-        resume = resolve_run(db, resume)
-        try:
-            run = db.get_run(resume)
-        except RunNotFound as exc:
-            raise UserError(str(exc)) from None
-        if run.protocol_hash != loaded.hash:
-            raise UserError(
-                f"run {resume} was made with another effective protocol (hash "
-                f"{run.protocol_hash[:12]} != {loaded.hash[:12]}): resume with the same "
-                "protocol file and --set overrides"
-            )
-        if run.status == "completed":
-            raise UserError(f"run {resume} is already completed ({run.samples} samples)")
-    with _run_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
+        resume = api.check_resume(db, resume, loaded)
+    with api.use_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
         try:
             runner = api.runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
         except ProtocolError as exc:
@@ -195,19 +157,6 @@ def run_cmd(
                    "measurement": loaded.model.measurement})  # type: ignore[attr-defined]
         return
     _print_summary(db, outcome.run_id)
-
-
-@contextlib.contextmanager
-def _run_executor(workers: int | None, scheduler: str | None):
-    """The rendered frames' executor when ``--workers``/``--scheduler`` ask for one (else
-    each kind's default: the CPU count, a five-axis protocol's ``optics.workers``)."""
-    from seeprobe.execute import SCHEDULER_ENV, use_executor
-
-    if workers is None and not (scheduler or os.environ.get(SCHEDULER_ENV)):
-        yield None
-        return
-    with open_executor(workers, scheduler) as executor, use_executor(executor):
-        yield executor
 
 
 @contextlib.contextmanager
@@ -253,50 +202,36 @@ def _fmt(value: float, digits: int = 2) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
-def _print_summary(db: RunStore, run_id: str) -> None:
+def _print_summary(db, run_id: str) -> None:
     """Per group: n, failed, mean and std of each value column."""
-    run = db.get_run(run_id)
-    table = samples_table(db, run_id)
+    summary = api.run_summary(db, run_id)
     console = Console(width=None if Console().is_terminal else 120)
     console.print(
-        f"run [bold]{run_id}[/bold]: {run.status}, {run.samples} samples "
-        f"({run.failed} failed), protocol {run.protocol_name} (seed {run.seed})"
+        f"run [bold]{run_id}[/bold]: {summary['status']}, {summary['samples']} samples "
+        f"({summary['failed']} failed), protocol {summary['protocol']} (seed {summary['seed']})"
     )
-    value_cols = [c for c in table.columns[5:] if not c.startswith(("nominal_", "true_", "u_", "us_"))]
-    if table.empty or not value_cols:
+    cols = summary["value_columns"]
+    if not cols:
         return
-    if len(value_cols) > 6 or table.groupby(["condition", "sample"]).ngroups > 40:
+    if summary["groups"] is None:
         # too wide or too long for a terminal table: counts per condition, statistics in analyze
         grid = Table(title="Samples per condition")
         for col in ("condition", "samples", "failed"):
             grid.add_column(col, justify="left" if col == "condition" else "right")
-        for cond, rows in table.groupby("condition", sort=False):
-            grid.add_row(str(cond), str(len(rows)), str(int((rows["status"] != "ok").sum())))
+        for cond, n, failed in summary["conditions"]:
+            grid.add_row(cond, str(n), str(failed))
         console.print(grid)
         _print_next(console, run_id)
         return
-    multi = table.groupby("condition")["sample"].nunique().max() > 1
     grid = Table(title="Summary (mean ± std of the samples; no outlier removal)")
     grid.add_column("group", no_wrap=True)
     grid.add_column("n", justify="right")
     grid.add_column("failed", justify="right")
-    for col in value_cols:
+    for col in cols:
         grid.add_column(col, justify="right", no_wrap=True)
-    for (cond, sample), rows in table.groupby(["condition", "sample"], sort=False):
-        ok = rows[rows["status"] == "ok"]
-        cells = []
-        for col in value_cols:
-            if col.endswith("_deg"):
-                from scipy.stats import circmean, circstd
-
-                vals = ok[col].dropna()
-                mean = circmean(vals, high=180, low=-180) if len(vals) else math.nan
-                std = circstd(vals, high=180, low=-180) if len(vals) > 1 else math.nan
-            else:
-                mean, std = ok[col].mean(), ok[col].std(ddof=1)
-            cells.append(f"{_fmt(mean)} ± {_fmt(std)}")
-        group = f"{cond}/{sample}" if multi else str(cond)
-        grid.add_row(group, str(len(ok)), str(len(rows) - len(ok)), *cells)
+    for g in summary["groups"]:
+        grid.add_row(g["group"], str(g["n"]), str(g["failed"]),
+                     *(f"{_fmt(mean)} ± {_fmt(std)}" for mean, std in g["mean_std"]))
     console.print(grid)
     _print_next(console, run_id)
 
@@ -319,17 +254,7 @@ def runs_cmd(
 ) -> None:
     """List the runs in the store, oldest first (ids in full: copy one, or type a unique
     prefix, or latest)."""
-    from seeprobe.store import is_listed, run_listing
-
-    target = store or default_store()
-    if not is_server_url(target) and not Path(target).exists():
-        runs, path = [], target  # no store file yet: no runs
-    else:
-        with open_store(target) as db:
-            runs, path = db.list_runs(), db.location
-    hidden = 0 if all_ else sum(not is_listed(r) for r in runs)
-    runs = [r for r in runs if all_ or is_listed(r)]
-    rows = [run_listing(r) for r in runs]
+    rows, path, hidden = api.list_runs(store, all_runs=all_)
     if json_:
         emit_json(rows)
         return
@@ -392,18 +317,9 @@ def _runs_table(rows: list[dict], width: int, title: str) -> Table:
     return grid
 
 
-def _export_images(db: RunStore, run_id: str, folder: Path, as_json: bool) -> None:
-    from seeprobe.api import ExportImagesError, export_images
-
-    if folder.exists() and not folder.is_dir():
-        raise UserError(f"--images {folder}: is a file, expected a folder")
+def _export_images(db, run_id: str, folder: Path, as_json: bool) -> None:
     with _bar_for("rendering frames") as say:
-        try:
-            doc = export_images(db, run_id, folder, progress=say)
-        except ExportImagesError as exc:
-            raise UserError(str(exc)) from None
-        except OSError as exc:
-            raise RuntimeFault(f"{folder}: cannot be written ({exc.strerror or exc})") from None
+        doc = api.export_images(db, run_id, folder, progress=say)
     stderr_console.print(f"wrote {doc['images']} images of {run_id} and their camera.yaml to {folder}",
                          highlight=False)
     stderr_console.print(f"next: {doc['next']}", highlight=False, soft_wrap=True, markup=False)
@@ -414,8 +330,6 @@ def _export_images(db: RunStore, run_id: str, folder: Path, as_json: bool) -> No
 @contextlib.contextmanager
 def _bar_for(description: str):
     """``say(i, n, name)`` updates a progress bar on stderr."""
-    from seeprobe.cli.common import progress_bar
-
     state: dict = {}
     with contextlib.ExitStack() as stack:
         def say(i: int, n: int, name: str) -> None:
@@ -442,32 +356,20 @@ def export_cmd(
 ) -> None:
     """Write a run's long measurement table as CSV (--json: as JSON records, or with -o what
     was written), or with --images its camera frames for the offline commands."""
-    db = open_existing_store(store)
-    run_id = resolve_run(db, run_id)
+    db = api.open_store(store, must_exist=True)
+    run_id = api.resolve_run(db, run_id)
     if images is not None:
         _export_images(db, run_id, images, json_)
         if output is None:
             return
-    try:
-        table: pd.DataFrame = frames_table(db, run_id) if frames else samples_table(db, run_id, truth=truth)
-    except RunNotFound as exc:
-        raise UserError(str(exc)) from None
+    table = api.export_table(db, run_id, frames=frames, truth=truth)
     if json_ and output is None:
-        emit_json(table.astype(object).where(table.notna(), None).to_dict(orient="records"))
+        emit_json(api.table_records(table))
         return
     if output is None:
         typer.echo(table.to_csv(index=False), nl=False)
         return
-    check_writable(output)
-    tmp = output.with_name(f".{output.name}.tmp")  # a failed write keeps the old file
-    try:
-        table.to_csv(tmp, index=False)
-        tmp.replace(output)
-    except OSError as exc:  # checked writable above: a disk that filled up
-        raise RuntimeFault(f"{output}: cannot be written ({exc.strerror or exc})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    stderr_console.print(f"wrote {len(table)} rows to {output}", highlight=False)
+    written = api.write_table(table, output)
+    stderr_console.print(f"wrote {written['rows']} rows to {output}", highlight=False)
     if json_:  # with -o: what was written, like report --json
-        emit_json({"run_id": run_id, "path": str(output), "rows": len(table),
-                   "columns": list(table.columns)})
+        emit_json({"run_id": run_id, **written})

@@ -18,7 +18,6 @@ from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY
 REPORTS_FOLDER = Path("reports")
 
 
-
 def default_report_path(source: str) -> Path:
     """Where ``report SOURCE`` writes without ``-o``: ``reports/<run id or table stem>.pdf``.
 
@@ -86,41 +85,3 @@ SchedulerOpt = Annotated[
                  help="run the per-image work on a Dask cluster, tcp://HOST:8786 (default "
                       "$SEEPROBE_SCHEDULER; needs seeprobe[dask])"),
 ]
-
-
-#: Below this many images the default (no ``--workers``) runs in this process: starting
-#: the worker processes (imports, detectors) costs more than a few images take.
-POOL_MIN_IMAGES = 8
-
-
-def open_executor(workers: int | None, scheduler: str | None, n_images: int | None = None):
-    """The executor ``--workers``/``--scheduler`` ask for; bad values exit 2 in one line."""
-    import os
-
-    from seeprobe.cli.common import UserError
-    from seeprobe.execute import SCHEDULER_ENV, ExecutorError, make_executor
-
-    if (workers is None and n_images is not None and n_images < POOL_MIN_IMAGES
-            and not (scheduler or os.environ.get(SCHEDULER_ENV))):
-        workers = 1
-    try:
-        return make_executor(workers, scheduler)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
-
-
-def map_images(executor, fn, jobs: list[tuple], names: list, *, context=None,
-               error_of=None) -> list:
-    """``executor.map`` over one job per image with the ``[i/n] IMAGE: ok|reason`` progress
-    line as each result arrives (``error_of(value)``: the reason an ok job's value failed);
-    results in input order (:class:`seeprobe.execute.JobResult`)."""
-    from seeprobe.cli.common import image_progress
-
-    done = [0]
-
-    def progress(r) -> None:
-        done[0] += 1
-        reason = r.error if not r.ok else (error_of(r.value) if error_of else None)
-        image_progress(done[0], len(jobs), names[r.index], reason)
-
-    return executor.map(fn, jobs, context=context, progress=progress)

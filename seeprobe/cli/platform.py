@@ -12,18 +12,11 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-import yaml
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import (
-    UserError,
-    check_writable,
-    emit_json,
-    progress_bar,
-    stderr_console,
-)
-from seeprobe.cli.options import JsonOpt, SchedulerOpt, WorkersOpt, open_executor
+from seeprobe.cli.common import emit_json, progress_bar, say, stderr_console
+from seeprobe.cli.options import JsonOpt, SchedulerOpt, WorkersOpt
 
 
 class _ImageBar:
@@ -66,25 +59,15 @@ def calibrate_platform_command(
     as_json: JsonOpt = False,
 ) -> None:
     """Identify the platform's geometric errors from recorded images and motor values."""
-    if output is not None:
-        check_writable(output)
-    with open_executor(workers, scheduler) as executor:
+    with api.open_executor(workers, scheduler) as executor:
         bar = _ImageBar(executor.workers)
         try:
-            doc, model = api.calibrate_platform(
+            doc, _model = api.calibrate_platform(
                 data_dir, platform, method=method, fix=tuple(fix or ()), executor=executor,
                 encoder_noise_um=encoder_noise_um, encoder_noise_deg=encoder_noise_deg,
-                refine_camera=refine_camera, on_image=bar,
-                say=lambda message: stderr_console.print(message, highlight=False))
+                refine_camera=refine_camera, output=output, on_image=bar, say=say)
         finally:
             bar.close()
-    if output is not None:
-        try:
-            output.write_text(yaml.safe_dump(model, sort_keys=False, default_flow_style=None))
-        except OSError as exc:
-            raise UserError(f"{output}: cannot be written ({exc.strerror})") from None
-        doc["model"] = str(output)
-        stderr_console.print(f"wrote {output}", highlight=False)
     if as_json:
         emit_json(doc)
         return

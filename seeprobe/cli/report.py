@@ -9,12 +9,7 @@ import typer
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import (
-    emit_json,
-    open_run_store,
-    resolve_run,
-    stderr_console,
-)
+from seeprobe.cli.common import emit_json, stderr_console
 from seeprobe.cli.options import (
     REPORTS_FOLDER,
     AlphaOpt,
@@ -26,14 +21,6 @@ from seeprobe.cli.options import (
 )
 
 DEFAULT_FOLDER = REPORTS_FOLDER
-
-
-def _resolved_run_id(ref: str, store_path: str | Path | None) -> str:
-    store = open_run_store(store_path, must_exist=True)
-    try:
-        return resolve_run(store, ref)
-    finally:
-        store.close()
 
 
 @app.command("report")
@@ -56,7 +43,7 @@ def report_cmd(
 ) -> None:
     """The statistical PDF report of a run or a measurement table."""
     if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
-        source = _resolved_run_id(source, store)
+        source = api.resolve_run_in(store, source)
     if output is None:
         output = default_report_path(source)
         if output.parent == DEFAULT_FOLDER and not DEFAULT_FOLDER.exists():

@@ -6,11 +6,10 @@ from typing import Annotated
 
 import typer
 
+from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import UserError, emit_json, open_run_store, stderr_console
+from seeprobe.cli.common import emit_json, stderr_console
 from seeprobe.cli.options import JsonOpt
-from seeprobe.store import RunNotFound
-from seeprobe.store.copy import CopyConflict, copy_runs
 
 store_app = typer.Typer(help="Move runs between stores (an SQLite file, a postgresql:// URL).",
                         no_args_is_help=True)
@@ -28,14 +27,7 @@ def copy_cmd(
     """Copy runs with their samples, frames, events and provenance; a run DST already holds
     with the same content is left alone, an earlier state of it (copied while it ran) gets
     what it lacks, different content is refused (exit 2) and nothing is copied."""
-    with open_run_store(src, must_exist=True) as source, open_run_store(dst) as target:
-        if source.location == target.location:
-            raise UserError(f"{source.location}: source and destination are the same store")
-        try:
-            result = copy_runs(source, target, run_ids or ())
-        except (RunNotFound, CopyConflict) as exc:
-            raise UserError(str(exc)) from None
-        location = target.location
+    result, location = api.copy_runs(src, dst, run_ids or ())
     if json_:
         emit_json(result)
         return
