@@ -54,6 +54,8 @@ import tty
 from collections import deque
 from dataclasses import dataclass, field
 
+from seeprobe.devices.grbl_codes import default_settings, setting_number, settings_report
+
 RX_RING = 127  # Grbl's 128-byte ring buffer holds 127 characters
 PLANNER_BLOCKS = 15
 LINE_BUFFER = 80
@@ -404,19 +406,17 @@ class GrblEmulator:
             if busy:
                 self._send("error:8")
                 return True
-            mask = (0 if self.report_wpos else 1) | (2 if self.report_buffer else 0)
-            settings = {0: 10, 1: 25, 2: 0, 3: 0, 4: 0, 5: 0, 6: 0, 10: mask,
-                        11: 0.010, 12: 0.002, 13: 0, 20: int(self.soft_limits is not None), 21: 0,
-                        22: int(self.homing_enabled), 23: 0, 24: 25, 25: 500, 26: 250, 27: 1,
-                        30: 1000, 31: 0, 32: 0}
-            for i, _axis in enumerate(self.axes):
-                settings[100 + i] = self.steps_per_mm
-                settings[110 + i] = self.max_rate_mm_min
-                settings[120 + i] = self.acceleration_mm_s2
-                settings[130 + i] = 200
-            for key in sorted(settings):
-                value = settings[key]
-                self._send(f"${key}={value:.3f}" if isinstance(value, float) else f"${key}={value}")
+            settings = default_settings(len(self.axes))
+            settings[setting_number("status_report")] = ((0 if self.report_wpos else 1)
+                                                         | (2 if self.report_buffer else 0))
+            settings[setting_number("soft_limits")] = int(self.soft_limits is not None)
+            settings[setting_number("homing_cycle")] = int(self.homing_enabled)
+            for i in range(len(self.axes)):
+                settings[setting_number("steps_per_unit", i)] = self.steps_per_mm
+                settings[setting_number("max_rate", i)] = self.max_rate_mm_min
+                settings[setting_number("acceleration", i)] = self.acceleration_mm_s2
+            for line in settings_report(settings):
+                self._send(line)
             self._ok()
         elif text == "$I":
             if self.variant == "grblhal":

@@ -47,7 +47,13 @@ from typing import Any, Literal
 import serial
 
 from seeprobe.devices.base import DeviceFault
-from seeprobe.devices.grbl_codes import GRBL_1_1, FirmwareCodes, firmware_codes
+from seeprobe.devices.grbl_codes import (
+    GRBL_1_1,
+    FirmwareCodes,
+    axis_settings,
+    firmware_codes,
+    setting_number,
+)
 
 #: Grbl 1.1's serial receive ring buffer; it holds ``RX_BUFFER_BYTES - 1`` characters.
 RX_BUFFER_BYTES = 128
@@ -586,13 +592,11 @@ class GrblController:
         >>> round(c.stop_time_s(), 2)  # 26.7 mm/s at 10 mm/s^2 takes 2.67 s
         4.5
         """
-        accel = [self.settings[120 + i] for i in range(len(self.axes))
-                 if self.settings.get(120 + i, 0) > 0]
+        accel = [a for a in axis_settings(self.settings, "acceleration", len(self.axes)) if a]
         if not accel:
             return max(self.timeout_s, 2.0)
         feed = max(self.feed_mm_min, (status.feed_mm_min or 0.0) if status else 0.0)
-        rates = [self.settings[110 + i] for i in range(len(self.axes))
-                 if self.settings.get(110 + i, 0) > 0]
+        rates = [r for r in axis_settings(self.settings, "max_rate", len(self.axes)) if r]
         if rates:
             feed = min(feed, max(rates))
         return 1.5 * (feed / 60.0) / min(accel) + 0.5
@@ -963,15 +967,13 @@ class GrblController:
             match = _SETTING.match(reply)
             if match:
                 self.settings[int(match.group(1))] = float(match.group(2))
-        self._inches = self.settings.get(13, 0.0) == 1.0
+        self._inches = self.settings.get(setting_number("report_inches"), 0.0) == 1.0
 
     def _tolerances(self) -> dict[str, float]:
         """Half a step plus the report's 3-decimal rounding, per axis ($100.. steps/unit)."""
-        out = {}
-        for i, axis in enumerate(self.axes):
-            steps = self.settings.get(100 + i)
-            out[axis] = (0.5 / steps if steps else 0.005) + 0.0015
-        return out
+        steps = axis_settings(self.settings, "steps_per_unit", len(self.axes))
+        return {axis: (0.5 / n if n else 0.005) + 0.0015 for axis, n in zip(self.axes, steps,
+                                                                              strict=True)}
 
 
 def probe_banner(port: str, *, baud: int = 115200, wait_s: float = 2.5) -> str | None:
@@ -1001,7 +1003,7 @@ def _where(position: Mapping[str, float]) -> str:
 
 
 def _report_kind(settings: Mapping[int, float]) -> str:
-    mask = settings.get(10)
+    mask = settings.get(setting_number("status_report"))
     if mask is None:
         return "MPos"
     return "MPos" if int(mask) & 1 else "WPos"

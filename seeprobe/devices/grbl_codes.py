@@ -1,5 +1,6 @@
 # ruff: noqa: E501  (the tables keep one code per line, as the firmware lists them)
-"""GRBL 1.1 and grblHAL ``error:N`` and ``ALARM:N`` tables, one per firmware, as data.
+"""GRBL 1.1 and grblHAL ``error:N`` and ``ALARM:N`` tables, one per firmware, and the ``$N``
+settings the driver reads, as data (declared once: the driver and the test emulator use them).
 
 A code means different things on different firmware (``ALARM:10`` is a dual-axis homing
 failure on Grbl 1.1h and an E-stop on grblHAL), so the driver looks codes up in the table of
@@ -11,6 +12,10 @@ and ``grbl/system.h`` (``EXEC_ALARM_HOMING_FAIL_DUAL_APPROACH`` = 10); grblHAL/c
 ``Status_UserException`` = 253) and ``alarms.h``/``alarms.c`` (``alarm_code_t`` up to
 ``Alarm_NVS_Failed`` = 21; "15 equals legacy Grbl code 10"). Newer grblHAL builds may add codes:
 an unknown code is reported with its number and "not in the grblHAL table".
+
+Settings: Grbl 1.1h ``doc/csv/setting_codes_en_US.csv`` (numbers, units) and ``defaults.h``
+(``DEFAULTS_GENERIC``); grblHAL keeps these numbers. Grbl prints integer settings bare and
+the others with three decimals (``report.c``).
 
 Whether an alarm keeps the machine position is data too (``keeps_position``): only the codes
 the firmware documents as "Machine position retained" (soft limit) or that stop before any
@@ -200,3 +205,95 @@ def firmware_codes(banner: str | None) -> FirmwareCodes:
     'Grbl 1.1'
     """
     return GRBLHAL if banner and banner.lower().startswith("grblhal") else GRBL_1_1
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One ``$N`` setting (``$N+i`` for axis ``i`` when ``per_axis``), its unit and Grbl's
+    default; ``decimals`` as Grbl prints it."""
+
+    number: int
+    key: str
+    unit: str
+    default: float
+    per_axis: bool = False
+    decimals: int = 0
+
+
+#: Grbl 1.1's settings (``$$``), in the order it lists them.
+GRBL_SETTINGS: tuple[Setting, ...] = (
+    Setting(0, "step_pulse", "microseconds", 10),
+    Setting(1, "step_idle_delay", "milliseconds", 25),
+    Setting(2, "step_port_invert", "mask", 0),
+    Setting(3, "direction_port_invert", "mask", 0),
+    Setting(4, "step_enable_invert", "boolean", 0),
+    Setting(5, "limit_pins_invert", "boolean", 0),
+    Setting(6, "probe_pin_invert", "boolean", 0),
+    Setting(10, "status_report", "mask", 1),  # bit 0: MPos (else WPos), bit 1: Bf:
+    Setting(11, "junction_deviation", "mm", 0.010, decimals=3),
+    Setting(12, "arc_tolerance", "mm", 0.002, decimals=3),
+    Setting(13, "report_inches", "boolean", 0),
+    Setting(20, "soft_limits", "boolean", 0),
+    Setting(21, "hard_limits", "boolean", 0),
+    Setting(22, "homing_cycle", "boolean", 0),
+    Setting(23, "homing_dir_invert", "mask", 0),
+    Setting(24, "homing_feed", "mm/min", 25.0, decimals=3),
+    Setting(25, "homing_seek", "mm/min", 500.0, decimals=3),
+    Setting(26, "homing_debounce", "milliseconds", 250),
+    Setting(27, "homing_pull_off", "mm", 1.0, decimals=3),
+    Setting(30, "max_spindle_speed", "RPM", 1000),
+    Setting(31, "min_spindle_speed", "RPM", 0),
+    Setting(32, "laser_mode", "boolean", 0),
+    Setting(100, "steps_per_unit", "steps/mm", 250.0, per_axis=True, decimals=3),
+    Setting(110, "max_rate", "mm/min", 500.0, per_axis=True, decimals=3),
+    Setting(120, "acceleration", "mm/s^2", 10.0, per_axis=True, decimals=3),
+    Setting(130, "max_travel", "mm", 200.0, per_axis=True, decimals=3),
+)
+SETTINGS: Mapping[str, Setting] = {s.key: s for s in GRBL_SETTINGS}
+
+
+def setting_number(key: str, axis: int = 0) -> int:
+    """The ``$N`` of a setting (of axis ``axis``, 0 = X, for a per-axis one).
+
+    Examples
+    --------
+    >>> setting_number("status_report"), setting_number("acceleration", 2)
+    (10, 122)
+    """
+    return SETTINGS[key].number + (axis if SETTINGS[key].per_axis else 0)
+
+
+def axis_settings(settings: Mapping[int, float], key: str, n_axes: int) -> list[float | None]:
+    """One per-axis setting of every axis from a read-back ``{N: value}`` (None: not read).
+
+    Examples
+    --------
+    >>> axis_settings({110: 5000.0, 111: 4000.0}, "max_rate", 3)
+    [5000.0, 4000.0, None]
+    """
+    return [settings.get(setting_number(key, i)) for i in range(n_axes)]
+
+
+def default_settings(n_axes: int) -> dict[int, float]:
+    """Grbl's defaults as ``{N: value}`` for a controller with ``n_axes`` axes."""
+    out: dict[int, float] = {}
+    for s in GRBL_SETTINGS:
+        for i in range(n_axes if s.per_axis else 1):
+            out[s.number + i] = s.default
+    return out
+
+
+def settings_report(settings: Mapping[int, float]) -> list[str]:
+    """The ``$N=value`` lines of ``$$`` as Grbl prints them (numbers in order).
+
+    Examples
+    --------
+    >>> settings_report({11: 0.01, 0: 10, 100: 800})
+    ['$0=10', '$11=0.010', '$100=800.000']
+    """
+    by_number = {s.number + i: s for s in GRBL_SETTINGS for i in range(9 if s.per_axis else 1)}
+    lines = []
+    for n in sorted(settings):
+        decimals = by_number[n].decimals if n in by_number else 3
+        lines.append(f"${n}={float(settings[n]):.{decimals}f}")
+    return lines
