@@ -265,3 +265,15 @@ def test_reproduce_prints_a_summary_and_json_has_the_runs(capsys, monkeypatch):
     (run,) = doc["simulated_runs"]
     assert run["seed"] == 2019 and run["run_id"].startswith("youbot-pick-place-")
     assert doc["provenance"]["versions"]["seeprobe"] and doc["counts"]
+
+
+def test_shared_options_say_the_same_everywhere(capsys, monkeypatch):
+    """``--outliers`` lists every policy the parser accepts in every command that has it."""
+    from seeprobe.conventions.analysis import POLICY_FORMS
+
+    monkeypatch.setenv("COLUMNS", "400")
+    for name in ("analyze", "report"):
+        code, out, _ = cli(capsys, name, "--help")
+        assert code == 0
+        assert all(form in out for form in POLICY_FORMS), name
+        assert "raw NXT data folder" in out, name

@@ -18,6 +18,7 @@ from seeprobe.cli.options import (
     MetricOpt,
     OutliersOpt,
     PairsOpt,
+    SourceArg,
     StoreOpt,
 )
 
@@ -168,10 +169,7 @@ def check_exit_code(doc: dict) -> int:
 
 @app.command("analyze")
 def analyze_cmd(
-    source: Annotated[str, typer.Argument(
-        metavar="RUN_ID|TABLE.csv",
-        help="run id (whole, a unique prefix, or latest), a table file (CSV, ISO 230-2 .dat)"
-             " or a raw NXT data folder")],
+    source: SourceArg,
     store: StoreOpt = None,
     metric: MetricOpt = None,
     outliers: OutliersOpt = None,

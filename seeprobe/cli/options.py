@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY
+from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY, POLICY_FORMS
 
 #: Where ``report`` writes when ``-o`` is not given (relative to the current folder).
 REPORTS_FOLDER = Path("reports")
@@ -39,6 +39,10 @@ StoreOpt = Annotated[
                  help="run store: an SQLite file or a postgresql:// URL (default "
                       "$SEEPROBE_STORE, else ./seeprobe-runs.sqlite in the current folder)"),
 ]
+SourceArg = Annotated[str, typer.Argument(
+    metavar="RUN_ID|TABLE.csv",
+    help="run id (whole, a unique prefix, or latest), a table file (CSV, ISO 230-2 .dat) or a "
+         "raw NXT data folder")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document on stdout")]
 SetOpt = Annotated[
     list[str] | None,
@@ -55,8 +59,8 @@ MetricOpt = Annotated[
 OutliersOpt = Annotated[
     str | None,
     typer.Option("--outliers", metavar="POLICY",
-                 help="none | chebyshev:P1,P2 | chebyshev-unimodal:P1,P2 | mahalanobis:ALPHA "
-                      f"(default: the protocol's, else {DEFAULT_POLICY})"),
+                 help=f"{' | '.join(POLICY_FORMS)} (default: the protocol's, else "
+                      f"{DEFAULT_POLICY})"),
 ]
 AlphaOpt = Annotated[
     float | None,

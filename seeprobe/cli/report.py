@@ -16,6 +16,7 @@ from seeprobe.cli.options import (
     MetricOpt,
     OutliersOpt,
     PairsOpt,
+    SourceArg,
     StoreOpt,
     default_report_path,
 )
@@ -25,9 +26,7 @@ DEFAULT_FOLDER = REPORTS_FOLDER
 
 @app.command("report")
 def report_cmd(
-    source: Annotated[str, typer.Argument(
-        metavar="RUN_ID|TABLE.csv",
-        help="run id (whole, a unique prefix, or latest), or a table file (CSV, ISO 230-2)")],
+    source: SourceArg,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", metavar="REPORT.pdf",
         help=f"PDF to write (default {REPORTS_FOLDER}/RUN_ID.pdf in the current folder)")] = None,

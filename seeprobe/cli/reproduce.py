@@ -13,7 +13,7 @@ from rich.table import Table
 from seeprobe import api
 from seeprobe.cli.app import app
 from seeprobe.cli.common import UserError, emit_json, make_progress, say, stderr_console, warn
-from seeprobe.cli.options import JsonOpt
+from seeprobe.cli.options import JsonOpt, SetOpt
 
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
                  "inconsistent": "red"}
@@ -67,8 +67,7 @@ def reproduce_cmd(
         "--data", help=f"data folder (see-nxt; default ${api.NXT_DATA_ENV})")] = None,
     output: Annotated[Path | None, typer.Option("-o", "--output",
                                                 help="write the PDF report here")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="KEY=VALUE override of the simulated run's protocol")] = None,
+    set_: SetOpt = None,
     verbose: Annotated[bool, typer.Option(
         "--verbose", "-v", help="print every audited row, not only the summary")] = False,
     json_: JsonOpt = False,

@@ -15,7 +15,12 @@ from pydantic import (
     model_validator,
 )
 
-from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY
+from seeprobe.conventions.analysis import (
+    ALL_METRICS,
+    DEFAULT_POLICY,
+    PolicyError,
+    parse_outlier_policy,
+)
 
 #: Device fields that describe the connection, not the experiment: left out of the protocol
 #: hash, so a run can be resumed when a restarted controller comes back on another port.
@@ -95,11 +100,6 @@ class CameraSection(StrictModel):
     autofocus: StrictBool = False
 
 
-_POLICY = re.compile(
-    r"^(none|chebyshev(-unimodal)?:(0?\.\d+|1(\.0*)?),(0?\.\d+|1(\.0*)?)|mahalanobis:(0?\.\d+))$"
-)
-
-
 class AnalysisSection(StrictModel):
     """How runs of this protocol are analysed (the CLI's flags override it)."""
 
@@ -112,11 +112,10 @@ class AnalysisSection(StrictModel):
     @field_validator("outliers")
     @classmethod
     def _policy(cls, value: str) -> str:
-        if not _POLICY.match(value.strip()):
-            raise ValueError(
-                "expected none, chebyshev:P1,P2, chebyshev-unimodal:P1,P2 or mahalanobis:ALPHA "
-                f"(probabilities in (0, 1)), got {value!r}"
-            )
+        try:
+            parse_outlier_policy(value)  # the one parser
+        except PolicyError as exc:
+            raise ValueError(f"{exc.reason}, got {value!r}") from None
         return value.strip()
 
 

@@ -18,11 +18,11 @@ stage-1 survivors.
 from __future__ import annotations
 
 import math
-import re
-from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
+
+from seeprobe.conventions.analysis import OutlierPolicy, PolicyError, parse_outlier_policy
 
 __all__ = [
     "OutlierPolicy",
@@ -34,74 +34,6 @@ __all__ = [
     "mahalanobis_threshold",
     "parse_outlier_policy",
 ]
-
-
-class PolicyError(ValueError):
-    """An outlier policy text that cannot be read."""
-
-
-@dataclass(frozen=True)
-class OutlierPolicy:
-    """A parsed outlier policy.
-
-    Attributes
-    ----------
-    method : ``"none"``, ``"chebyshev"``, ``"chebyshev-unimodal"`` or ``"mahalanobis"``.
-    p1, p2 : stage-1 and stage-2 probabilities of the Chebyshev method.
-    alpha : per-sample significance level of the Mahalanobis method.
-    """
-
-    method: str
-    p1: float | None = None
-    p2: float | None = None
-    alpha: float | None = None
-
-    @property
-    def text(self) -> str:
-        """The canonical policy text (``chebyshev:0.1,0.01``)."""
-        if self.method == "none":
-            return "none"
-        if self.method == "mahalanobis":
-            return f"mahalanobis:{self.alpha:g}"
-        return f"{self.method}:{self.p1:g},{self.p2:g}"
-
-    def to_dict(self) -> dict:
-        return {"method": self.method, "p1": self.p1, "p2": self.p2, "alpha": self.alpha,
-                "text": self.text}
-
-
-_NUM = r"([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)"
-
-
-def parse_outlier_policy(text: str) -> OutlierPolicy:
-    """Read ``none | chebyshev:P1,P2 | chebyshev-unimodal:P1,P2 | mahalanobis:ALPHA``.
-
-    Raises
-    ------
-    PolicyError
-        With a one-line message saying what is accepted.
-    """
-    raw = (text or "").strip().lower()
-    usage = "expected none, chebyshev:P1,P2, chebyshev-unimodal:P1,P2 or mahalanobis:ALPHA"
-    if raw == "none":
-        return OutlierPolicy("none")
-    m = re.fullmatch(rf"(chebyshev|chebyshev-unimodal):\s*{_NUM}\s*,\s*{_NUM}", raw)
-    if m:
-        p1, p2 = float(m.group(2)), float(m.group(3))
-        if not (0 < p2 < 1 and 0 < p1 < 1):
-            raise PolicyError(f"outlier policy {text!r}: P1 and P2 must lie in (0, 1)")
-        if p2 > p1:
-            raise PolicyError(
-                f"outlier policy {text!r}: P2 (final outlier likelihood) must not exceed P1"
-            )
-        return OutlierPolicy(m.group(1), p1=p1, p2=p2)
-    m = re.fullmatch(rf"mahalanobis:\s*{_NUM}", raw)
-    if m:
-        alpha = float(m.group(1))
-        if not 0 < alpha < 1:
-            raise PolicyError(f"outlier policy {text!r}: ALPHA must lie in (0, 1)")
-        return OutlierPolicy("mahalanobis", alpha=alpha)
-    raise PolicyError(f"outlier policy {text!r}: {usage}")
 
 
 def chebyshev_k(p: float, *, unimodal: bool = False) -> float:
