@@ -21,6 +21,19 @@ def require_file(path: Path, what: str = "file") -> Path:
     return path
 
 
+def read_text(path: str | Path, what: str = "file", error: type[Exception] = InputError,
+              errors: str = "strict") -> str:
+    """The text of an input file, or ``error("PATH: no such WHAT")`` / ``"PATH: cannot be
+    read (reason)"`` (each room raises its own error class)."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: no such {what}")
+    try:
+        return path.read_text(errors=errors)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot be read ({exc})") from None
+
+
 def check_writable(path: Path) -> Path:
     """Raise :class:`InputError` unless ``path`` can be created or overwritten.
 

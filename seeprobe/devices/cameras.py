@@ -165,16 +165,11 @@ class OpenCVCamera:
         """Drop the buffered frames, then read ``n_frames`` fresh ones."""
         for _ in range(self.flush_frames):
             self._cap.grab()
-        frames = []
-        for i in range(int(n_frames)):
-            ok, frame = self._cap.read()
-            if not ok or frame is None:
-                raise DeviceFault(
-                    f"camera {self.source!r}: no frame ({i + 1} of {n_frames}; "
-                    f"{self.frames_captured} read before) - unplugged or stream ended?"
-                )
-            frames.append(frame)
-            self.frames_captured += 1
+        before = self.frames_captured
+        frames = _read_frames(self._cap, n_frames, lambda i: (
+            f"camera {self.source!r}: no frame ({i + 1} of {n_frames}; {before + i} read "
+            "before) - unplugged or stream ended?"))
+        self.frames_captured += len(frames)
         return frames
 
     def close(self) -> None:
@@ -282,15 +277,10 @@ class VideoFileCamera:
             self.position = int(frame_index)
 
     def capture(self, n_frames: int) -> list[np.ndarray]:
-        frames = []
-        for _ in range(int(n_frames)):
-            ok, frame = self._cap.read()
-            if not ok or frame is None:
-                raise DeviceFault(
-                    f"video {self.path}: ended after {self.position} frames, the plan asks for more"
-                )
-            frames.append(frame)
-            self.position += 1
+        start = self.position
+        frames = _read_frames(self._cap, n_frames, lambda i: (
+            f"video {self.path}: ended after {start + i} frames, the plan asks for more"))
+        self.position += len(frames)
         return frames
 
     def close(self) -> None:
@@ -368,3 +358,15 @@ def make_frame_source(
     except LookupError as exc:
         raise ValueError(f"camera.driver: {exc}") from None
     return plugin.create(section, base_dir)
+
+
+def _read_frames(cap: Any, n_frames: int, why: Callable[[int], str]) -> list[np.ndarray]:
+    """``n_frames`` frames from an OpenCV capture; ``DeviceFault(why(i))`` when frame ``i``
+    does not come."""
+    frames = []
+    for i in range(int(n_frames)):
+        ok, frame = cap.read()
+        if not ok or frame is None:
+            raise DeviceFault(why(i))
+        frames.append(frame)
+    return frames

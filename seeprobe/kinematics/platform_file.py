@@ -29,6 +29,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from seeprobe.conventions import load_yaml_text
+from seeprobe.conventions.files import read_text
 from seeprobe.kinematics.model import (
     MOTOR_COLUMNS,
     N_PARAMS,
@@ -200,12 +201,7 @@ def parse_platform(text: str, *, source: str = "<platform>", base_dir: Path | No
 def load_platform(path: str | Path) -> Platform:
     """Load PLATFORM.yaml or MODEL.yaml; raise :class:`PlatformFileError`."""
     path = Path(path)
-    if not path.is_file():
-        raise PlatformFileError(f"{path}: no such platform file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PlatformFileError(f"{path}: cannot be read ({exc})") from None
+    text = read_text(path, "platform file", PlatformFileError)
     p = parse_platform(text, source=str(path), base_dir=path.resolve().parent)
     return Platform(p.geometry, p.target, p.camera, p.focus_point_mm, p.phi, path, p.calibration,
                     p.raw)

@@ -53,6 +53,7 @@ import cv2
 import numpy as np
 
 from seeprobe.conventions import load_yaml_text, wrap_deg
+from seeprobe.conventions.files import read_text
 from seeprobe.vision.boards import aruco_dictionary
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel
 from seeprobe.vision.target_pose import solve_pnp
@@ -214,13 +215,7 @@ def load_map(path: str | Path) -> ArucoMap:
         ``"FILE: field: message"`` for a missing file, bad YAML or a bad field.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such map file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot be read ({exc})") from None
-    doc = load_yaml_text(text, str(path))
+    doc = load_yaml_text(read_text(path, "map file", ValueError), str(path))
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: expected a mapping with dictionary, corner_markers, ...")
     p = str(path)

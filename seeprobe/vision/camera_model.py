@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from seeprobe.conventions import load_yaml_text
+from seeprobe.conventions.files import read_text
 
 __all__ = [
     "CameraModel",
@@ -423,9 +424,7 @@ def load_camera(path: str | Path) -> CameraModel:
         file and the field.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such camera file")
-    text = path.read_text(errors="replace")
+    text = read_text(path, "camera file", ValueError, errors="replace")
     if text.lstrip().startswith("%YAML:1") or "!!opencv-matrix" in text:
         return _load_opencv_storage(path)
     return camera_from_doc(load_yaml_text(text, str(path)), path)
