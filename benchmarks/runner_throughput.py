@@ -32,7 +32,7 @@ def timed_run(store, frames: int, repeats: int) -> tuple[int, float, float]:
     outcome = runner.start()
     total = time.perf_counter() - t0
     experiment = runner.experiment
-    experiment.open()
+    experiment.open(runner.steps)
     t0 = time.perf_counter()
     for step in runner.steps:
         experiment.measure(step, step_seed(loaded.model.seed, step))

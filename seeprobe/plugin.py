@@ -18,10 +18,12 @@ What is here
   ``CameraSection``, the constrained numbers ``PositiveFloat`` / ``NonNegativeFloat``, and
   the five-axis platform's ``FiveAxisProtocolBase`` (platform, camera, optics, device errors,
   ``measurement: camera | corners | ideal``);
-- experiments: ``Experiment`` (plan + measure of one step), ``Step``, ``SampleRecord``,
-  ``FiveAxisExperiment`` (the simulated platform, its controller and the three sensors: a
-  subclass writes ``plan()``), ``mean_pose``, ``plan_focus_poses`` (motor values holding a
-  target point at the camera's focus while A and C vary);
+- experiments: ``Experiment`` (a pure plan, devices opened once, measure of one step),
+  ``Step`` (with its ``moves``), ``SampleRecord``, ``FiveAxisExperiment`` (the simulated
+  platform, its controller and the three sensors: a subclass writes the pure
+  ``plan_steps(rig)``), ``Rig`` (platform, board, camera file, focus), the plan stubs
+  ``pose_step``, ``approach``, ``only_moved``, ``mean_pose``, ``plan_focus_poses`` (motor
+  values holding a target point at the camera's focus while A and C vary);
 - device interfaces: ``MotionController``, ``FrameSource``, ``DeviceFault``,
   ``MeasurementFailed``;
 - errors: ``ProtocolError`` (bad protocol, exit 2), ``InputError`` (bad input, exit 2);
@@ -57,6 +59,10 @@ _EXPORTS = {
     "Step": "seeprobe.protocol:Step",
     "SampleRecord": "seeprobe.store:SampleRecord",
     "FiveAxisExperiment": "seeprobe.kinds.five_axis.experiment:_FiveAxisExperiment",
+    "Rig": "seeprobe.kinds.five_axis.experiment:Rig",
+    "pose_step": "seeprobe.kinds.five_axis.experiment:pose_step",
+    "approach": "seeprobe.kinds.five_axis.experiment:approach",
+    "only_moved": "seeprobe.kinds.five_axis.experiment:only_moved",
     "mean_pose": "seeprobe.kinds.five_axis.experiment:mean_pose",
     "plan_focus_poses": "seeprobe.kinematics:plan_focus_poses",
     # devices

@@ -28,6 +28,20 @@ def commanded_wheel_speeds(path: str, speed_mm_s: float, turn_rate_pct: float) -
     raise ValueError(f"unknown path {path!r} (straight, left or right)")
 
 
+def program_end_pose(start: Pose, path: str, *, speed_mm_s: float, turn_rate_pct: float,
+                     wheel_base_mm: float, duration_s: float) -> Pose:
+    """The end pose the program intends (no bias, no noise): the study's 'true pose'.
+
+    Examples
+    --------
+    >>> program_end_pose((0.0, 0.0, 0.0), "straight", speed_mm_s=100.0, turn_rate_pct=10.0,
+    ...                  wheel_base_mm=120.0, duration_s=2.0)
+    (200.0, 0.0, 0.0)
+    """
+    v_l, v_r = commanded_wheel_speeds(path, speed_mm_s, turn_rate_pct)
+    return drive_end_pose(start, v_l, v_r, wheel_base_mm, duration_s)
+
+
 @dataclass(frozen=True)
 class SimulatedDiffDrive:
     speed_mm_s: float = 180.0
@@ -38,11 +52,6 @@ class SimulatedDiffDrive:
     traction_noise_pct: float = 0.6
     start_noise_mm: float = 1.5
     start_noise_deg: float = 0.4
-
-    def nominal_end(self, start: Pose, path: str) -> Pose:
-        """The end pose the program intends (no bias, no noise): the study's 'true pose'."""
-        v_l, v_r = commanded_wheel_speeds(path, self.speed_mm_s, self.turn_rate_pct)
-        return drive_end_pose(start, v_l, v_r, self.wheel_base_mm, self.duration_s)
 
     def place(self, nominal_start: Pose, rng: np.random.Generator) -> Pose:
         """Where the operator actually puts the robot on the start template."""

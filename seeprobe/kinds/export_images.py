@@ -72,8 +72,7 @@ def _experiment(run: Any):
             f"{model.camera.driver}): its frames came from the camera, not from the store")  # type: ignore[attr-defined]
     try:
         experiment = get_kind(run.kind).experiment_class()(model, base_dir)
-        experiment.plan()
-        experiment.open()
+        experiment.open(experiment.plan())
     except (ProtocolError, ValueError, OSError) as exc:
         text = exc.problems[-1] if isinstance(exc, ProtocolError) else str(exc)
         raise ExportImagesError(f"run {run.run_id}: cannot rebuild its camera from the stored "

@@ -7,6 +7,7 @@ never on a GRBL controller.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,6 @@ class PlanarExperiment(Experiment):
     """Sensor, manual session and device checks of a planar-pose experiment."""
 
     manual: ManualSession | None = None
-    steps: list[Step] | None = None
     _executor: Any = None
     _owns_executor = False
 
@@ -40,7 +40,7 @@ class PlanarExperiment(Experiment):
             if problems:
                 raise ProtocolError(problems)
 
-    def open(self) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
         p = self.protocol
         # A simulated pose needs a simulated sensor; a manual trial with a real camera has none
         # (its frames come from the camera), one with the synthetic camera is a rehearsal.
@@ -51,7 +51,7 @@ class PlanarExperiment(Experiment):
         if p.device.driver == "manual":
             try:
                 self.manual = ManualSession(p.camera.model_dump(), self.base_dir, self.operator,
-                                            self.steps)
+                                            steps)
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
         return {

@@ -11,7 +11,12 @@ from pydantic import BaseModel
 
 @dataclass(frozen=True)
 class Step:
-    """One sample to measure: its key, how many frames, the nominal values, kind parameters."""
+    """One sample to measure: its key, how many frames, the nominal values, the motion
+    commands that reach it and kind parameters.
+
+    ``moves`` are absolute axis targets sent in order (``({"x": 9.0}, {"x": 10.0})``: an
+    approach from below): the plan only says them, the experiment's devices execute them.
+    """
 
     condition: str
     condition_index: int
@@ -20,6 +25,7 @@ class Step:
     sample_index: int
     frames: int = 1
     nominal: dict[str, float] = field(default_factory=dict)
+    moves: tuple[dict[str, float], ...] = ()
     params: dict[str, Any] = field(default_factory=dict)
 
     @property

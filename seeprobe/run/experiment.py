@@ -1,7 +1,9 @@
 """What the runner executes: the :class:`Experiment` of a protocol kind (``seeprobe.kinds``).
 
-An experiment owns its devices and turns a plan step into a :class:`SampleRecord`. The
-runner knows nothing of robots or cameras; it loops, stores and resumes.
+An experiment has a pure plan (:meth:`Experiment.plan`: the same steps from the same
+protocol, no device built, nothing kept), builds its devices once in :meth:`Experiment.open`
+and turns one step into a :class:`SampleRecord`. The runner knows nothing of robots or
+cameras; it plans, opens, loops, stores and resumes.
 """
 
 from __future__ import annotations
@@ -38,11 +40,14 @@ class Experiment(ABC):
         self.prior_events: list[dict[str, str]] = []
 
     def plan(self) -> list[Step]:
-        """The steps to run; raise ``ProtocolError`` here for anything found before motion."""
+        """The steps to run, each with its moves; raise ``ProtocolError`` here for anything
+        found before motion. Pure: it reads the protocol (and its files), builds no device
+        and sets no attribute."""
         return expand(self.protocol)
 
-    def open(self) -> dict[str, Any]:
-        """Connect the devices; return provenance (device and camera configuration)."""
+    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+        """Build and connect the devices for the plan ``steps`` (once a run); return what
+        the run's provenance records of them (device and camera configuration)."""
         return {}
 
     @abstractmethod

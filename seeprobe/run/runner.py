@@ -265,7 +265,7 @@ class Runner:
         :class:`DeviceFault`. Either way the devices are released and the store is untouched.
         """
         try:
-            return self.experiment.open()
+            return self.experiment.open(self.steps)
         except ValueError as exc:
             self._close_quietly()
             raise ProtocolError(locate_problems(self.loaded, [str(exc)])) from None

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
 import numpy as np
 
 from seeprobe.devices.arm import SimulatedArm
 from seeprobe.devices.manual import arm_prompt
 from seeprobe.kinds.planar import PlanarExperiment
-from seeprobe.protocol import ProtocolError, Step
+from seeprobe.protocol import ProtocolError, Step, expand
 from seeprobe.store import SampleRecord
 
 
@@ -20,14 +24,16 @@ class ArmExperiment(PlanarExperiment):
             raise ProtocolError(
                 [f"conditions.{name}.nominal: needs x_mm and y_mm (and theta_deg)" for name in missing]
             )
+        mass_g = {c.name: c.mass_g for c in p.conditions}
+        return [replace(s, params={"mass_g": mass_g[s.condition]}) for s in expand(p)]
+
+    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
         fields = set(SimulatedArm.__dataclass_fields__) - {"base_xy_mm"}
-        self.arm = SimulatedArm(**p.device.model_dump(include=fields))
-        self.mass_g = {c.name: c.mass_g for c in p.conditions}
-        self.steps = super().plan()
-        return self.steps
+        self.arm = SimulatedArm(**self.protocol.device.model_dump(include=fields))
+        return super().open(steps)
 
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
-        mass = self.mass_g[step.condition]
+        mass = step.params["mass_g"]
         record = self.measure_manually(step, arm_prompt(step, self.repeats_of(step), mass),
                                        extra={"mass_g": mass})
         if record is not None:

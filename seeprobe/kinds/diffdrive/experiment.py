@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
-from seeprobe.devices.diffdrive import SimulatedDiffDrive
+from seeprobe.devices.diffdrive import SimulatedDiffDrive, program_end_pose
 from seeprobe.devices.manual import diffdrive_prompt
 from seeprobe.kinds.planar import PlanarExperiment
 from seeprobe.protocol import Step, expand, step_seed
 from seeprobe.store import SampleRecord
+
+_PROGRAM = ("speed_mm_s", "turn_rate_pct", "wheel_base_mm", "duration_s")
 
 
 class DiffDriveExperiment(PlanarExperiment):
@@ -20,19 +24,24 @@ class DiffDriveExperiment(PlanarExperiment):
     def plan(self) -> list[Step]:
         p = self.protocol
         self.check_device()
-        self.robot = SimulatedDiffDrive(
-            **p.device.model_dump(include=set(SimulatedDiffDrive.__dataclass_fields__))
-        )
+        program = p.device.model_dump(include=set(_PROGRAM))
         start = (p.start_pose.x_mm, p.start_pose.y_mm, p.start_pose.theta_deg)
         paths = {c.name: c.path_name() for c in p.conditions}
         steps = []
         for step in expand(p):
-            pose = start if step.sample == "start" else self.robot.nominal_end(start, paths[step.condition])
+            path = paths[step.condition]
+            end = step.sample == "end"
+            pose = program_end_pose(start, path, **program) if end else start
             nominal = {"x_mm": pose[0], "y_mm": pose[1], "theta_deg": pose[2]}
-            nominal.update(step.nominal if step.sample == "end" else {})
-            steps.append(replace(step, nominal=nominal, params={"path": paths[step.condition]}))
-        self.steps = steps
+            nominal.update(step.nominal if end else {})
+            steps.append(replace(step, nominal=nominal, params={"path": path}))
         return steps
+
+    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+        self.robot = SimulatedDiffDrive(
+            **self.protocol.device.model_dump(include=set(SimulatedDiffDrive.__dataclass_fields__))
+        )
+        return super().open(steps)
 
     def _start_truth(self, step: Step) -> tuple[float, float, float]:
         # The start placement of a trial is drawn from the trial's start-sample stream, so

@@ -1,7 +1,11 @@
 """Experiments of the five-axis platform (seeds/000): calibration, repeatability, distances.
 
-Every step commands the platform (approaching each target from one side, so that backlash
-always sits the same way), reads the encoders back, and measures ``T_cam_target`` with the
+The plan is pure (Bluesky's ``plans.count`` / ``plan_stubs.mv``): :meth:`plan_steps` reads the
+protocol and the :class:`Rig` files and returns steps that carry their moves (approaching each
+target from one side, so that backlash always sits the same way) and where they sit in the
+run; it builds no device and keeps no state. :meth:`~_FiveAxisExperiment.open` builds the
+world, controller and sensor once; :meth:`~_FiveAxisExperiment.measure` sends a step's moves,
+reads the encoders back, and measures ``T_cam_target`` with the
 protocol's sensor. The synthetic camera renders the simulated world — the platform with the
 hidden true Φ (and unmodelled errors) — at the axes' true positions for the simulated driver,
 and at the positions the controller reports for a hardware driver.
@@ -19,7 +23,9 @@ truth (simulated) = true axis positions and true pose; extra ``cov`` = 6×6 cova
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from abc import abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +59,7 @@ from seeprobe.kinematics import (
     plan_focus_poses,
     plan_identification,
 )
-from seeprobe.kinematics.platform_file import PlatformFileError, load_platform
+from seeprobe.kinematics.platform_file import Platform, PlatformFileError, load_platform
 from seeprobe.protocol import ProtocolError, Step, step_seed
 from seeprobe.run.experiment import Experiment
 from seeprobe.store import SampleRecord
@@ -101,63 +107,148 @@ def mean_pose(frames: list[dict]) -> np.ndarray:
     return T
 
 
+@dataclass(frozen=True)
+class Rig:
+    """What the protocol's files declare of the rig (platform, checkerboard, camera file,
+    focus point): read from files, never connected; the plan and the devices both start here.
+    """
+
+    platform: Platform
+    board: Any  # CheckerboardSpec
+    camera: Any  # CameraModel (the camera file: what the measurement believes)
+    focus: np.ndarray
+
+    @property
+    def geometry(self):
+        return self.platform.geometry
+
+    @property
+    def phi_model(self):
+        return self.platform.phi
+
+
+def load_rig(p: Any, base_dir: Path) -> Rig:
+    """The protocol's rig; ``ProtocolError`` for a driver this kind cannot use or a bad file."""
+    from seeprobe.vision.boards import CheckerboardSpec, parse_board
+    from seeprobe.vision.camera_model import CameraModel, camera_from_doc, load_camera
+
+    if p.device.driver == "manual":
+        raise ProtocolError(["device.driver: manual is not supported by the five-axis kinds "
+                             "(use simulated or grbl)"])
+    if p.camera.driver != "synthetic" and p.measurement == "camera":
+        raise ProtocolError([
+            f"camera.driver: {p.camera.driver} is not supported in five-axis runs; record "
+            "images with motors.csv and use 'seeprobe calibrate-platform DATA_DIR'"
+        ])
+    try:
+        platform = load_platform(base_dir / p.platform)
+    except PlatformFileError as exc:
+        raise ProtocolError([f"platform: {exc}"]) from None
+    try:
+        board = parse_board(platform.target)
+    except ValueError as exc:
+        raise ProtocolError([f"platform: target: {exc}"]) from None
+    if not isinstance(board, CheckerboardSpec):
+        raise ProtocolError(["platform: target: the five-axis kinds use a checkerboard"])
+    try:
+        if p.camera.calibration:
+            camera = load_camera(base_dir / p.camera.calibration)
+        elif isinstance(platform.camera, Path):
+            camera = load_camera(platform.camera)
+        elif isinstance(platform.camera, dict):
+            camera = camera_from_doc(platform.camera, f"{platform.path}: camera")
+        else:
+            camera = CameraModel.from_focal(p.camera.focal_px, tuple(p.camera.image_size),
+                                            p.camera.dist_coeffs)
+    except (ValueError, KeyError) as exc:
+        raise ProtocolError([f"camera: {exc}"]) from None
+    if camera.image_size is None:
+        raise ProtocolError(["camera: the camera file has no image_size"])
+    focus = (np.array(p.focus_point_mm, float) if p.focus_point_mm is not None
+             else platform.focus_point_mm)
+    return Rig(platform, board, camera, focus)
+
+
+# -- plan stubs: pure functions of the protocol and the rig --------------------------------
+def only_moved(q: np.ndarray, moved: Sequence[str] = AXES) -> dict[str, float]:
+    """The move to ``q`` naming only the ``moved`` axes (a 3-axis machine never hears of A, C).
+
+    Examples
+    --------
+    >>> only_moved(np.array([1.0, 2.0, 3.0, 4.0, 5.0]), ("x", "z"))
+    {'x': 1.0, 'z': 3.0}
+    """
+    return {k: v for k, v in _q_dict(q).items() if k in moved}
+
+
+def approach(q: np.ndarray, device: Any, moved: Sequence[str] = AXES,
+             direction: Mapping[str, float] | None = None) -> tuple[dict[str, float], ...]:
+    """The moves reaching ``q`` from one side (backlash always sits the same way): a
+    pre-position ``approach_mm`` / ``approach_deg`` below it (above where ``direction`` says
+    ``-1``), then ``q``."""
+    pre = q.copy()
+    for i, k in enumerate(AXES):
+        amount = device.approach_mm if k in "xyz" else device.approach_deg
+        sign = 1.0 if direction is None else float(direction.get(k, 1.0))
+        pre[i] -= sign * amount
+    if np.allclose(pre, q):
+        return (only_moved(q, moved),)
+    return (only_moved(pre, moved), only_moved(q, moved))
+
+
+def pose_step(rig: Rig, frames: int, condition: str, ci: int, trial: int, sample: str,
+              si: int, q: np.ndarray, moves: Sequence[Mapping[str, float]],
+              **params: Any) -> Step:
+    """The step measuring at motor values ``q`` after ``moves``; nominal = the motor values
+    and the nominal model's pose."""
+    nominal = _motor_values(_q_dict(q))
+    nominal.update(pose_values(forward(q, rig.geometry, rig.phi_model)[0]))
+    return Step(condition=condition, condition_index=ci, trial=trial, sample=sample,
+                sample_index=si, frames=frames, nominal=nominal,
+                moves=tuple(dict(m) for m in moves), params={"q": q.tolist(), **params})
+
+
+def finish_plan(steps: Sequence[Step], rig: Rig) -> list[Step]:
+    """The steps with where each sits in the run (``params["progress"]``, 0..1: what the
+    slow thermal drift follows), after checking every move against the travel limits."""
+    problems = []
+    for step in steps:
+        for move in step.moves:
+            q = _q_array({**_q_dict(np.asarray(step.params["q"])), **move})
+            for msg in limit_violations(q, rig.geometry.limits):
+                problems.append(f"{step.label}: {msg.split(': ', 1)[1]}")
+    if problems:
+        more = f" (and {len(problems) - 5} more)" if len(problems) > 5 else ""
+        raise ProtocolError([f"poses outside the travel limits: {'; '.join(problems[:5])}"
+                             f"{more}"])
+    last = max(len(steps) - 1, 1)
+    return [replace(s, params={**s.params, "progress": i / last}) for i, s in enumerate(steps)]
+
+
+def moved_axes(steps: Sequence[Step]) -> tuple[str, ...]:
+    """The axes the plan's moves name, in ``AXES`` order: the ones the controller must have.
+
+    Examples
+    --------
+    >>> moved_axes([Step("X", 0, 1, "s00", 0, moves=({"x": 1.0, "y": 0.0},))])
+    ('x', 'y')
+    """
+    named = {k for step in steps for move in step.moves for k in move}
+    return tuple(k for k in AXES if k in named)
+
+
 class _FiveAxisExperiment(Experiment):
-    """What the three five-axis kinds share: platform, world, controller, sensor, stepping."""
+    """What the five-axis kinds share: the rig, the simulated world, controller and sensor,
+    and the measurement of a step. A kind writes :meth:`plan_steps`, a pure function of the
+    protocol and the :class:`Rig` (:func:`pose_step`, :func:`approach`)."""
 
-    #: The axes the protocol commands; the others are never sent, so a machine without them
-    #: (a 3-axis XYZ controller) can run it. Checked against the controller at connect.
-    moved_axes: tuple[str, ...] = AXES
+    def plan(self) -> list[Step]:
+        rig = load_rig(self.protocol, self.base_dir)
+        return finish_plan(self.plan_steps(rig), rig)
 
-    def _setup(self) -> None:
-        from seeprobe.vision.boards import CheckerboardSpec, parse_board
-        from seeprobe.vision.camera_model import CameraModel, camera_from_doc, load_camera
-
-        p = self.protocol
-        if p.device.driver == "manual":
-            raise ProtocolError(["device.driver: manual is not supported by the five-axis kinds "
-                                 "(use simulated or grbl)"])
-        if p.camera.driver != "synthetic" and p.measurement == "camera":
-            raise ProtocolError([
-                f"camera.driver: {p.camera.driver} is not supported in five-axis runs; record "
-                "images with motors.csv and use 'seeprobe calibrate-platform DATA_DIR'"
-            ])
-        try:
-            self.platform = load_platform(self.base_dir / p.platform)
-        except PlatformFileError as exc:
-            raise ProtocolError([f"platform: {exc}"]) from None
-        self.geometry = self.platform.geometry
-        self.phi_model = self.platform.phi
-        try:
-            board = parse_board(self.platform.target)
-        except ValueError as exc:
-            raise ProtocolError([f"platform: target: {exc}"]) from None
-        if not isinstance(board, CheckerboardSpec):
-            raise ProtocolError(["platform: target: the five-axis kinds use a checkerboard"])
-        self.board = board
-        try:
-            if p.camera.calibration:
-                camera = load_camera(self.base_dir / p.camera.calibration)
-            elif isinstance(self.platform.camera, Path):
-                camera = load_camera(self.platform.camera)
-            elif isinstance(self.platform.camera, dict):
-                camera = camera_from_doc(self.platform.camera, f"{self.platform.path}: camera")
-            else:
-                camera = CameraModel.from_focal(p.camera.focal_px, tuple(p.camera.image_size),
-                                                p.camera.dist_coeffs)
-        except (ValueError, KeyError) as exc:
-            raise ProtocolError([f"camera: {exc}"]) from None
-        if camera.image_size is None:
-            raise ProtocolError(["camera: the camera file has no image_size"])
-        self.camera = camera
-        self.focus = (np.array(p.focus_point_mm, float) if p.focus_point_mm is not None
-                      else self.platform.focus_point_mm)
-        self.world = PlatformWorld.from_seed(self.geometry, p.seed, p.device.unmodelled_errors,
-                                             p.device.rig_errors.model_dump())
-        self.camera_error = self._camera_error()
-        self.true_camera = _true_camera(camera, self.camera_error)
-        self.simulated = p.device.driver == "simulated"
-        self._commands: dict[tuple, list[dict[str, float]]] = {}
-        self._order: list[tuple] = []
+    @abstractmethod
+    def plan_steps(self, rig: Rig) -> list[Step]:
+        """The kind's steps in run order, each with its moves (pure: reads the protocol)."""
 
     def _camera_error(self) -> dict[str, float]:
         """The camera file minus the true camera (zero with ``unmodelled_errors: false``)."""
@@ -165,61 +256,30 @@ class _FiveAxisExperiment(Experiment):
         if not p.device.unmodelled_errors:
             return dict.fromkeys(INTRINSICS, 0.0)
         ce = p.camera.calibration_error
-        std = ce.std if ce.std is not None else (self.camera.std or {})
+        std = ce.std if ce.std is not None else (self.rig.camera.std or {})
         return draw_camera_error(p.seed, std, ce.offsets)
-
-    # -- plan helpers ---------------------------------------------------------------------
-    def _approach(self, q: np.ndarray, direction: Mapping[str, float] | None = None,
-                  ) -> list[dict[str, float]]:
-        """Commands reaching ``q`` from one side: a pre-position below it, then ``q``."""
-        d = self.protocol.device
-        pre = q.copy()
-        for i, k in enumerate(AXES):
-            amount = d.approach_mm if k in "xyz" else d.approach_deg
-            sign = 1.0 if direction is None else float(direction.get(k, 1.0))
-            pre[i] -= sign * amount
-        target = self._only_moved(q)
-        if np.allclose(pre, q):
-            return [target]
-        return [self._only_moved(pre), target]
-
-    def _only_moved(self, q: np.ndarray) -> dict[str, float]:
-        return {k: v for k, v in _q_dict(q).items() if k in self.moved_axes}
-
-    def _step(self, condition: str, ci: int, trial: int, sample: str, si: int, q: np.ndarray,
-              commands: list[dict[str, float]], **params: Any) -> Step:
-        nominal = _motor_values(_q_dict(q))
-        nominal.update(pose_values(forward(q, self.geometry, self.phi_model)[0]))
-        step = Step(condition=condition, condition_index=ci, trial=trial, sample=sample,
-                    sample_index=si, frames=self.protocol.frames, nominal=nominal,
-                    params={"q": q.tolist(), **params})
-        self._commands[step.key] = commands
-        self._order.append(step.key)
-        return step
-
-    def _check_commands(self, steps: list[Step]) -> None:
-        """Every commanded position inside the travel limits, before any motion."""
-        problems = []
-        for step in steps:
-            for cmd in self._commands[step.key]:
-                q = _q_array({**_q_dict(np.asarray(step.params["q"])), **cmd})
-                for msg in limit_violations(q, self.geometry.limits):
-                    problems.append(f"{step.label}: {msg.split(': ', 1)[1]}")
-        if problems:
-            more = f" (and {len(problems) - 5} more)" if len(problems) > 5 else ""
-            raise ProtocolError([f"poses outside the travel limits: {'; '.join(problems[:5])}"
-                                 f"{more}"])
 
     # -- devices --------------------------------------------------------------------------
     def _controller_params(self) -> dict[str, Any]:
         d = self.protocol.device
-        return dict(limits=dict(self.geometry.limits), encoder_noise_um=d.encoder_noise_um,
+        return dict(limits=dict(self.rig.geometry.limits), encoder_noise_um=d.encoder_noise_um,
                     encoder_noise_deg=d.encoder_noise_deg, repeatability_um=d.repeatability_um,
                     repeatability_deg=d.repeatability_deg, backlash_um=d.backlash_um,
                     backlash_deg=d.backlash_deg)
 
-    def open(self) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
         p = self.protocol
+        self.rig = rig = load_rig(p, self.base_dir)
+        self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
+                                             p.device.rig_errors.model_dump())
+        self.camera_error = self._camera_error()
+        self.true_camera = _true_camera(rig.camera, self.camera_error)
+        self.simulated = p.device.driver == "simulated"
+        #: the axes the plan moves; the others are never sent, so a machine without them
+        #: (a 3-axis XYZ controller) can run it. Checked against the controller at connect.
+        self.moved_axes = moved_axes(steps)
+        self._ahead = list(steps)  # the look-ahead window's order
+        self._index = {s.key: i for i, s in enumerate(steps)}
         if self.simulated:
             self.controller = SimulatedFiveAxis(**self._controller_params())
         else:
@@ -240,18 +300,18 @@ class _FiveAxisExperiment(Experiment):
             self.sensor = IdealPoseSensor()
         elif p.measurement == "corners":
             true_obj = (None if u is None else
-                        u.target_points(self.board.object_points(), self.board.centre_mm))
-            self.sensor = CornerPoseSensor(self.camera, self.board, p.optics.corner_noise_px,
+                        u.target_points(rig.board.object_points(), rig.board.centre_mm))
+            self.sensor = CornerPoseSensor(rig.camera, rig.board, p.optics.corner_noise_px,
                                            true_camera=self.true_camera,
                                            true_object_points=true_obj)
         else:
             from seeprobe.vision.boards import CheckerboardSpec
 
-            focus_mm = p.optics.focus_distance_mm or float(self.focus[2])
+            focus_mm = p.optics.focus_distance_mm or float(rig.focus[2])
             printed = None if u is None else CheckerboardSpec(
-                self.board.cols, self.board.rows,
-                self.board.pitch_mm * (1.0 + 1e-6 * u.target_scale_ppm))
-            self.sensor = ImagePoseSensor(self.camera, self.board, noise_sigma=p.camera.noise_sigma,
+                rig.board.cols, rig.board.rows,
+                rig.board.pitch_mm * (1.0 + 1e-6 * u.target_scale_ppm))
+            self.sensor = ImagePoseSensor(rig.camera, rig.board, noise_sigma=p.camera.noise_sigma,
                                           blur_sigma_px=p.camera.blur_sigma_px,
                                           focus_distance_mm=focus_mm,
                                           aperture_mm=p.optics.aperture_mm,
@@ -267,10 +327,10 @@ class _FiveAxisExperiment(Experiment):
         info = {
             "device": self.controller.describe(),
             "sensor": self.sensor.describe(),
-            "platform": str(self.platform.path),
+            "platform": str(rig.platform.path),
             "platform_doc": self._platform_doc(),
-            "focus_point_mm": self.focus.tolist(),
-            "board": self.board.spec(),
+            "focus_point_mm": rig.focus.tolist(),
+            "board": rig.board.spec(),
         }
         if self.simulated or p.camera.driver == "synthetic":
             info["simulation"] = {**self.world.describe(),
@@ -319,8 +379,8 @@ class _FiveAxisExperiment(Experiment):
 
     def _platform_doc(self) -> dict[str, Any]:
         """The platform file as used (camera inline), so the analysis works from any folder."""
-        doc = {k: v for k, v in self.platform.raw.items() if k != "camera"}
-        doc["camera"] = self.camera.to_dict()
+        doc = {k: v for k, v in self.rig.platform.raw.items() if k != "camera"}
+        doc["camera"] = self.rig.camera.to_dict()
         return doc
 
     def close(self) -> None:
@@ -337,39 +397,33 @@ class _FiveAxisExperiment(Experiment):
             ctrl.close()
 
     # -- measuring ------------------------------------------------------------------------
-    def _simulate(self, key: tuple, device_seq: np.random.SeedSequence,
+    def _simulate(self, step: Step, device_seq: np.random.SeedSequence,
                   ) -> tuple[dict[str, float], dict[str, float]]:
         """What the simulated controller will report and where it will truly be (pure)."""
         sim = SimulatedFiveAxis(**self._controller_params())
         sim.connect()
         sim.reseed(np.random.default_rng(device_seq))
         reported: dict[str, float] = {}
-        for cmd in self._commands[key]:
-            reported = sim.move_to(cmd)
+        for move in step.moves:
+            reported = sim.move_to(move)
         return reported, sim.true_position()
 
     def _prefetch(self, key: tuple) -> None:
         """Submit image measurements of this and the next few steps to the workers."""
         if self._executor is None:
             return
-        window = 4 * self._executor.workers
-        start = self._position[key]
-        for k2 in self._order[start : start + window]:
-            if k2 in self._futures:
+        start = self._index[key]
+        for step in self._ahead[start : start + 4 * self._executor.workers]:
+            if step.key in self._futures:
                 continue
-            step = self._steps_by_key[k2]
             device_seq, sensor_seq = step_seed(self.protocol.seed, step).spawn(2)
-            reported, true = self._simulate(k2, device_seq)
-            T_true = self.world.T_cam_target(true, self._progress(k2))[0]
-            T_prior = forward(_q_array(reported), self.geometry, self.phi_model)[0]
+            reported, true = self._simulate(step, device_seq)
+            T_true = self.world.T_cam_target(true, step.params["progress"])[0]
+            T_prior = forward(_q_array(reported), self.rig.geometry, self.rig.phi_model)[0]
             seeds = sensor_seq.spawn(step.frames)
             handle = self._executor.submit(_measure_step, T_true, T_prior, seeds,
                                            context=self._sensor_context)
-            self._futures[k2] = (T_true, handle)
-
-    def _progress(self, key: tuple) -> float:
-        """Where this step sits in the run (0..1): what the slow thermal drift follows."""
-        return self._position.get(key, 0) / max(len(self._order) - 1, 1)
+            self._futures[step.key] = (T_true, handle)
 
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
         self._prefetch(step.key)
@@ -377,8 +431,8 @@ class _FiveAxisExperiment(Experiment):
         if self.simulated:
             self.controller.reseed(np.random.default_rng(device_seq))
         reported: dict[str, float] = {}
-        for cmd in self._commands[step.key]:
-            reported = self.controller.move_to(cmd)
+        for move in step.moves:
+            reported = self.controller.move_to(move)
         # an axis the protocol does not move and the machine lacks sits at its planned value
         planned = _q_dict(np.asarray(step.params["q"]))
         reported = {**{k: planned[k] for k in AXES if k not in self.moved_axes}, **reported}
@@ -389,8 +443,8 @@ class _FiveAxisExperiment(Experiment):
                 f"{', '.join(missing).upper()} position; the five-axis kinds need X Y Z A C"
             )
         true = self.controller.true_position() if self.simulated else dict(reported)
-        T_true = self.world.T_cam_target(true, self._progress(step.key))[0]
-        T_prior = forward(_q_array(reported), self.geometry, self.phi_model)[0]
+        T_true = self.world.T_cam_target(true, step.params["progress"])[0]
+        T_prior = forward(_q_array(reported), self.rig.geometry, self.rig.phi_model)[0]
         seeds = sensor_seq.spawn(step.frames)
         pending = self._futures.pop(step.key, None)
         done = (pending[1].result() if pending is not None
@@ -446,25 +500,14 @@ class _FiveAxisExperiment(Experiment):
         """Kind-specific values computed from the measured pose (none by default)."""
         return {}
 
-    def _board_centre(self) -> np.ndarray:
-        return self.board.centre_mm
-
-    def _finish_plan(self, steps: list[Step]) -> list[Step]:
-        self._check_commands(steps)
-        self._steps_by_key = {s.key: s for s in steps}
-        self._position = {s.key: i for i, s in enumerate(steps)}
-        self._order = [s.key for s in steps]
-        return steps
-
 
 class FiveAxisCalibration(_FiveAxisExperiment):
     """Identification poses (Eq. 13–14) then the 200-pose validation circle (Section 5)."""
 
-    def plan(self) -> list[Step]:
-        self._setup()
+    def plan_steps(self, rig: Rig) -> list[Step]:
         p = self.protocol
         ident = p.identification
-        g = self.geometry
+        g = rig.geometry
         free_names = [f.rsplit("_", 1)[0] if f.rsplit("_", 1)[0] in NAMES else f
                       for f in ident.fix]
         try:
@@ -486,12 +529,12 @@ class FiveAxisCalibration(_FiveAxisExperiment):
                 check_pose_set(Q, g, free)
             else:
                 Q = plan_identification(
-                    g, ident.poses, focus_point_cam_mm=self.focus, a_range_deg=(a_lo, a_hi),
+                    g, ident.poses, focus_point_cam_mm=rig.focus, a_range_deg=(a_lo, a_hi),
                     c_range_deg=(c_lo, c_hi), rng=rng, optimise_o1=ident.optimise_o1, free=free,
                 ).Q
             circle = plan_circle(
-                g, p.validation.poses, focus_point_cam_mm=self.focus,
-                center_point_target_mm=self._board_centre(),
+                g, p.validation.poses, focus_point_cam_mm=rig.focus,
+                center_point_target_mm=rig.board.centre_mm,
                 tilt_amplitude_deg=p.validation.tilt_amplitude_deg,
                 a_start_deg=p.validation.a_start_deg, c_start_deg=p.validation.c_start_deg,
             ).Q if p.validation.poses > 0 else np.zeros((0, 5))
@@ -499,49 +542,43 @@ class FiveAxisCalibration(_FiveAxisExperiment):
             raise ProtocolError([f"identification.poses: {exc}"]) from None
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
-        circle = self._wrap_c(circle)
-        steps = []
-        for i, q in enumerate(Q):
-            steps.append(self._step("identification", 0, 1, f"pose-{i + 1:03d}", i, q,
-                                    self._approach(q)))
-        for i, q in enumerate(circle):
-            steps.append(self._step("validation", 1, 1, f"circle-{i + 1:03d}", i, q,
-                                    self._approach(q)))
-        return self._finish_plan(steps)
+        circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
+        return ([pose_step(rig, p.frames, "identification", 0, 1, f"pose-{i + 1:03d}", i, q,
+                           approach(q, d)) for i, q in enumerate(Q)]
+                + [pose_step(rig, p.frames, "validation", 1, 1, f"circle-{i + 1:03d}", i, q,
+                             approach(q, d)) for i, q in enumerate(circle)])
 
-    def _wrap_c(self, Q: np.ndarray) -> np.ndarray:
-        """C by whole turns into the limits, leaving room for the approach from below."""
-        lo, hi = self.geometry.limits.get("c_deg", (-np.inf, np.inf))
-        lo += self.protocol.device.approach_deg
-        Q = Q.copy()
-        for i in range(Q.shape[0]):
-            for k in (360.0, -360.0):
-                if not lo <= Q[i, 4] <= hi and lo <= Q[i, 4] + k <= hi:
-                    Q[i, 4] += k
-        return Q
+
+def _wrap_c(Q: np.ndarray, c_limits_deg: tuple[float, float], approach_deg: float) -> np.ndarray:
+    """C by whole turns into the limits, leaving room for the approach from below."""
+    lo, hi = c_limits_deg
+    lo += approach_deg
+    Q = Q.copy()
+    for i in range(Q.shape[0]):
+        for k in (360.0, -360.0):
+            if not lo <= Q[i, 4] <= hi and lo <= Q[i, 4] + k <= hi:
+                Q[i, 4] += k
+    return Q
 
 
 class FiveAxisRepeats(_FiveAxisExperiment):
     """ISO 9283-style pose repeatability (cycles over P1…) and ISO 230-2 bidirectional runs."""
 
-    def plan(self) -> list[Step]:
-        self._setup()
+    def plan_steps(self, rig: Rig) -> list[Step]:
         p = self.protocol
         if p.conditions:
             poses = [(c.name, np.array([c.nominal[k] for k in MOTOR_COLUMNS])) for c in p.conditions]
         else:
             a = [0.0, 15.0, -15.0, 15.0, -15.0]
             c = [0.0, 45.0, 135.0, -135.0, -45.0]
-            Q = plan_focus_poses(a, c, self.geometry, self.focus)
+            Q = plan_focus_poses(a, c, rig.geometry, rig.focus)
             poses = [(f"P{i + 1}", q) for i, q in enumerate(Q)]
-        steps: list[Step] = []
         # ISO 9283: each cycle visits P1 … Pn in turn, every pose approached from one side
-        for cycle in range(1, p.repeats + 1):
-            for ci, (name, q) in enumerate(poses):
-                steps.append(self._step(name, ci, cycle, "pose", 0, q, self._approach(q)))
+        steps = [pose_step(rig, p.frames, name, ci, cycle, "pose", 0, q, approach(q, p.device))
+                 for cycle in range(1, p.repeats + 1) for ci, (name, q) in enumerate(poses)]
         if p.bidirectional is not None:
-            steps += self._bidirectional(len(poses))
-        return self._finish_plan(steps)
+            steps += self._bidirectional(rig, len(poses))
+        return steps
 
     def _targets(self) -> np.ndarray:
         b = self.protocol.bidirectional
@@ -554,14 +591,13 @@ class FiveAxisRepeats(_FiveAxisExperiment):
         jitter[[0, -1]] = 0.0
         return np.round(base + jitter, 3)
 
-    def _bidirectional(self, ci: int) -> list[Step]:
+    def _bidirectional(self, rig: Rig, ci: int) -> list[Step]:
         b = self.protocol.bidirectional
         j = "xyz".index(b.axis)
         # the board's centre at the focus point, so that it stays in view over the travel
-        q0 = plan_focus_poses([0.0], [0.0], self.geometry, self.focus,
-                              point_target_mm=self._board_centre())[0]
+        q0 = plan_focus_poses([0.0], [0.0], rig.geometry, rig.focus,
+                              point_target_mm=rig.board.centre_mm)[0]
         targets = self._targets()
-        self._axis = (b.axis, j, q0)
         steps = []
         for run in range(1, b.runs + 1):
             order = [(i, +1) for i in range(targets.size)] + [
@@ -571,21 +607,20 @@ class FiveAxisRepeats(_FiveAxisExperiment):
                 q = q0.copy()
                 q[j] = targets[i]
                 sign = "+" if direction > 0 else "-"
-                cmds = self._approach(q, {b.axis: float(direction)})
-                if len(cmds) == 2:  # the test axis overruns by overrun_mm, the others approach
-                    pre = _q_array(cmds[0])
-                    pre[j] = targets[i] - direction * b.overrun_mm
-                    cmds[0] = _q_dict(pre)
-                steps.append(self._step(f"{b.axis}-axis", ci, run, f"t{i + 1:02d}{sign}", si, q,
-                                        cmds, direction=direction, target_mm=float(targets[i])))
+                moves = list(approach(q, self.protocol.device, AXES, {b.axis: float(direction)}))
+                if len(moves) == 2:  # the test axis overruns by overrun_mm, the others approach
+                    moves[0] = {**moves[0], b.axis: float(targets[i] - direction * b.overrun_mm)}
+                steps.append(pose_step(rig, self.protocol.frames, f"{b.axis}-axis", ci, run,
+                                       f"t{i + 1:02d}{sign}", si, q, moves, axis=b.axis,
+                                       direction=direction, target_mm=float(targets[i])))
         return steps
 
     def _derived(self, step: Step, T: np.ndarray) -> dict[str, float]:
         if "target_mm" not in step.params:
             return {}
-        axis, j, _ = self._axis
         q = np.array(step.params["q"])
-        pos = _axis_position(T, q, j, self.geometry, self.phi_model)
+        pos = _axis_position(T, q, "xyz".index(step.params["axis"]), self.rig.geometry,
+                             self.rig.phi_model)
         return {"position_mm": pos, "deviation_um": (pos - step.params["target_mm"]) * 1e3}
 
 
@@ -607,29 +642,28 @@ def _axis_position(T_measured: np.ndarray, q: np.ndarray, j: int, geometry, phi)
 class SingleAxisDistance(_FiveAxisExperiment):
     """X, Y, Z each moved ``steps`` times by ``step_mm`` (Fig. 6): d_a, d_m, d_e per step."""
 
-    def plan(self) -> list[Step]:
-        self._setup()
+    def plan_steps(self, rig: Rig) -> list[Step]:
         p = self.protocol
         dc = p.distance
         a = p.start.get("a_deg", 0.0)
         c = p.start.get("c_deg", 0.0)
-        q0 = plan_focus_poses([a], [c], self.geometry, self.focus)[0]
+        q0 = plan_focus_poses([a], [c], rig.geometry, rig.focus)[0]
         for k, col in enumerate(MOTOR_COLUMNS[:3]):
             if col in p.start:
                 q0[k] = p.start[col]
         # X Y Z only, unless the start pose turns the table: a 3-axis machine runs it
-        self.moved_axes = ("x", "y", "z") + tuple(k for k, v in (("a", a), ("c", c)) if v != 0)
+        moved = ("x", "y", "z") + tuple(k for k, v in (("a", a), ("c", c)) if v != 0)
+        direction = 1.0 if dc.step_mm > 0 else -1.0
         steps = []
         for ci, axis in enumerate(dc.axes):
             j = "xyz".index(axis)
-            direction = 1.0 if dc.step_mm > 0 else -1.0
             for trial in range(1, p.repeats + 1):
                 for i in range(dc.steps + 1):
                     q = q0.copy()
                     q[j] += i * dc.step_mm
-                    steps.append(self._step(axis.upper(), ci, trial, f"s{i:02d}", i, q,
-                                            self._approach(q, {axis: direction})))
-        return self._finish_plan(steps)
+                    steps.append(pose_step(rig, p.frames, axis.upper(), ci, trial, f"s{i:02d}",
+                                           i, q, approach(q, p.device, moved, {axis: direction})))
+        return steps
 
 
 def _position_lost(events: list[dict[str, str]]) -> str | None:

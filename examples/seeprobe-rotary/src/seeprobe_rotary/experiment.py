@@ -13,7 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from seeprobe.plugin import FiveAxisExperiment, ProtocolError, Step, plan_focus_poses
+from seeprobe.plugin import (
+    FiveAxisExperiment,
+    ProtocolError,
+    Rig,
+    Step,
+    only_moved,
+    plan_focus_poses,
+    pose_step,
+)
 
 #: index of the axis in the platform's q = (x, y, z, a, c)
 _INDEX = {"a": 3, "c": 4}
@@ -63,29 +71,29 @@ class RotaryAxisPositioning(FiveAxisExperiment):
         lo, hi = r.range_deg or _DEFAULT_RANGE[r.axis]
         return default_targets(r.targets, lo, hi, self.protocol.seed)
 
-    def plan(self) -> list[Step]:
-        self._setup()
-        r = self.protocol.rotary
+    def plan_steps(self, rig: Rig) -> list[Step]:
+        p = self.protocol
+        r = p.rotary
         j = _INDEX[r.axis]
         targets = self.targets_deg()
-        centre = self._board_centre()
+        centre = rig.board.centre_mm
         if r.axis == "c":
-            q0 = plan_focus_poses([0.0], [0.0], self.geometry, self.focus,
+            q0 = plan_focus_poses([0.0], [0.0], rig.geometry, rig.focus,
                                   point_target_mm=centre)[0]
             poses = np.repeat(q0[None, :], targets.size, axis=0)
             poses[:, j] = targets
         else:
-            poses = plan_focus_poses(targets, np.zeros(targets.size), self.geometry,
-                                     self.focus, point_target_mm=centre)
+            poses = plan_focus_poses(targets, np.zeros(targets.size), rig.geometry,
+                                     rig.focus, point_target_mm=centre)
         steps = []
         for si, (cycle, i, direction) in enumerate(visiting_order(targets.size, r.cycles)):
             q = poses[i]
             pre = q.copy()
             pre[j] -= direction * r.overrun_deg
-            cmds = [self._only_moved(pre), self._only_moved(q)]
             sign = "+" if direction > 0 else "-"
-            steps.append(self._step(f"{r.axis}-axis", 0, cycle, f"t{i + 1:02d}{sign}", si, q,
-                                    cmds, direction=direction, target_deg=float(targets[i])))
+            steps.append(pose_step(rig, p.frames, f"{r.axis}-axis", 0, cycle,
+                                   f"t{i + 1:02d}{sign}", si, q, [only_moved(pre), only_moved(q)],
+                                   direction=direction, target_deg=float(targets[i])))
         if not steps:
             raise ProtocolError(["rotary: no targets"])
-        return self._finish_plan(steps)
+        return steps
