@@ -276,9 +276,9 @@ def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
     (``sheet_origin_mm``, ``sheet_size_mm``), if it can be read."""
     if not run:
         return None
-    prov = run.get("provenance") or {}
-    camera = ((prov.get("devices") or {}).get("camera") or {})
-    map_path, protocol_path = camera.get("map"), prov.get("protocol_path")
+    prov = run["provenance"]
+    camera = (prov.devices or {}).get("camera") or {}
+    map_path, protocol_path = camera.get("map"), prov.protocol_path
     if not map_path:
         return None
     path = Path(map_path)

@@ -12,6 +12,7 @@ import pytest
 from seeprobe.api import analyze as analysis_document
 from seeprobe.cli.app import main
 from seeprobe.cli.common import UserError
+from seeprobe.conventions import Provenance
 from seeprobe.reproduce.nxt_data import NxtDataError, load_nxt_runs
 from seeprobe.store import SampleRecord, Store
 
@@ -97,7 +98,7 @@ def _stored_run(path: Path, kind: str = "diffdrive-runs") -> str:
     with Store(path) as db:
         db.create_run("r1", protocol_name="test", title="test", kind=kind,
                       protocol_yaml=PROTOCOL.replace("diffdrive-runs", kind), protocol_hash="h",
-                      seed=1, planned_samples=20, provenance={})
+                      seed=1, planned_samples=20, provenance=Provenance())
         rng = np.random.default_rng(0)
         for ci, cond in enumerate(("a", "b")):
             for trial in range(1, 11):
@@ -130,7 +131,7 @@ def test_analyze_stored_run_takes_the_protocols_analysis_section(tmp_path, capsy
     assert doc["outlier_policy"] == "chebyshev:0.1,0.01" and doc["alpha"] == 0.05
     assert "iso9283" not in doc["conditions"]["a"]  # metrics still from the protocol
     with Store(store) as db:
-        assert db.get_run(run_id).provenance["analysis"]["outlier_policy"] == "chebyshev:0.1,0.01"
+        assert db.get_run(run_id).provenance.analysis["outlier_policy"] == "chebyshev:0.1,0.01"
 
 
 def test_a_run_is_analysed_by_its_kinds_analysis(tmp_path, monkeypatch):

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from seeprobe.cli import main
+from seeprobe.conventions import Provenance
 
 REPO = Path(__file__).resolve().parents[1]
 NXT = str(REPO / "protocols" / "nxt-arcs.yaml")
@@ -99,7 +100,7 @@ def test_runs_at_80_columns_whole_ids_failed_empty_hidden(capsys, tmp_path, monk
     with Store(store) as db:  # a run whose device never answered: failed, nothing recorded
         db.create_run("nxt-arcs-20000101T000000-dead", protocol_name="nxt-arcs", title="t",
                       kind="diffdrive-runs", protocol_yaml="", protocol_hash="h", seed=1,
-                      planned_samples=6, provenance={})
+                      planned_samples=6, provenance=Provenance())
         db.set_status("nxt-arcs-20000101T000000-dead", "failed", "no answer")
     monkeypatch.setenv("COLUMNS", "80")
     code, out, err = cli(capsys, "runs", "--store", str(store))

@@ -12,7 +12,7 @@ import pytest
 
 from seeprobe.conventions import jsonable, load_yaml_text, studies, unit_of, unwrap_about_deg, wrap_deg
 
-MODULES = ("angles", "jsonclean", "pose", "units", "yamlerr")
+MODULES = ("angles", "jsonclean", "pose", "provenance", "units", "yamlerr")
 
 
 @pytest.mark.parametrize("name", MODULES)

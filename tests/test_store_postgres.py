@@ -21,6 +21,7 @@ from pg_server import PgCluster, free_port, why_unavailable
 
 from seeprobe.api import load_protocol, runner
 from seeprobe.cli import main
+from seeprobe.conventions import Provenance
 from seeprobe.store import SCHEMA_VERSION, Store, StoreError, open_store
 from seeprobe.store.db import SQLITE_SCHEMA, _statements
 
@@ -316,7 +317,7 @@ def test_run_id_resolution_on_both_backends(any_store):
     for run_id, started in (("nxt-a-1", "2026-01-01"), ("nxt-a-2", "2026-01-02"),
                             ("youbot-1", "2026-01-03")):
         any_store.create_run(run_id, protocol_name="p", title="t", kind="k", protocol_yaml="",
-                             protocol_hash="h", seed=2**62, planned_samples=1, provenance={})
+                             protocol_hash="h", seed=2**62, planned_samples=1, provenance=Provenance())
         any_store._exec("UPDATE runs SET started = ? WHERE run_id = ?", (started, run_id))
     assert any_store.resolve_run_id("latest") == "youbot-1"
     assert any_store.resolve_run_id("nxt-a-1") == "nxt-a-1"
@@ -342,7 +343,7 @@ def test_a_sample_is_stored_once_with_its_frames_on_both_backends(any_store):
     from seeprobe.store import DuplicateSample, SampleRecord
 
     any_store.create_run("r", protocol_name="p", title="t", kind="k", protocol_yaml="",
-                         protocol_hash="h", seed=1, planned_samples=2, provenance={})
+                         protocol_hash="h", seed=1, planned_samples=2, provenance=Provenance())
     first = SampleRecord(condition="c", condition_index=0, trial=1, sample="end", sample_index=0,
                          status="ok", values={"x_mm": 1.0},
                          frames=[{"x_mm": 1.0}, {"status": "failed", "reason": "no marker",
@@ -364,7 +365,7 @@ def test_a_running_run_nobody_writes_to_is_listed_stale(capsys, any_store):
     for run_id in ("dead", "alive"):
         any_store.create_run(run_id, protocol_name="p", title="t", kind="k",
                              protocol_yaml="device: {timeout_s: 10}", protocol_hash="h", seed=1,
-                             planned_samples=5, provenance={})
+                             planned_samples=5, provenance=Provenance())
     long_ago = (datetime.now().astimezone() - timedelta(hours=2)).isoformat(timespec="milliseconds")
     any_store._exec("UPDATE events SET time = ? WHERE run_id = 'dead'", (long_ago,))
     any_store._exec("UPDATE runs SET started = ? WHERE run_id = 'dead'", (long_ago,))
@@ -381,7 +382,7 @@ def test_a_role_that_may_only_read_and_write_rows_uses_a_store_made_by_another(c
     url = cluster.create_database("shared")
     with open_store(url) as store:  # the first rig creates the tables
         store.create_run("r1", protocol_name="p", title="t", kind="k", protocol_yaml="",
-                         protocol_hash="h", seed=1, planned_samples=1, provenance={})
+                         protocol_hash="h", seed=1, planned_samples=1, provenance=Provenance())
     with psycopg.connect(url, autocommit=True) as conn:
         conn.execute("CREATE ROLE rig2 LOGIN")
         conn.execute("GRANT SELECT, INSERT, UPDATE ON ALL TABLES IN SCHEMA public TO rig2")

@@ -1,5 +1,6 @@
 """What every package shares: angles, units from key names, pose <-> column mapping, JSON
-cleaning, the ``FILE:LINE`` error of a YAML file, and the bad-input error.
+cleaning, the ``FILE:LINE`` error of a YAML file, the bad-input error, and the record of a
+run's provenance.
 
 This package imports nothing of seeprobe; every other package may import it.
 """
@@ -13,6 +14,7 @@ _LAZY = {
     "unwrap_about_deg": "angles", "wrap_deg": "angles",
     "DeviceFault": "errors", "InputError": "errors", "RuntimeFault": "errors",
     "jsonable": "jsonclean",
+    "Provenance": "provenance",
     "POSE_COLUMNS": "pose", "ROTATION_COLUMNS": "pose", "TRANSLATION_COLUMNS": "pose",
     "pose_from_values": "pose", "pose_values": "pose",
     "UNITS": "units", "is_angle": "units", "unit_of": "units",
@@ -35,6 +37,7 @@ __all__ = [
     "UNITS",
     "DeviceFault",
     "InputError",
+    "Provenance",
     "RuntimeFault",
     "is_angle",
     "jsonable",

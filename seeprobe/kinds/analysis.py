@@ -3,7 +3,7 @@ analysis of a run (outliers, normality, Welch, ISO 9283 / 5725, GUM)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import yaml
@@ -150,9 +150,9 @@ def analyze_table_run(store, run, settings: AnalysisSettings) -> dict:
     if run.status != "completed":
         doc["warnings"].append(f"run {run.run_id} is {run.status}: analysed what is stored")
     try:  # the outlier policy and the excluded samples join the run's provenance
-        store.update_provenance(run.run_id, {"analysis": {
-            "outlier_policy": doc["outlier_policy"], "alpha": doc["alpha"],
-            "excluded": doc["excluded"], "metrics": doc["metrics"]}})
+        recorded = {"outlier_policy": doc["outlier_policy"], "alpha": doc["alpha"],
+                    "excluded": doc["excluded"], "metrics": doc["metrics"]}
+        store.update_provenance(run.run_id, lambda p: replace(p, analysis=recorded))
     except Exception as exc:  # a read-only store still gets its analysis
         doc["warnings"].append(f"run {run.run_id}: analysis not recorded in the store ({exc})")
     return doc

@@ -54,8 +54,7 @@ def image_name(condition: str, trial: int, sample: str) -> str:
 
 def _experiment(run: Any):
     """The run's experiment rebuilt from its stored effective protocol, in ``camera`` mode."""
-    prov = run.provenance or {}
-    protocol_path = prov.get("protocol_path")
+    protocol_path = run.provenance.protocol_path
     base_dir = Path(protocol_path).parent if protocol_path else Path(".")
     overrides = ["measurement=camera"]
     if run.kind in FIVE_AXIS_KINDS:

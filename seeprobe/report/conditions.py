@@ -9,8 +9,10 @@ measurement conditions: camera calibration, target or map, environment, operator
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
+from seeprobe.conventions import Provenance
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
     format_measurement,
@@ -33,8 +35,13 @@ MEASUREMENT_MODES = {
 _SIMULATED_CAMERAS = ("synthetic",)
 
 
-def _devices(run: dict | None) -> dict:
-    return ((run or {}).get("provenance") or {}).get("devices") or {}
+def run_provenance(run: dict | None) -> Provenance:
+    """The :class:`Provenance` of a report's run (empty without a stored run)."""
+    return (run or {}).get("provenance") or Provenance()
+
+
+def _devices(run: dict | None) -> Mapping[str, Any]:
+    return run_provenance(run).devices or {}
 
 
 def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...] = ()
@@ -54,14 +61,14 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
                     "simulated rig)"), True
         return ("origin not recorded: a table file, neither a stored simulated run nor a "
                 "stored hardware run"), None
-    prov = run.get("provenance") or {}
+    prov = run_provenance(run)
     devices = _devices(run)
     device = devices.get("device") or {}
     camera = devices.get("camera") or {}
     sensor = devices.get("sensor") or {}
     driver = str(device.get("driver") or "simulated")
     camera_driver = str(camera.get("driver") or "synthetic")
-    mode = str(prov.get("measurement") or sensor.get("sensor") or "")
+    mode = str(prov.measurement or sensor.get("sensor") or "")
     if driver == "simulated":
         model = f" ({device['model']})" if device.get("model") else ""
         cam = ("synthetic camera" if camera_driver in _SIMULATED_CAMERAS
@@ -118,13 +125,13 @@ def _file_rows(what: str, facts: dict | None) -> list[list[str]]:
 def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
     """The measurement conditions as ``[condition, value]`` rows."""
     rows: list[list[str]] = []
-    prov = (run or {}).get("provenance") or {}
+    prov = run_provenance(run)
     declared = (run or {}).get("protocol_doc") or {}
     devices = _devices(run)
     camera = devices.get("camera") or {}
     sensor = devices.get("sensor") or {}
-    inputs = prov.get("inputs") or {}
-    mode = prov.get("measurement")
+    inputs = prov.inputs
+    mode = prov.measurement
     if mode:
         rows.append(["Measurement mode", MEASUREMENT_MODES.get(str(mode), str(mode))])
     if declared.get("frames"):
@@ -181,8 +188,8 @@ def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
     elif run:
         rows.append(["Environment", "not declared (the protocol has no environment: block)"])
     operator = declared.get("operator")
-    who = prov.get("user")
-    host = prov.get("host")
+    who = prov.user
+    host = prov.host
     started_by = f"started by user {who or 'unknown'} on host {host or 'unknown'}"
     if operator:
         rows.append(["Operator", f"{operator} (declared); run {started_by}"])

@@ -6,6 +6,7 @@ import json
 from collections.abc import Iterator
 from typing import Any
 
+from seeprobe.report.conditions import run_provenance
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import humanize_key
 
@@ -100,12 +101,14 @@ def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
             if key in run and run[key] is not None and label not in seen_labels:
                 rows.append([label, _text(run[key])])
                 seen_labels.add(label)
-        prov = dict(run.get("provenance") or {})
-        versions = prov.pop("versions", None)
-        if isinstance(versions, dict) and versions:
+        provenance = run_provenance(run)
+        if provenance.versions:
             rows.append(["Software versions",
-                         ", ".join(f"{k} {v}" for k, v in versions.items())])
-        prov.pop("seed", None) if "seed" in run else None
+                         ", ".join(f"{k} {v}" for k, v in provenance.versions.items())])
+        prov = provenance.to_dict()
+        del prov["versions"]
+        if "seed" in run:
+            del prov["seed"]
         for key, value in flatten(prov):
             root = key.split(".")[0].split("[")[0]
             if root in _CONFIG_ROOTS:

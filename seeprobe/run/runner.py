@@ -10,12 +10,12 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from seeprobe.conventions import DeviceFault
+from seeprobe.conventions import DeviceFault, Provenance
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run.experiment import Experiment
@@ -216,19 +216,19 @@ class Runner:
         run_id = run_id or new_run_id(self.loaded.name)
         device_info = self._open()  # a bad device setting or a dead port: no run is created
         analysis = self.loaded.model.analysis  # type: ignore[attr-defined]
-        provenance = {
-            "protocol_path": str(self.loaded.path) if self.loaded.path else None,
-            "overrides": list(self.loaded.overrides),
-            "seed": self.seed,
-            "versions": package_versions(),
-            "host": platform.node(),
-            "platform": platform.platform(),
-            "user": os.environ.get("USER") or os.environ.get("USERNAME"),
-            "measurement": self.loaded.model.measurement,  # type: ignore[attr-defined]
-            "outlier_policy": analysis.outliers,
-            "alpha": analysis.alpha,
-            "inputs": input_files(self.loaded.model, self.loaded.base_dir),
-        }
+        provenance = Provenance(
+            protocol_path=str(self.loaded.path) if self.loaded.path else None,
+            overrides=tuple(self.loaded.overrides),
+            seed=self.seed,
+            versions=package_versions(),
+            host=platform.node(),
+            platform=platform.platform(),
+            user=os.environ.get("USER") or os.environ.get("USERNAME"),
+            measurement=self.loaded.model.measurement,  # type: ignore[attr-defined]
+            outlier_policy=analysis.outliers,
+            alpha=analysis.alpha,
+            inputs=input_files(self.loaded.model, self.loaded.base_dir),
+        )
         self.store.create_run(
             run_id,
             protocol_name=self.loaded.name,
@@ -287,14 +287,10 @@ class Runner:
         status, message = "completed", ""
         observer = _OBSERVER.get()
         try:
-            key = "resumes" if resumed else "devices"
             if resumed:
-                prev = self.store.get_run(run_id).provenance.get("resumes", [])
-                self.store.update_provenance(
-                    run_id, {key: prev + [{"at": _now(), "devices": device_info}]}
-                )
+                self.store.update_provenance(run_id, lambda p: p.resumed(_now(), device_info))
             else:
-                self.store.update_provenance(run_id, {key: device_info})
+                self.store.update_provenance(run_id, lambda p: replace(p, devices=device_info))
             self.store.set_status(run_id, "running", "resumed" if resumed else "started")
             self._log_device_events(run_id)
             for step in todo:

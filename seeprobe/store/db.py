@@ -7,7 +7,7 @@ import math
 import os
 import sqlite3
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from seeprobe.conventions import jsonable
+from seeprobe.conventions import Provenance, jsonable
 
 #: Version 1: the tables below. Version 2: events indexed by run (a lab server's ``runs``
 #: listing reads every run's last event for the stale check).
@@ -194,7 +194,7 @@ class RunRecord:
     protocol_hash: str
     seed: int
     planned_samples: int
-    provenance: dict[str, Any]
+    provenance: Provenance
     started: str
     ended: str | None
     samples: int = 0
@@ -316,7 +316,7 @@ class RunStore(ABC):
         protocol_hash: str,
         seed: int,
         planned_samples: int,
-        provenance: dict[str, Any],
+        provenance: Provenance,
     ) -> None:
         with self._transaction():
             self._exec(
@@ -332,7 +332,7 @@ class RunStore(ABC):
                     protocol_hash,
                     seed,
                     planned_samples,
-                    _dumps(provenance),
+                    _dumps(provenance.to_dict()),
                     now_iso(),
                 ),
             )
@@ -348,12 +348,15 @@ class RunStore(ABC):
                 raise RunNotFound(f"no run {run_id!r} in {self.location}")
             self._event(run_id, status, message)
 
-    def update_provenance(self, run_id: str, extra: dict[str, Any]) -> None:
-        """Merge ``extra`` into the run's provenance (e.g. a resume, a device's read-back)."""
-        run = self.get_run(run_id)
-        merged = {**run.provenance, **extra}
+    def update_provenance(self, run_id: str, change: Callable[[Provenance], Provenance]
+                          ) -> Provenance:
+        """Replace the run's provenance by ``change(provenance)`` (the devices a session
+        opened, a resume, the last analysis); return the new one."""
+        new = change(self.get_run(run_id).provenance)
         with self._transaction():
-            self._exec("UPDATE runs SET provenance = ? WHERE run_id = ?", (_dumps(merged), run_id))
+            self._exec("UPDATE runs SET provenance = ? WHERE run_id = ?",
+                       (_dumps(new.to_dict()), run_id))
+        return new
 
     def log_event(self, run_id: str, kind: str, message: str) -> None:
         with self._transaction():
@@ -582,7 +585,7 @@ def _run_record(row: Mapping[str, Any]) -> RunRecord:
         protocol_hash=row["protocol_hash"],
         seed=row["seed"],
         planned_samples=row["planned_samples"],
-        provenance=json.loads(row["provenance"]),
+        provenance=Provenance.from_dict(json.loads(row["provenance"])),
         started=row["started"],
         ended=row["ended"],
         samples=row["n_samples"],

@@ -45,7 +45,6 @@ def duration_s(run: RunRecord) -> float | None:
 def run_listing(run: RunRecord) -> dict[str, Any]:
     """What ``runs --json`` shows of a run: identity, status, counts, measurement mode, seed,
     overrides, start, end and duration."""
-    prov = run.provenance or {}
     return {
         "run_id": run.run_id,
         "protocol": run.protocol_name,
@@ -56,9 +55,9 @@ def run_listing(run: RunRecord) -> dict[str, Any]:
         "samples": run.samples,
         "failed": run.failed,
         "planned_samples": run.planned_samples,
-        "measurement": prov.get("measurement"),
+        "measurement": run.provenance.measurement,
         "seed": run.seed,
-        "overrides": list(prov.get("overrides") or []),
+        "overrides": list(run.provenance.overrides),
         "started": run.started,
         "ended": run.ended,
         "last_activity": run.last_activity,

@@ -91,7 +91,7 @@ def analyze_repeats_run(store, run, settings: AnalysisSettings) -> dict:
 
 
 def _run_platform(run) -> Platform:
-    devices = (run.provenance or {}).get("devices") or {}
+    devices = run.provenance.devices or {}
     raw = devices.get("platform_doc")
     if raw is not None:
         try:
@@ -107,8 +107,7 @@ def _run_platform(run) -> Platform:
 
 def _approach_lag(run) -> np.ndarray | None:
     """Half the backlash per axis (mm, deg) of a simulated device approached from below."""
-    devices = (run.provenance or {}).get("devices") or {}
-    dev = devices.get("device") or {}
+    dev = (run.provenance.devices or {}).get("device") or {}
     if dev.get("driver") != "simulated":
         return None
     approach = protocol_section(run.protocol_yaml, "device")
@@ -120,7 +119,7 @@ def _approach_lag(run) -> np.ndarray | None:
 
 
 def _truth(run) -> np.ndarray | None:
-    sim = ((run.provenance or {}).get("devices") or {}).get("simulation")
+    sim = (run.provenance.devices or {}).get("simulation")
     if not sim or "true_errors" not in sim:
         return None
     return phi_from_report(sim["true_errors"])
@@ -165,7 +164,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     out = cal.to_dict()
     out["method"] = "two-step"
     out["warnings"] = pose_set_warnings(cal.result)
-    sim = ((run.provenance or {}).get("devices") or {}).get("simulation") or {}
+    sim = (run.provenance.devices or {}).get("simulation") or {}
     if truth is not None:
         out["coverage"] = coverage(cal.parameters)
         out["truth_note"] = notes[0] if notes else "the hidden Φ of the simulated platform"

@@ -1,0 +1,93 @@
+"""A run's provenance: where its samples come from, as one typed record.
+
+The runner writes it when a run is created (and adds the devices, each resume, the last
+analysis), the store keeps it as JSON in ``runs.provenance``, and the analysis, the export
+and the report read its attributes. The JSON keys are the field names; a key this version
+does not know (a store written by another version) is kept in ``other`` and written back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+#: the fields written only once set (absent from the JSON before)
+_WHEN_SET = ("devices", "resumes", "analysis")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a run comes from.
+
+    Parameters
+    ----------
+    protocol_path : the protocol file (``None`` for protocol text).
+    overrides : the ``--set`` overrides of the effective protocol.
+    seed : the run's seed.
+    versions : package -> version of the software that ran it.
+    host, platform, user : the machine and who ran it.
+    measurement : ``ideal`` | ``corners`` | ``camera``.
+    outlier_policy, alpha : the protocol's analysis settings.
+    inputs : the input files as read when the run started (what the file is -> path,
+        SHA-256, what it declares).
+    devices : what the experiment's devices reported when opened (driver, model,
+        settings read back, the simulation's hidden truth), or ``None`` before.
+    resumes : one ``{"at", "devices"}`` per resumed session.
+    analysis : the last analysis's outlier policy and excluded samples, or ``None``.
+    other : keys this version does not know, kept as read.
+
+    Examples
+    --------
+    >>> p = Provenance.from_dict({"seed": 3, "measurement": "ideal", "devices": {"x": 1}})
+    >>> p.seed, p.devices["x"], Provenance.from_dict(p.to_dict()) == p
+    (3, 1, True)
+    >>> "resumes" in p.to_dict(), "resumes" in p.resumed("t", {}).to_dict()
+    (False, True)
+    """
+
+    protocol_path: str | None = None
+    overrides: tuple[str, ...] = ()
+    seed: int | None = None
+    versions: Mapping[str, str] = field(default_factory=dict)
+    host: str | None = None
+    platform: str | None = None
+    user: str | None = None
+    measurement: str | None = None
+    outlier_policy: str | None = None
+    alpha: float | None = None
+    inputs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    devices: Mapping[str, Any] | None = None
+    resumes: tuple[Mapping[str, Any], ...] = ()
+    analysis: Mapping[str, Any] | None = None
+    other: Mapping[str, Any] = field(default_factory=dict)
+
+    def resumed(self, at: str, devices: Mapping[str, Any]) -> Provenance:
+        """This provenance with one more resumed session (``at``: ISO time)."""
+        return dataclasses.replace(self, resumes=(*self.resumes, {"at": at,
+                                                                  "devices": dict(devices)}))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document (``devices``, ``resumes``, ``analysis`` only once set)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "other" or (f.name in _WHEN_SET and value in (None, ())):
+                continue
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return {**out, **self.other}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any] | None) -> Provenance:
+        """The provenance of a stored JSON document (missing keys take their defaults)."""
+        doc = dict(doc or {})
+        names = {f.name for f in dataclasses.fields(cls)} - {"other"}
+        known = {k: doc.pop(k) for k in list(doc) if k in names}
+        for name in ("overrides", "resumes"):
+            if name in known:
+                known[name] = tuple(known[name] or ())
+        for name in ("versions", "inputs"):
+            if name in known and known[name] is None:
+                known[name] = {}
+        return cls(**known, other=doc)
