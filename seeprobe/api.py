@@ -5,8 +5,9 @@ Bad input raises :class:`seeprobe.conventions.InputError` (the CLI's exit 2) wit
 one-line message naming the file, line or field; a protocol problem raises
 :class:`seeprobe.protocol.ProtocolError` with ``FILE:LINE: field: message`` lines.
 
-Every analysis document names the protocol kind it comes from under ``"protocol_kind"``
-(``null`` for a table file or a raw data folder, which have no protocol).
+Every result document (analysis, report, run outcome, exported images) names the protocol
+kind it comes from under ``"protocol_kind"`` (``null`` for a table file or a raw data folder,
+which have no protocol).
 """
 
 from __future__ import annotations
@@ -344,4 +345,4 @@ def report(source: str, output: Path, *, store_path: str | Path | None = None,
     except OSError as exc:  # disk full, I/O error: nothing half-written is left behind
         raise RuntimeFault(f"{output}: writing the report failed ({exc.strerror or exc})") \
             from None
-    return info.to_dict()
+    return {**info.to_dict(), "protocol_kind": analysis.get("protocol_kind")}

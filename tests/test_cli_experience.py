@@ -155,7 +155,8 @@ def test_run_images_writes_the_frames(capsys, tmp_path):
     assert code == 2 and "is a file" in err and not (tmp_path / "s.sqlite").exists()
     code, out, err = cli(capsys, "run", NXT, "--store", str(tmp_path / "s.sqlite"), "--set",
                          "repeats=1", "--set", "measurement=ideal", "--images", str(folder), "--json")
-    assert code == 0 and json.loads(out)["status"] == "completed"
+    doc = json.loads(out)
+    assert code == 0 and doc["status"] == "completed" and doc["protocol_kind"] == "diffdrive-runs"
     assert len(list(folder.glob("*.png"))) == 6 and (folder / "camera.yaml").is_file()
 
 
@@ -241,6 +242,7 @@ def test_export_images_five_axis_data_dir(capsys, tmp_path):
     assert set(motors["role"]) == {"identification", "validation"}
     np.testing.assert_allclose(motors["x_mm"], table["x_mm"])  # the reported motor values
     assert (folder / "camera.yaml").is_file() and "calibrate-platform" in doc["next"]
+    assert doc["protocol_kind"] == "five-axis-calibration"
     # the image shows the board at the sample's true pose
     k = 3
     truth = {c: table[f"true_{c}"].iloc[k] for c in ("t_x_mm", "t_y_mm", "t_z_mm", "rx_deg",

@@ -178,7 +178,7 @@ def test_report_of_a_hand_written_csv(tmp_path, capsys):
     info = json.loads(captured.out)  # stdout: exactly the JSON document
     assert "report: figure 5:" in captured.err and "writing 6 pages" not in captured.out
     text, reader = pdf_text(out)
-    assert info["pages"] == len(reader.pages)
+    assert info["pages"] == len(reader.pages) and info["protocol_kind"] is None  # a table
     assert len(info["figures"]) == 5  # map, panels, 2 distributions, PCA
     analysis = analysis_document(str(csv), None)
     near, far = analysis["conditions"]["near"], analysis["conditions"]["far"]

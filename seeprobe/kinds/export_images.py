@@ -140,7 +140,7 @@ def _five_axis(experiment, records, out_dir: Path, seed: int, say) -> dict[str, 
     save_camera(sensor.camera, out_dir / "camera.yaml",
                 comment="seeprobe export --images: the simulated camera the frames were made with")
     pd.DataFrame(rows).to_csv(out_dir / "motors.csv", index=False)
-    platform = getattr(experiment.platform, "path", None)
+    platform = experiment.rig.platform.path
     return {"images": len(rows), "camera": str(out_dir / "camera.yaml"),
             "motors": str(out_dir / "motors.csv"), "platform": str(platform),
             "next": f"seeprobe calibrate-platform {out_dir} --platform {platform}"}
@@ -173,4 +173,4 @@ def export_images(store: Any, run_id: str, out_dir: Path,
             doc = _five_axis(experiment, records, out_dir, run.seed, say)
     finally:
         experiment.close()
-    return {"run_id": run_id, "kind": run.kind, "folder": str(out_dir), **doc}
+    return {"run_id": run_id, "protocol_kind": run.kind, "folder": str(out_dir), **doc}

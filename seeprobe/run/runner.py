@@ -139,6 +139,7 @@ class RunOutcome:
     """What a run (or a resumed run) ended with."""
 
     run_id: str
+    protocol_kind: str
     status: str  # completed | interrupted | failed
     samples: int  # samples stored in the run, all sessions together
     failed: int  # of which failed measurements
@@ -149,6 +150,7 @@ class RunOutcome:
     def to_dict(self) -> dict[str, Any]:
         return {
             "run_id": self.run_id,
+            "protocol_kind": self.protocol_kind,
             "status": self.status,
             "samples": self.samples,
             "failed": self.failed,
@@ -321,6 +323,7 @@ class Runner:
         run = self._finish(run_id, status, message)
         return RunOutcome(
             run_id=run_id,
+            protocol_kind=self.loaded.kind,
             status=status,
             samples=run.samples if run else len(done) + recorded,
             failed=run.failed if run else 0,
