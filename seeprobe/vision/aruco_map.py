@@ -45,17 +45,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions import load_yaml_text, wrap_deg
 from seeprobe.vision.boards import aruco_dictionary
-from seeprobe.vision.camera_model import STD_KEYS, CameraModel
-from seeprobe.vision.target_pose import solve_pnp
+from seeprobe.vision.camera_model import CameraModel, intrinsics_jacobian_columns
+from seeprobe.vision.target_pose import refine_pose_lm
 
 __all__ = [
     "RobotMarkers",
@@ -397,7 +398,6 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         return (c0, np.zeros(0), np.zeros((0, 4))) if return_sigma else c0
     scatter_px = np.full(M, np.nan)
     n_points = np.zeros((M, 4))
-    img = gray if gray.dtype == np.float32 else gray.astype(np.float32)
     side_px = np.linalg.norm(np.roll(c0, -1, axis=1) - c0, axis=2)  # (M, 4)
     usable = side_px.min(axis=1) >= 8
     bit_px = side_px.mean(axis=1) / marker_bits
@@ -427,12 +427,8 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         # discretisation bias); a golden-ratio dither averages it out.
         phase = ((np.arange(n_along) * 0.618034) % 1.0 - 0.5) * step
         offs = offsets[None, :] + phase[:, None]  # (T, O)
-        pts = base[..., None, :] + offs[None, None, :, :, None] * nrm[:, :, None, None, :]
+        vals = _sample_profiles(gray, base, nrm, offs)  # (M, 4, T, O)
         O = offsets.size
-        vals = cv2.remap(img, pts[..., 0].reshape(-1, O).astype(np.float32),
-                         pts[..., 1].reshape(-1, O).astype(np.float32), cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
-        vals = vals.reshape(M, 4, n_along, O).astype(np.float64)
         # Signed gradient centroid = area estimate of the edge position: unbiased for any
         # symmetric blur inside the window; zero-mean noise stays zero-mean (no clipping).
         g = np.diff(vals, axis=3)  # (M, 4, T, O-1), rising dark -> light outward
@@ -442,24 +438,22 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         # centroid off the edge; subtract the mean plateau gradient, measured at both window
         # ends and averaged along each side (it varies slowly; only a constant is removed,
         # a fitted slope would feed noise back in through the window's second moment).
-        first = np.argmax(win[:, 0, 0, :], axis=1)  # (M,)
-        last = win.shape[-1] - 1 - np.argmax(win[:, 0, 0, ::-1], axis=1)
-        ends = np.zeros(win.shape[-1], dtype=bool)[None].repeat(M, axis=0)
-        for m in range(M):
-            ends[m, first[m]:first[m] + 3] = True
-            ends[m, last[m] - 2:last[m] + 1] = True
+        first = np.argmax(win[:, 0, 0, :], axis=1)[:, None]  # (M, 1)
+        last = O - 2 - np.argmax(win[:, 0, 0, ::-1], axis=1)[:, None]
+        j = np.arange(O - 1)[None, :]
+        ends = (((j >= first) & (j < first + 3)) | ((j >= last - 2) & (j <= last)))
         ends = ends[:, None, None, :]
         n_ends = ends[:, 0, 0, :].sum(axis=1)[:, None] * n_along  # (M, 1)
-        plateau = (g * ends).sum(axis=(2, 3)) / np.maximum(n_ends, 1)  # (M, 4)
+        plateau = (g.sum(axis=2) * ends[:, :, 0]).sum(axis=2) / np.maximum(n_ends, 1)  # (M, 4)
         g = (g - plateau[..., None, None]) * win
         contrast = g.sum(axis=3)  # (M, 4, T)
         good = contrast > 0.25 * np.abs(contrast).mean(axis=2, keepdims=True) + 1e-6
         safe = np.where(good, contrast, 1.0)
         off = (g * mid).sum(axis=3) / safe
-        spread2 = (g * (mid - off[..., None]) ** 2).sum(axis=3) / safe
+        spread2 = (g * mid * mid).sum(axis=3) / safe - off * off  # 2nd moment about off
         usable &= good.sum(axis=2).min(axis=1) >= 4
-        spread = np.array([np.sqrt(max(np.median(spread2[m][good[m]]), 0.0))
-                           if good[m].any() else 1.0 for m in range(M)])
+        spread = np.sqrt(np.maximum(_masked_median(spread2.reshape(M, -1),
+                                                   good.reshape(M, -1), 1.0), 0.0))
         half = np.clip(2.5 * spread, 1.5, max_half)
         edge = base + off[..., None] * nrm[:, :, None, :]  # (M, 4, T, 2)
         undistort = camera is not None and final
@@ -488,6 +482,54 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
     if return_sigma:
         return out, np.where(usable, scatter_px, np.nan), n_points
     return out
+
+
+def _sample_profiles(gray: np.ndarray, base: np.ndarray, nrm: np.ndarray,
+                     offs: np.ndarray) -> np.ndarray:
+    """Bilinear samples (M, 4, T, O) of ``gray`` at ``base + offs * nrm``: base points
+    (M, 4, T, 2), side normals (M, 4, 2), offsets along the normal (T, O) px.
+
+    Each marker is read from its own float32 crop (converting the whole frame cost more
+    than all the sampling); crops keep every sample's neighbours, or end at the image
+    border, so ``BORDER_REPLICATE`` gives what it gives on the whole image.
+    """
+    M, _, T, _ = base.shape
+    O = offs.shape[-1]
+    offs32 = offs.astype(np.float32)[None, None]  # (1, 1, T, O)
+    b32, n32 = base.astype(np.float32), nrm.astype(np.float32)
+    mx = b32[..., 0, None] + offs32 * n32[:, :, None, None, 0]  # (M, 4, T, O)
+    my = b32[..., 1, None] + offs32 * n32[:, :, None, None, 1]
+    h, w = gray.shape[:2]
+    flat_x, flat_y = mx.reshape(M, -1), my.reshape(M, -1)
+    lo_x = np.clip(np.floor(flat_x.min(axis=1)) - 1, 0, w - 1).astype(int)
+    lo_y = np.clip(np.floor(flat_y.min(axis=1)) - 1, 0, h - 1).astype(int)
+    hi_x = np.clip(np.ceil(flat_x.max(axis=1)) + 2, lo_x + 1, w).astype(int)
+    hi_y = np.clip(np.ceil(flat_y.max(axis=1)) + 2, lo_y + 1, h).astype(int)
+    out = np.empty((M, 4, T, O), dtype=np.float64)
+    for m in range(M):
+        x0, y0 = int(lo_x[m]), int(lo_y[m])
+        crop = gray[y0:hi_y[m], x0:hi_x[m]].astype(np.float32)
+        out[m] = cv2.remap(crop, (mx[m] - x0).reshape(-1, O), (my[m] - y0).reshape(-1, O),
+                           cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+                           ).reshape(4, T, O)
+    return out
+
+
+def _masked_median(values: np.ndarray, mask: np.ndarray, empty: float) -> np.ndarray:
+    """Median of each row of ``values`` (R, K) over its ``mask``ed entries; ``empty`` for
+    rows with none.
+
+    Examples
+    --------
+    >>> _masked_median(np.array([[3.0, 1, 2, 9], [5, 6, 7, 8]]),
+    ...                np.array([[1, 1, 1, 0], [0, 0, 0, 0]], bool), -1.0).tolist()
+    [2.0, -1.0]
+    """
+    n = mask.sum(axis=1)
+    srt = np.sort(np.where(mask, values, np.inf), axis=1)
+    lo = np.take_along_axis(srt, np.maximum((n - 1) // 2, 0)[:, None], axis=1)[:, 0]
+    hi = np.take_along_axis(srt, np.maximum(n // 2, 0)[:, None], axis=1)[:, 0]
+    return np.where(n > 0, 0.5 * (lo + hi), empty)
 
 
 def line_corner_covariance(quad: np.ndarray, scatter: float, n_points: np.ndarray,
@@ -520,11 +562,349 @@ def line_corner_covariance(quad: np.ndarray, scatter: float, n_points: np.ndarra
     return D @ np.diag(var) @ D.T
 
 
+# -- the steps of one image: pure functions, typed results ------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerDetections:
+    """The map's markers found in one image.
+
+    Attributes
+    ----------
+    corners_px : dict
+        ``{id: (4, 2) px}`` in OpenCV corner order (TL, TR, BR, BL), refined.
+    edge_noise : dict
+        ``{id: (edge-point scatter px, points per side (4,))}`` from the edge-line fits
+        (empty unless refined by edges; markers whose fit failed are left out).
+    """
+
+    corners_px: Mapping[int, np.ndarray]
+    edge_noise: Mapping[int, tuple[float, np.ndarray]]
+
+
+@dataclass(frozen=True, eq=False)
+class SheetPose:
+    """``T_cam_map`` of the sheet from its corner markers, in the normalised camera.
+
+    NaN-filled when the PnP failed (:attr:`ok` is False).
+
+    Attributes
+    ----------
+    rvec : ndarray (3,)
+        Rotation vector (rad).
+    t_mm : ndarray (3,)
+        Map origin in the camera frame.
+    rms : float
+        RMS over corners of the residual (Euclidean, normalised units).
+    jacobian : ndarray (2N, 6)
+        Of the corners' projection with respect to ``[rvec, t_mm]`` at the solution.
+    """
+
+    rvec: np.ndarray
+    t_mm: np.ndarray
+    rms: float
+    jacobian: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.isfinite(self.rms))
+
+    @property
+    def params(self) -> np.ndarray:
+        """``[rvec, t_mm]`` (6,)."""
+        return np.concatenate([self.rvec, self.t_mm])
+
+
+@dataclass(frozen=True, eq=False)
+class PlanePose:
+    """The robot's pose from its markers' corners on their plane (map frame).
+
+    NaN-filled when a corner's ray misses the plane (:attr:`ok` is False).
+
+    Attributes
+    ----------
+    pose : ndarray (3,)
+        ``x_mm, y_mm, theta_deg`` (theta not wrapped).
+    centres_mm : ndarray (K, 2)
+        Marker centres (origin marker first), mean of their four corners.
+    """
+
+    pose: np.ndarray
+    centres_mm: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(np.isfinite(self.pose)))
+
+
+@dataclass(frozen=True, eq=False)
+class PoseSensitivity:
+    """First-order sensitivities of the robot pose ``(x_mm, y_mm, theta_deg)``.
+
+    NaN-filled when a perturbed ray misses the plane or the PnP normal equations are
+    singular.
+
+    Attributes
+    ----------
+    to_sheet : ndarray (3, 2N)
+        To the sheet corners (normalised): through the least-squares sheet pose.
+    to_robot : ndarray (3, 2M)
+        To the robot-marker corners (normalised), the sheet pose held.
+    to_scale : ndarray (3,)
+        To the sheet's relative print scale (the sheet pose's ``t`` scales with it).
+    to_height : ndarray (3,)
+        To the marker height (per mm).
+    """
+
+    to_sheet: np.ndarray
+    to_robot: np.ndarray
+    to_scale: np.ndarray
+    to_height: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(np.isfinite(self.to_sheet)) and np.all(np.isfinite(self.to_robot)))
+
+    def std(self, cov_sheet: np.ndarray, cov_robot: np.ndarray) -> np.ndarray:
+        """Standard uncertainties (3,) of the pose for the corners' covariances."""
+        cov = (self.to_sheet @ cov_sheet @ self.to_sheet.T
+               + self.to_robot @ cov_robot @ self.to_robot.T)
+        return np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+
+@dataclass(frozen=True)
+class SystematicPart:
+    """Systematic standard uncertainties ``(x_mm, y_mm, theta_deg)`` and their sources."""
+
+    u: tuple[float, float, float]
+    sources: tuple[str, ...]
+
+
+def detect_map_markers(detector: cv2.aruco.ArucoDetector, gray: np.ndarray,
+                       wanted: Sequence[int], marker_bits: int,
+                       camera: CameraModel | None = None, refine_edges: bool = True
+                       ) -> MarkerDetections:
+    """Detect the ``wanted`` markers and refine their corners (:func:`refine_markers`).
+
+    An id seen twice is ambiguous (a reflection, a second print): neither is kept.
+    """
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None:
+        return MarkerDetections({}, {})
+    flat = ids.ravel().tolist()
+    wanted = set(wanted)
+    keep = [k for k, mid in enumerate(flat) if mid in wanted and flat.count(mid) == 1]
+    if not keep:
+        return MarkerDetections({}, {})
+    quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
+    noise: dict[int, tuple[float, np.ndarray]] = {}
+    if refine_edges:
+        quads, sig, npts = refine_markers(gray, quads, marker_bits, camera, return_sigma=True)
+        noise = {int(flat[k]): (float(v), n) for k, v, n in zip(keep, sig, npts, strict=True)
+                 if np.isfinite(v)}
+    return MarkerDetections({int(flat[k]): q for k, q in zip(keep, quads, strict=True)}, noise)
+
+
+def sheet_pose(object_mm: np.ndarray, sheet_n: np.ndarray) -> SheetPose:
+    """Least-squares ``T_cam_map`` from the corner-marker corners (normalised, (N, 2)).
+
+    A plane seen nearly square-on has two IPPE poses that fit almost equally well; both are
+    refined (seeprobe's PnP, :func:`seeprobe.vision.target_pose.refine_pose_lm`) and the
+    better kept, or noise flips the tilt (and x, y at height).
+    """
+    n_sol, rvecs, tvecs, _ = cv2.solvePnPGeneric(object_mm, sheet_n.reshape(-1, 1, 2),
+                                                 np.eye(3), None, flags=cv2.SOLVEPNP_IPPE)
+    best = None
+    for rv, tv in zip(rvecs[:n_sol], tvecs[:n_sol], strict=True):
+        rvec, t, res, jac = refine_pose_lm(object_mm, sheet_n, _NORMALISED,
+                                           cv2.Rodrigues(rv)[0], tv.ravel())
+        ssr = float(np.sum(res**2))
+        if best is None or ssr < best[0]:
+            best = (ssr, rvec, t, jac)
+    if best is None:
+        nan3 = np.full(3, np.nan)
+        return SheetPose(nan3, nan3, math.nan, np.full((2 * len(sheet_n), 6), np.nan))
+    ssr, rvec, t, jac = best
+    return SheetPose(rvec, t, math.sqrt(ssr / len(sheet_n)), jac)
+
+
+def _poses_on_plane(rvecs: np.ndarray, t_mm: np.ndarray, robot_n: np.ndarray,
+                    height_mm: np.ndarray, robot: RobotMarkers
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ray intersection: poses (B, 3) and centres (B, K, 2) for sheet poses
+    ``rvecs, t_mm`` (B, 3), robot corners (B, 4K, 2) and heights (B,); NaN where a ray
+    runs parallel to the plane or meets it behind the camera."""
+    R = Rotation.from_rotvec(rvecs).as_matrix()  # (B, 3, 3)
+    C = -np.einsum("bji,bj->bi", R, t_mm)  # camera centre in the map frame
+    rays = np.concatenate([robot_n, np.ones(robot_n.shape[:-1] + (1,))], axis=-1)
+    d = np.einsum("bpj,bji->bpi", rays, R)  # rows: R^T (x, y, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (height_mm[:, None] - C[:, None, 2]) / d[..., 2]
+    lam = np.where((np.abs(d[..., 2]) < 1e-12) | ~(lam > 0), np.nan, lam)
+    quads = (C[:, None, :2] + lam[..., None] * d[..., :2]).reshape(len(R), -1, 4, 2)
+    return _poses_of_quads(quads, robot)
+
+
+def _poses_of_quads(quads: np.ndarray, robot: RobotMarkers) -> tuple[np.ndarray, np.ndarray]:
+    """Poses (B, 3) and marker centres (B, K, 2) from the robot markers' corners on their
+    plane, (B, K, 4, 2) map mm: heading origin -> front marker (one marker: its x axis)."""
+    centres = quads.mean(axis=2)
+    if robot.front_marker is not None:
+        v = centres[:, 1] - centres[:, 0]
+        fo = robot.front_offset
+        theta = np.arctan2(v[:, 1], v[:, 0]) - math.atan2(fo[1], fo[0])
+    else:  # TL, TR, BR, BL: x axis TL->TR, y axis BL->TL; ey turned -90 deg onto ex
+        q = quads[:, 0]
+        ex = (q[:, 1] - q[:, 0]) + (q[:, 2] - q[:, 3])
+        ey = (q[:, 0] - q[:, 3]) + (q[:, 1] - q[:, 2])
+        theta = np.arctan2(ex[:, 1] - ey[:, 0], ex[:, 0] + ey[:, 1])
+    ox, oy = robot.origin_offset_mm
+    ct, st = np.cos(theta), np.sin(theta)
+    x = centres[:, 0, 0] + ct * ox - st * oy
+    y = centres[:, 0, 1] + st * ox + ct * oy
+    return np.column_stack([x, y, np.degrees(theta)]), centres
+
+
+def robot_on_plane(sheet: SheetPose, robot_n: np.ndarray, height_mm: float,
+                   robot: RobotMarkers) -> PlanePose:
+    """Intersect the robot-corner rays (normalised (4K, 2)) with the plane ``z =
+    height_mm`` of the map frame; pose from the marker centres."""
+    pose, centres = _poses_on_plane(sheet.rvec[None], sheet.t_mm[None], robot_n[None],
+                                    np.array([height_mm]), robot)
+    return PlanePose(pose[0], centres[0])
+
+
+def pose_sensitivity(sheet: SheetPose, robot_n: np.ndarray, height_mm: float,
+                     robot: RobotMarkers) -> PoseSensitivity:
+    """Sensitivities of the robot pose to every input (:class:`PoseSensitivity`).
+
+    The sheet pose follows its corners as the least squares does, ``A = (J^T J)^-1 J^T``;
+    the ray intersection is differentiated by central differences, all perturbations in
+    one batch.
+    """
+    n_sheet, n_robot = sheet.jacobian.shape[0], robot_n.size
+    J = sheet.jacobian
+    try:
+        A = np.linalg.solve(J.T @ J, J.T)  # (6, 2N)
+    except np.linalg.LinAlgError:
+        A = np.full((6, n_sheet), np.nan)
+    steps = np.concatenate([[1e-6] * 3, [1e-3] * 3, np.full(n_robot, 1e-7), [1e-3]])
+    k = steps.size
+    delta = np.vstack([np.diag(steps), -np.diag(steps)])  # (2k, k)
+    p = sheet.params + delta[:, :6]
+    corners = robot_n.ravel() + delta[:, 6:6 + n_robot]
+    heights = height_mm + delta[:, -1]
+    poses, _ = _poses_on_plane(p[:, :3], p[:, 3:], corners.reshape(2 * k, -1, 2), heights,
+                               robot)
+    diff = poses[:k] - poses[k:]
+    diff[:, 2] = wrap_deg(diff[:, 2])
+    D = (diff / (2 * steps[:, None])).T  # (3, k): d pose / d [params, corners, height]
+    J_pose = D[:, :6]
+    return PoseSensitivity(to_sheet=J_pose @ A, to_robot=D[:, 6:6 + n_robot],
+                           to_scale=J_pose[:, 3:] @ sheet.t_mm, to_height=D[:, -1])
+
+
+def normalised_sensitivity(camera: CameraModel, normalised: np.ndarray,
+                           names: Sequence[str]) -> np.ndarray:
+    """How undistorted points move with the intrinsics ``names``: (2N, len(names)).
+
+    At fixed pixels ``u = project(x_n; k)``, so ``dx_n/dk = -(du/dx_n)^-1 du/dk`` (implicit
+    function theorem), both from one ``cv2.projectPoints`` at ``(x_n, y_n, 1)`` (its
+    translation columns are ``du/dx_n`` there).
+    """
+    xy = np.asarray(normalised, np.float64).reshape(-1, 2)
+    pts = np.column_stack([xy, np.ones(len(xy))])
+    zero = np.zeros(3)
+    _, jac = cv2.projectPoints(pts, zero, zero, camera.camera_matrix, camera.dist_coeffs)
+    du_dx = jac[:, 3:5].reshape(-1, 2, 2)  # per point: rows (u, v), columns (x_n, y_n)
+    du_dk = intrinsics_jacobian_columns(jac, tuple(names)).reshape(len(xy), 2, -1)
+    return -np.linalg.solve(du_dx, du_dk).reshape(2 * len(xy), -1)
+
+
+def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequence[int],
+                       robot_ids: Sequence[int],
+                       edge_noise: Mapping[int, tuple[float, np.ndarray]] | None,
+                       sigma_resid: float, focal_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Block-diagonal covariances of the sheet and robot corners (normalised units).
+
+    Every marker's correlated corner covariance from its edge fits
+    (:func:`line_corner_covariance`) when ``edge_noise`` covers all markers, scaled up
+    (never down) to the sheet's PnP residual noise ``sigma_resid`` if that is larger (a
+    model error, a warped sheet); otherwise independent corners with ``sigma_resid``.
+    """
+    have = edge_noise and all(i in edge_noise for i in [*sheet_ids, *robot_ids])
+    if not have:
+        s2 = sigma_resid ** 2 if np.isfinite(sigma_resid) else 0.0
+        return s2 * np.eye(sheet_n.size), s2 * np.eye(robot_n.size)
+
+    def blocks(ids, pts):
+        out = np.zeros((pts.size, pts.size))
+        for k, mid in enumerate(ids):
+            scatter, n = edge_noise[mid]
+            out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = line_corner_covariance(
+                pts[4 * k:4 * k + 4], scatter / focal_px, n, 4.5 / focal_px)
+        return out
+
+    C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)
+    predicted = float(np.sqrt(np.mean(np.diag(C_s))))
+    if np.isfinite(sigma_resid) and predicted > 0 and sigma_resid > predicted:
+        factor = (sigma_resid / predicted) ** 2
+        C_s, C_r = C_s * factor, C_r * factor
+    return C_s, C_r
+
+
+def systematic_part(sens: PoseSensitivity, camera: CameraModel, sheet_n: np.ndarray,
+                    robot_n: np.ndarray, print_scale_std: float, height_std_mm: float,
+                    corner_bias_px: float) -> SystematicPart:
+    """Systematic standard uncertainties of the pose, common to every image of that camera
+    and map: the camera's intrinsics covariance (through the undistortion of every corner,
+    the sheet PnP and the rays), the sheet's print scale, the marker-height tolerance and
+    the corners' localisation bias (px per coordinate, independent between corners)."""
+    cov = np.zeros((3, 3))
+    sources = []
+    names, C = camera.intrinsics_covariance()
+    if names:
+        G = (sens.to_sheet @ normalised_sensitivity(camera, sheet_n, names)
+             + sens.to_robot @ normalised_sensitivity(camera, robot_n, names))
+        cov += G @ C @ G.T
+        sources.append("camera intrinsics (" + ", ".join(names) + ")")
+    if print_scale_std > 0:
+        cov += np.outer(sens.to_scale, sens.to_scale) * print_scale_std**2
+        sources.append(f"sheet print scale (std {print_scale_std:g})")
+    if height_std_mm > 0:
+        cov += np.outer(sens.to_height, sens.to_height) * height_std_mm**2
+        sources.append(f"marker height (std {height_std_mm:g} mm)")
+    if corner_bias_px > 0:
+        b2 = (corner_bias_px / (0.5 * (camera.fx + camera.fy))) ** 2
+        cov += b2 * (sens.to_sheet @ sens.to_sheet.T + sens.to_robot @ sens.to_robot.T)
+        sources.append(f"corner localisation bias ({corner_bias_px:g} px)")
+    u = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return SystematicPart((float(u[0]), float(u[1]), float(u[2])), tuple(sources))
+
+
+def homography_pose(sheet_px: np.ndarray, object_xy: np.ndarray, robot_px: np.ndarray,
+                    robot: RobotMarkers) -> tuple[PlanePose, float]:
+    """Pose through a sheet-plane homography (no calibration; corrects neither parallax
+    nor distortion) and the corner markers' RMS back-projection error (px); NaN-filled
+    when no homography fits."""
+    H, _ = cv2.findHomography(sheet_px, object_xy, 0)
+    if H is None:
+        return PlanePose(np.full(3, np.nan), np.full((len(robot.ids), 2), np.nan)), math.nan
+    back = cv2.perspectiveTransform(object_xy.reshape(-1, 1, 2), np.linalg.inv(H)).reshape(-1, 2)
+    rms = float(np.sqrt(np.mean(np.sum((back - sheet_px) ** 2, axis=1))))
+    plane = cv2.perspectiveTransform(robot_px.reshape(-1, 1, 2), H).reshape(-1, 2)
+    pose, centres = _poses_of_quads(plane.reshape(1, -1, 4, 2), robot)
+    return PlanePose(pose[0], centres[0]), rms
+
+
 # -- tracker ------------------------------------------------------------------------------
 
 
 class MapTracker:
     """Tracks the robot of an :class:`ArucoMap` in images (see the module docstring).
+
+    Holds only what every image shares: the map, the camera, the settings and the OpenCV
+    detector; each image goes through the pure steps above.
 
     Parameters
     ----------
@@ -536,7 +916,7 @@ class MapTracker:
         Corner refinement: line fits along the marker edges (default), OpenCV's
         ``CORNER_REFINE_SUBPIX``, or none.
     uncertainty : bool
-        Compute ``u_x_mm, u_y_mm, u_theta_deg`` (costs ~50 small PnP solves per image).
+        Compute ``u_x_mm, u_y_mm, u_theta_deg``.
     corner_bias_px : float
         Standard uncertainty of a corner's localisation bias (px per coordinate, independent
         between corners): what the edge-point scatter does not show and repeats at a pose
@@ -559,38 +939,17 @@ class MapTracker:
         if refine == "subpix":
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         self.detector = cv2.aruco.ArucoDetector(aruco_dictionary(aruco_map.dictionary), params)
-        self._bits = aruco_map.marker_bits
-        ids = list(aruco_map.corner_markers)
-        self._corner_ids = ids
-        self._object = np.vstack([aruco_map.corner_object_points(i) for i in ids])
 
-    # -- detection -----------------------------------------------------------------------
-    def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
-        """Detected (and refined) marker corners {id: (4, 2) px} of the map's markers.
+    @property
+    def _object(self) -> np.ndarray:
+        """The corner markers' corners (4 per marker, map order), map frame (N, 3) mm."""
+        return np.vstack([self.map.corner_object_points(i) for i in self.map.corner_markers])
 
-        Sets ``edge_noise`` {id: (edge-point scatter px, points per side)} from the fits.
-        """
-        self.edge_noise: dict[int, tuple[float, np.ndarray]] = {}
-        corners, ids, _ = self.detector.detectMarkers(gray)
-        out: dict[int, np.ndarray] = {}
-        if ids is None:
-            return out
-        wanted = set(self._corner_ids) | set(self.map.robot.ids)
-        flat = ids.ravel().tolist()
-        # An id seen twice is ambiguous (a reflection, a second print): keep neither.
-        keep = [k for k, mid in enumerate(flat) if mid in wanted and flat.count(mid) == 1]
-        if not keep:
-            return out
-        quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
-        if self.refine == "edges":
-            quads, sig, npts = refine_markers(gray, quads, self._bits, self.camera,
-                                              return_sigma=True)
-            self.edge_noise = {int(flat[k]): (float(v), n) for k, v, n in zip(keep, sig, npts,
-                                                                              strict=True)
-                               if np.isfinite(v)}
-        for k, quad in zip(keep, quads, strict=True):
-            out[int(flat[k])] = quad
-        return out
+    def detect(self, gray: np.ndarray) -> MarkerDetections:
+        """The map's markers in a grey image, refined (:func:`detect_map_markers`)."""
+        return detect_map_markers(self.detector, gray,
+                                  [*self.map.corner_markers, *self.map.robot.ids],
+                                  self.map.marker_bits, self.camera, self.refine == "edges")
 
     def track(self, image: str | Path | np.ndarray, name: str | None = None) -> TrackResult:
         """Track one image (a path or a grey/BGR array); failures are results, not errors."""
@@ -613,11 +972,10 @@ class MapTracker:
             if (w, h) != tuple(self.camera.image_size):
                 return _fail(name, f"image is {w}x{h} but the camera calibration is for "
                                    f"{self.camera.image_size[0]}x{self.camera.image_size[1]}", t0)
-        corners = self.detect(gray)
-        result = self.pose_from_corners(corners, name, self.edge_noise)
-        return _with_time(result, time.perf_counter() - t0)
+        found = self.detect(gray)
+        result = self.pose_from_corners(found.corners_px, name, found.edge_noise)
+        return replace(result, time_s=time.perf_counter() - t0)
 
-    # -- geometry ------------------------------------------------------------------------
     def pose_from_corners(self, corners: Mapping[int, np.ndarray], name: str | None = None,
                           edge_noise: Mapping[int, tuple[float, np.ndarray]] | None = None
                           ) -> TrackResult:
@@ -628,291 +986,73 @@ class MapTracker:
         (:func:`line_corner_covariance`); without it the corners are taken as independent,
         with the noise the sheet's PnP (or homography) residuals show.
         """
-        missing = [i for i in self._corner_ids if i not in corners]
+        robot = self.map.robot
+        sheet_ids = list(self.map.corner_markers)
+        missing = [i for i in sheet_ids if i not in corners]
         if missing:
             return _fail(name, "corner marker" + ("s " if len(missing) > 1 else " ")
                          + ", ".join(map(str, missing)) + " not found")
-        robot = self.map.robot
         hidden = [i for i in robot.ids if i not in corners]
         if hidden:
             which = "origin" if hidden[0] == robot.origin_marker else "front"
             return _fail(name, f"robot {which} marker {hidden[0]} not found (hidden?)")
-        sheet_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2)
-                              for i in self._corner_ids])
+        sheet_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in sheet_ids])
         robot_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in robot.ids])
-        if self.camera is not None:
-            sheet_n = self.camera.undistort_points(sheet_px)
-            robot_n = self.camera.undistort_points(robot_px)
-            solved = self._solve_calibrated(sheet_n, robot_n)
-            if solved is None:
-                return _fail(name, "sheet pose (PnP on the corner markers) failed")
-            pose, centres, rms_n = solved
-            rms_px = rms_n * 0.5 * (self.camera.fx + self.camera.fy)
-            method, warnings = "pnp-ray", ()
-            # Per-coordinate corner noise from the PnP residuals: sqrt(SSR / (2N - 6)).
-            sigma_in = rms_n * np.sqrt(len(sheet_n) / max(2 * len(sheet_n) - 6, 1))
-        else:
-            solved = self._solve_homography(sheet_px, robot_px)
-            if solved is None:
-                return _fail(name, "homography from the corner markers failed")
-            pose, _, rms_px = solved
-            what = (f"the robot markers' height ({robot.marker_height_mm:g} mm, parallax) and "
-                    if robot.marker_height_mm > 0 else "")
-            return TrackResult(
-                name, False, error="no camera calibration: a sheet-plane homography corrects "
-                f"neither {what}the lens distortion, and no uncertainty can be stated for "
-                "them; track with --camera CAMERA.yaml", method="homography",
-                sheet_rms_px=float(rms_px),
-                uncorrected={"x_mm": float(pose[0]), "y_mm": float(pose[1]),
-                             "theta_deg": float(wrap_deg(pose[2]))})
+        if self.camera is None:
+            return _uncalibrated(name, homography_pose(sheet_px, self._object[:, :2],
+                                                       robot_px, robot), robot)
+        cam = self.camera
+        focal_px = 0.5 * (cam.fx + cam.fy)
+        both_n = cam.undistort_points(np.vstack([sheet_px, robot_px]))
+        sheet_n, robot_n = both_n[:len(sheet_px)], both_n[len(sheet_px):]
+        sheet = sheet_pose(self._object, sheet_n)
+        plane = robot_on_plane(sheet, robot_n, robot.marker_height_mm, robot) if sheet.ok \
+            else None
+        if plane is None or not plane.ok:
+            return _fail(name, "sheet pose (PnP on the corner markers) failed")
         u_rand = u_sys = None
         sources: tuple[str, ...] = ()
         if self.uncertainty:
-            cov_sheet, cov_robot = self._corner_covariances(sheet_n, robot_n, edge_noise,
-                                                            float(sigma_in))
-            u_rand = self._uncertainty(sheet_n, robot_n, cov_sheet, cov_robot)
-            u_sys, sources = self._systematic(sheet_px, robot_px)
-            b = self.corner_bias_px / (0.5 * (self.camera.fx + self.camera.fy))
-            u_bias = self._uncertainty(sheet_n, robot_n, b * b * np.eye(sheet_n.size),
-                                       b * b * np.eye(robot_n.size)) if b > 0 else None
-            if u_sys is not None and u_bias is not None and u_bias[0] is not None:
-                u_sys = tuple(float(np.hypot(a, c)) for a, c in zip(u_sys, u_bias, strict=True))
-                sources = (*sources, f"corner localisation bias ({self.corner_bias_px:g} px)")
-        u = (None, None, None)
-        if u_rand is not None and u_rand[0] is not None and u_sys is not None:
+            sens = pose_sensitivity(sheet, robot_n, robot.marker_height_mm, robot)
+            if sens.ok:
+                # per-coordinate corner noise from the PnP residuals: sqrt(SSR / (2N - 6))
+                n = len(sheet_n)
+                sigma_in = sheet.rms * math.sqrt(n / max(2 * n - 6, 1))
+                C_s, C_r = corner_covariances(sheet_n, robot_n, sheet_ids, robot.ids,
+                                              edge_noise, sigma_in, focal_px)
+                if np.any(C_s) or np.any(C_r):
+                    u_rand = tuple(float(v) for v in sens.std(C_s, C_r))
+                sys_part = systematic_part(sens, cam, sheet_n, robot_n,
+                                           self.map.print_scale_std,
+                                           robot.marker_height_std_mm, self.corner_bias_px)
+                u_sys, sources = sys_part.u, sys_part.sources
+        u: tuple[float | None, ...] = (None, None, None)
+        if u_rand is not None and u_sys is not None:
             u = tuple(float(np.hypot(a, b)) for a, b in zip(u_rand, u_sys, strict=True))
         elif u_rand is not None:
             u = u_rand
-        markers = {str(i): [float(v) for v in centres[k]] for k, i in enumerate(robot.ids)}
-        return TrackResult(name, True, float(pose[0]), float(pose[1]), wrap_deg(pose[2]),
-                           None, *u, method=method, sheet_rms_px=float(rms_px),
-                           markers=markers, warnings=warnings,
-                           u_random=None if u_rand is None or u_rand[0] is None else u_rand,
-                           u_systematic=u_sys, systematic_sources=sources)
-
-    def _systematic(self, sheet_px: np.ndarray, robot_px: np.ndarray
-                    ) -> tuple[tuple[float, float, float] | None, tuple[str, ...]]:
-        """Systematic standard uncertainties of (x, y, theta): the camera's intrinsics
-        covariance, the sheet's print scale and the marker-height tolerance, each carried
-        through the whole pipeline (undistortion, sheet PnP, rays) by central differences
-        of one standard deviation."""
-        cam, amap = self.camera, self.map
-        saved = getattr(self, "_last_pnp", None)
-
-        def pose_of(camera=cam, scale=1.0, height=None):
-            out = self._solve_calibrated(camera.undistort_points(sheet_px),
-                                         camera.undistort_points(robot_px), scale, height)
-            return None if out is None else out[0]
-
-        def derivative(fp, fm, h):
-            if fp is None or fm is None:
-                return None
-            d = fp - fm
-            d[2] = wrap_deg(d[2])
-            return d / (2 * h)
-
-        cov = np.zeros((3, 3))
-        sources = []
-        try:
-            names, C = cam.intrinsics_covariance()
-            if names:
-                J = np.zeros((3, len(names)))
-                for j, key in enumerate(names):
-                    h = math.sqrt(C[j, j])
-                    col = derivative(pose_of(_perturbed(cam, key, h)),
-                                     pose_of(_perturbed(cam, key, -h)), h)
-                    if col is None:
-                        return None, ()
-                    J[:, j] = col
-                cov += J @ C @ J.T
-                sources.append("camera intrinsics (" + ", ".join(names) + ")")
-            if amap.print_scale_std > 0:
-                h = amap.print_scale_std
-                col = derivative(pose_of(scale=1 + h), pose_of(scale=1 - h), h)
-                if col is None:
-                    return None, ()
-                cov += np.outer(col, col) * h**2
-                sources.append(f"sheet print scale (std {h:g})")
-            rob = amap.robot
-            if rob.marker_height_std_mm > 0:
-                h = rob.marker_height_std_mm
-                col = derivative(pose_of(height=rob.marker_height_mm + h),
-                                 pose_of(height=rob.marker_height_mm - h), h)
-                if col is None:
-                    return None, ()
-                cov += np.outer(col, col) * h**2
-                sources.append(f"marker height (std {h:g} mm)")
-        finally:
-            self._last_pnp = saved
-        u = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        return (float(u[0]), float(u[1]), float(u[2])), tuple(sources)
-
-    def _robot_pose(self, plane_corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x, y, theta_deg) and marker centres from robot corners on their plane (map mm)."""
-        robot = self.map.robot
-        quads = plane_corners.reshape(-1, 4, 2)
-        centres = quads.mean(axis=1)
-        if robot.front_marker is not None:
-            d = centres[1] - centres[0]
-            fo = robot.front_offset
-            theta = math.atan2(d[1], d[0]) - math.atan2(fo[1], fo[0])
-        else:
-            q = quads[0]  # TL, TR, BR, BL: x axis TL->TR, y axis BL->TL
-            ex = (q[1] - q[0]) + (q[2] - q[3])
-            ey = (q[0] - q[3]) + (q[1] - q[2])
-            v = ex + np.array([ey[1], -ey[0]])  # ey turned -90 deg onto ex
-            theta = math.atan2(v[1], v[0])
-        ox, oy = robot.origin_offset_mm
-        ct, st = math.cos(theta), math.sin(theta)
-        origin = centres[0] + [ct * ox - st * oy, st * ox + ct * oy]
-        return np.array([origin[0], origin[1], math.degrees(theta)]), centres
-
-    def _solve_calibrated(self, sheet_n: np.ndarray, robot_n: np.ndarray, scale: float = 1.0,
-                          height: float | None = None):
-        """PnP of the sheet from normalised corner coordinates, then the robot on its plane
-        (``scale``: the sheet printed that much larger; ``height``: another marker height)."""
-        obj = self._object * scale
-        I3 = np.eye(3)
-        img = sheet_n.reshape(-1, 1, 2)
-        # A plane seen nearly square-on has two IPPE poses that fit almost equally well;
-        # refine both and keep the better, or noise flips the tilt (and x, y at height).
-        n_sol, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, I3, None,
-                                                     flags=cv2.SOLVEPNP_IPPE)
-        if not n_sol:
-            return None
-        best = None
-        for rv, tv in zip(rvecs, tvecs, strict=True):
-            R, t, res, _ = solve_pnp(obj, sheet_n, _NORMALISED, cv2.Rodrigues(rv)[0], tv.ravel())
-            err = float(np.sum(res**2))
-            if best is None or err < best[0]:
-                best = (err, cv2.Rodrigues(R)[0], t.reshape(3, 1))
-        err, rvec, tvec = best
-        rms = float(np.sqrt(err / len(sheet_n)))
-        out = self._robot_on_plane(rvec, tvec, robot_n, height)
-        if out is None:
-            return None
-        self._last_pnp = (rvec, tvec)
-        return out[0], out[1], rms
-
-    def _robot_on_plane(self, rvec: np.ndarray, tvec: np.ndarray, robot_n: np.ndarray,
-                        height: float | None = None):
-        """Intersect the robot-corner rays with the plane z = marker height (map frame)."""
-        R = cv2.Rodrigues(rvec)[0]
-        t = np.asarray(tvec, dtype=np.float64).reshape(3)
-        C = -R.T @ t  # camera centre in the map frame
-        d = np.column_stack([robot_n, np.ones(len(robot_n))]) @ R  # rows: R^T (x, y, 1)
-        h = self.map.robot.marker_height_mm if height is None else height
-        if np.any(np.abs(d[:, 2]) < 1e-12):
-            return None
-        lam = (h - C[2]) / d[:, 2]
-        if np.any(lam <= 0):
-            return None
-        P = C + lam[:, None] * d
-        return self._robot_pose(P[:, :2])
-
-    def _solve_homography(self, sheet_px: np.ndarray, robot_px: np.ndarray):
-        obj = self._object[:, :2]
-        H, _ = cv2.findHomography(sheet_px, obj, 0)
-        if H is None:
-            return None
-        self._last_H = H
-        back = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), np.linalg.inv(H)).reshape(-1, 2)
-        rms = float(np.sqrt(np.mean(np.sum((back - sheet_px) ** 2, axis=1))))
-        plane = cv2.perspectiveTransform(robot_px.reshape(-1, 1, 2), H).reshape(-1, 2)
-        pose, centres = self._robot_pose(plane)
-        return pose, centres, rms
-
-    def _corner_covariances(self, sheet: np.ndarray, robot: np.ndarray,
-                            edge_noise: Mapping[int, tuple[float, np.ndarray]] | None,
-                            sigma_resid: float) -> tuple[np.ndarray, np.ndarray]:
-        """Block-diagonal corner covariances of the sheet and robot corners (their units)."""
-        ids_s, ids_r = self._corner_ids, list(self.map.robot.ids)
-        scale = (0.5 * (self.camera.fx + self.camera.fy)) if self.camera is not None else 1.0
-        have = edge_noise and all(i in edge_noise for i in ids_s + ids_r)
-        if not have:
-            s2 = sigma_resid ** 2 if np.isfinite(sigma_resid) else 0.0
-            return s2 * np.eye(sheet.size), s2 * np.eye(robot.size)
-
-        def blocks(ids, pts):
-            out = np.zeros((pts.size, pts.size))
-            for k, mid in enumerate(ids):
-                scatter, n = edge_noise[mid]
-                out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = line_corner_covariance(
-                    pts[4 * k:4 * k + 4], scatter / scale, n, 4.5 / scale)
-            return out
-
-        C_s, C_r = blocks(ids_s, sheet), blocks(ids_r, robot)
-        # Residuals larger than the edge fits predict (a model error, a warped sheet) scale
-        # the budget up; never down.
-        predicted = float(np.sqrt(np.mean(np.diag(C_s))))
-        if np.isfinite(sigma_resid) and predicted > 0 and sigma_resid > predicted:
-            factor = (sigma_resid / predicted) ** 2
-            C_s, C_r = C_s * factor, C_r * factor
-        return C_s, C_r
-
-    def _uncertainty(self, sheet: np.ndarray, robot: np.ndarray, cov_sheet: np.ndarray,
-                     cov_robot: np.ndarray) -> tuple[float | None, float | None, float | None]:
-        """Random standard uncertainties of (x, y, theta) for the given corner covariances
-        (normalised units): the sheet pose covariance ``A C A^T`` with ``A = (J^T J)^-1 J^T``
-        from the PnP Jacobian (``cv2.projectPoints``), carried through the ray intersection
-        together with the robot corners' own covariance (central differences)."""
-        if not (np.any(cov_sheet) or np.any(cov_robot)):
-            return (None, None, None)
-
-        def diff(fp, fm, step):
-            d = fp - fm
-            d[2] = wrap_deg(d[2])
-            return d / (2 * step)
-
-        rvec, tvec = self._last_pnp
-        jac = cv2.projectPoints(self._object, rvec, tvec, np.eye(3), None)[1][:, :6]
-        try:
-            A = np.linalg.solve(jac.T @ jac, jac.T)
-        except np.linalg.LinAlgError:
-            return (None, None, None)
-        cov_pose = A @ cov_sheet @ A.T
-        p0 = np.concatenate([rvec.ravel(), tvec.ravel()])
-        steps = np.array([1e-6] * 3 + [1e-3] * 3)
-        J_pose = np.zeros((3, 6))
-        for k in range(6):
-            pp, pm = p0.copy(), p0.copy()
-            pp[k] += steps[k]
-            pm[k] -= steps[k]
-            fp = self._robot_on_plane(pp[:3], pp[3:], robot)
-            fm = self._robot_on_plane(pm[:3], pm[3:], robot)
-            if fp is None or fm is None:
-                return (None, None, None)
-            J_pose[:, k] = diff(fp[0], fm[0], steps[k])
-        x0 = robot.ravel()
-        step = 1e-7
-        J_c = np.zeros((3, x0.size))
-        for k in range(x0.size):
-            xp, xm = x0.copy(), x0.copy()
-            xp[k] += step
-            xm[k] -= step
-            fp = self._robot_on_plane(rvec, tvec, xp.reshape(-1, 2))
-            fm = self._robot_on_plane(rvec, tvec, xm.reshape(-1, 2))
-            if fp is None or fm is None:
-                return (None, None, None)
-            J_c[:, k] = diff(fp[0], fm[0], step)
-        cov = J_pose @ cov_pose @ J_pose.T + J_c @ cov_robot @ J_c.T
-        u = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        return (float(u[0]), float(u[1]), float(u[2]))
+        pose = plane.pose
+        markers = {str(i): [float(v) for v in plane.centres_mm[k]]
+                   for k, i in enumerate(robot.ids)}
+        return TrackResult(name, True, float(pose[0]), float(pose[1]), wrap_deg(float(pose[2])),
+                           None, *u, method="pnp-ray", sheet_rms_px=float(sheet.rms * focal_px),
+                           markers=markers, u_random=u_rand, u_systematic=u_sys,
+                           systematic_sources=sources)
 
 
-def _perturbed(camera: CameraModel, key: str, delta: float) -> CameraModel:
-    """``camera`` with one intrinsic parameter (of :data:`STD_KEYS`) moved by ``delta``."""
-    K = camera.camera_matrix.copy()
-    d = camera.dist_coeffs.copy()
-    where = {"fx": (0, 0), "fy": (1, 1), "cx": (0, 2), "cy": (1, 2)}
-    if key in where:
-        K[where[key]] += delta
-    else:
-        d[STD_KEYS.index(key) - 4] += delta
-    return CameraModel(K, d, camera.image_size)
-
-
-def _with_time(result: TrackResult, dt: float) -> TrackResult:
-    from dataclasses import replace
-
-    return replace(result, time_s=dt)
+def _uncalibrated(name: str | None, solved: tuple[PlanePose, float],
+                  robot: RobotMarkers) -> TrackResult:
+    """The not-ok answer without a calibration, its homography estimate for a look."""
+    plane, rms_px = solved
+    if not plane.ok:
+        return _fail(name, "homography from the corner markers failed")
+    what = (f"the robot markers' height ({robot.marker_height_mm:g} mm, parallax) and "
+            if robot.marker_height_mm > 0 else "")
+    pose = plane.pose
+    return TrackResult(
+        name, False, error="no camera calibration: a sheet-plane homography corrects "
+        f"neither {what}the lens distortion, and no uncertainty can be stated for "
+        "them; track with --camera CAMERA.yaml", method="homography",
+        sheet_rms_px=float(rms_px),
+        uncorrected={"x_mm": float(pose[0]), "y_mm": float(pose[1]),
+                     "theta_deg": float(wrap_deg(float(pose[2])))})

@@ -10,8 +10,9 @@ The five-axis paper's measurement (seed 000, §3.2):
    ``R, T``. For a planar target (``Z_b = 0``) the columns of ``p3, p7, p11`` vanish and the
    system is the 9-parameter homography DLT; ``R = [r1 r2 r1 x r2]`` projected onto SO(3);
 3. **LM refinement** of the reprojection error in the distorted image (the camera's
-   ``k1 k2 p1 p2 k3``), ``scipy.optimize.least_squares(method="lm")`` with the analytic
-   Jacobian of ``cv2.projectPoints``;
+   ``k1 k2 p1 p2 k3``), Marquardt-damped Gauss-Newton with the analytic Jacobian of
+   ``cv2.projectPoints`` (:func:`refine_pose_lm`; the optimum of
+   ``scipy.optimize.least_squares(method="lm")``);
 4. **symmetry** (DESIGN.md): a ``n x n`` checkerboard fits an image in 8 labellings (4 quarter
    turns, each also flipped, which turns z around), a ``m x n`` one in 4. All of them have the
    same reprojection error; the poses differ by a fixed symmetry ``S`` of the target,
@@ -39,7 +40,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, parse_board
@@ -279,8 +279,18 @@ def refine_pose_lm(
     camera: CameraModel,
     R0: np.ndarray,
     t0: np.ndarray,
+    max_iterations: int = 200,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Minimise the reprojection error (with distortion) by Levenberg-Marquardt.
+
+    Marquardt-scaled damped Gauss-Newton steps on the 6x6 normal equations, with the
+    analytic Jacobian of ``cv2.projectPoints``, until a step moves the parameters by less
+    1e-14 of the cost (or the parameters by 1e-12 of their norm): the optimum
+    ``scipy.optimize.least_squares(method="lm")`` reaches at ``xtol=1e-14`` (the tests
+    compare them) in half the projections and without scipy's per-call set-up (which was
+    most of the map tracker's PnP time).
+    ``cv2.solvePnPRefineLM`` is no substitute: its absolute stopping rule ends early on
+    normalised coordinates (poses several times noisier than the optimum).
 
     Returns
     -------
@@ -295,19 +305,36 @@ def refine_pose_lm(
     """
     X = np.ascontiguousarray(object_points, np.float64).reshape(-1, 1, 3)
     uv = np.asarray(image_points_px, np.float64).reshape(-1, 2)
-    x0 = np.concatenate([cv2.Rodrigues(np.asarray(R0, np.float64))[0].ravel(),
-                         np.asarray(t0, np.float64).ravel()])
-
-    def fun(p):
-        return (_project(p, X, camera)[0] - uv).ravel()
-
-    def jac(p):
-        return _project(p, X, camera)[1]
-
-    sol = least_squares(fun, x0, jac=jac, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                        max_nfev=200)
-    proj, J = _project(sol.x, X, camera)
-    return sol.x[:3].copy(), sol.x[3:].copy(), uv - proj, J
+    p = np.concatenate([cv2.Rodrigues(np.asarray(R0, np.float64))[0].ravel(),
+                        np.asarray(t0, np.float64).ravel()])
+    proj, J = _project(p, X, camera)
+    r = (uv - proj).ravel()
+    cost = float(r @ r)
+    lam = 1e-3
+    for _ in range(max_iterations):
+        A, g = J.T @ J, J.T @ r
+        try:
+            step = np.linalg.solve(A + lam * np.diag(np.maximum(np.diag(A), 1e-300)), g)
+        except np.linalg.LinAlgError:
+            break
+        trial = p + step
+        proj_t, J_t = _project(trial, X, camera)
+        r_t = (uv - proj_t).ravel()
+        cost_t = float(r_t @ r_t)
+        if cost_t <= cost:  # accept; trust the Gauss-Newton model more
+            # converged: the step predicted a decrease below 1e-14 of the cost (the
+            # parameters then move by ~1e-7 of their standard uncertainty), or it is tiny
+            done = (float(g @ step) <= 1e-14 * cost
+                    or np.linalg.norm(step) <= 1e-12 * (1e-12 + np.linalg.norm(trial)))
+            p, proj, J, r, cost = trial, proj_t, J_t, r_t, cost_t
+            lam = max(lam * 0.1, 1e-12)
+            if done:
+                break
+        else:  # reject (also NaN): a shorter, more gradient-like step
+            lam *= 10.0
+            if lam > 1e12:
+                break
+    return p[:3].copy(), p[3:].copy(), uv - proj, J
 
 
 def solve_pnp(object_points: np.ndarray, image_points_px: np.ndarray, camera: CameraModel,
