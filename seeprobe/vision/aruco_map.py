@@ -67,6 +67,7 @@ __all__ = [
     "refine_marker_corners",
     "refine_markers",
     "line_corner_covariance",
+    "line_corner_covariances",
     "marker_corners_local",
     "DEFAULT_PRINT_SCALE_STD",
     "DEFAULT_MARKER_HEIGHT_STD_MM",
@@ -541,25 +542,35 @@ def line_corner_covariance(quad: np.ndarray, scatter: float, n_points: np.ndarra
     a corner moves with the ends of its two lines, so the corners of one marker are
     correlated (a whole side shifts), which independent corner noise would miss.
     """
-    q = np.asarray(quad, float).reshape(4, 2)
-    centre = q.mean(axis=0)
-    D = np.zeros((8, 8))
-    var = np.zeros(8)
+    return line_corner_covariances(np.reshape(quad, (1, 4, 2)), np.array([scatter]),
+                                   np.reshape(n_points, (1, 4)), margin)[0]
+
+
+def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np.ndarray,
+                            margin: float) -> np.ndarray:
+    """:func:`line_corner_covariance` of K markers at once: quads (K, 4, 2), scatter (K,),
+    points per side (K, 4); returns (K, 8, 8)."""
+    q = np.asarray(quads, float).reshape(-1, 4, 2)
+    K = len(q)
+    nxt = np.roll(q, -1, axis=1)
+    L = np.linalg.norm(nxt - q, axis=2)  # (K, 4)
+    u = (nxt - q) / np.maximum(L, 1e-12)[..., None]
+    nrm = np.stack([u[..., 1], -u[..., 0]], axis=-1)
+    outward = ((nrm * ((q + nxt) / 2 - q.mean(axis=1, keepdims=True))).sum(axis=-1) >= 0)
+    nrm = np.where(outward[..., None], nrm, -nrm)
+    n = np.maximum(np.asarray(n_points, float).reshape(K, 4), 3.0)
+    span = np.maximum(L - 2 * margin, 0.25 * L)
+    s2 = np.asarray(scatter, float).reshape(K, 1) ** 2
+    var = np.empty((K, 8))
+    var[:, 0::2] = s2 / n  # offset
+    var[:, 1::2] = 12 * s2 / (n * span ** 2)  # tilt
+    D = np.zeros((K, 8, 8))
     for side in range(4):
-        a, b = q[side], q[(side + 1) % 4]
-        L = float(np.linalg.norm(b - a))
-        u = (b - a) / max(L, 1e-12)
-        nrm = np.array([u[1], -u[0]])
-        if nrm @ ((a + b) / 2 - centre) < 0:
-            nrm = -nrm
-        n = max(float(n_points[side]), 3.0)
-        span = max(L - 2 * margin, 0.25 * L)
-        var[2 * side] = scatter ** 2 / n  # offset
-        var[2 * side + 1] = 12 * scatter ** 2 / (n * span ** 2)  # tilt
         for corner, sign in ((side, -1.0), ((side + 1) % 4, 1.0)):
-            D[2 * corner:2 * corner + 2, 2 * side] += nrm
-            D[2 * corner:2 * corner + 2, 2 * side + 1] += sign * nrm * L / 2
-    return D @ np.diag(var) @ D.T
+            D[:, 2 * corner:2 * corner + 2, 2 * side] += nrm[:, side]
+            D[:, 2 * corner:2 * corner + 2, 2 * side + 1] += (
+                sign * nrm[:, side] * L[:, side, None] / 2)
+    return (D * var[:, None, :]) @ D.transpose(0, 2, 1)
 
 
 # -- the steps of one image: pure functions, typed results ------------------------------
@@ -728,16 +739,15 @@ def sheet_pose(object_mm: np.ndarray, sheet_n: np.ndarray) -> SheetPose:
     return SheetPose(rvec, t, math.sqrt(ssr / len(sheet_n)), jac)
 
 
-def _poses_on_plane(rvecs: np.ndarray, t_mm: np.ndarray, robot_n: np.ndarray,
+def _poses_on_plane(R: np.ndarray, t_mm: np.ndarray, robot_n: np.ndarray,
                     height_mm: np.ndarray, robot: RobotMarkers
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Batched ray intersection: poses (B, 3) and centres (B, K, 2) for sheet poses
-    ``rvecs, t_mm`` (B, 3), robot corners (B, 4K, 2) and heights (B,); NaN where a ray
-    runs parallel to the plane or meets it behind the camera."""
-    R = Rotation.from_rotvec(rvecs).as_matrix()  # (B, 3, 3)
-    C = -np.einsum("bji,bj->bi", R, t_mm)  # camera centre in the map frame
+    ``R`` (B, 3, 3), ``t_mm`` (B, 3), robot corners (B, 4K, 2) and heights (B,); NaN where
+    a ray runs parallel to the plane or meets it behind the camera."""
+    C = -(np.asarray(t_mm)[:, None, :] @ R)[:, 0]  # camera centre in the map frame, -R^T t
     rays = np.concatenate([robot_n, np.ones(robot_n.shape[:-1] + (1,))], axis=-1)
-    d = np.einsum("bpj,bji->bpi", rays, R)  # rows: R^T (x, y, 1)
+    d = rays @ R  # rows: R^T (x, y, 1)
     with np.errstate(divide="ignore", invalid="ignore"):
         lam = (height_mm[:, None] - C[:, None, 2]) / d[..., 2]
     lam = np.where((np.abs(d[..., 2]) < 1e-12) | ~(lam > 0), np.nan, lam)
@@ -769,7 +779,8 @@ def robot_on_plane(sheet: SheetPose, robot_n: np.ndarray, height_mm: float,
                    robot: RobotMarkers) -> PlanePose:
     """Intersect the robot-corner rays (normalised (4K, 2)) with the plane ``z =
     height_mm`` of the map frame; pose from the marker centres."""
-    pose, centres = _poses_on_plane(sheet.rvec[None], sheet.t_mm[None], robot_n[None],
+    R = cv2.Rodrigues(sheet.rvec)[0]
+    pose, centres = _poses_on_plane(R[None], sheet.t_mm[None], robot_n[None],
                                     np.array([height_mm]), robot)
     return PlanePose(pose[0], centres[0])
 
@@ -794,8 +805,8 @@ def pose_sensitivity(sheet: SheetPose, robot_n: np.ndarray, height_mm: float,
     p = sheet.params + delta[:, :6]
     corners = robot_n.ravel() + delta[:, 6:6 + n_robot]
     heights = height_mm + delta[:, -1]
-    poses, _ = _poses_on_plane(p[:, :3], p[:, 3:], corners.reshape(2 * k, -1, 2), heights,
-                               robot)
+    poses, _ = _poses_on_plane(Rotation.from_rotvec(p[:, :3]).as_matrix(), p[:, 3:],
+                               corners.reshape(2 * k, -1, 2), heights, robot)
     diff = poses[:k] - poses[k:]
     diff[:, 2] = wrap_deg(diff[:, 2])
     D = (diff / (2 * steps[:, None])).T  # (3, k): d pose / d [params, corners, height]
@@ -838,11 +849,12 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
         return s2 * np.eye(sheet_n.size), s2 * np.eye(robot_n.size)
 
     def blocks(ids, pts):
+        cov = line_corner_covariances(
+            pts.reshape(-1, 4, 2), np.array([edge_noise[i][0] for i in ids]) / focal_px,
+            np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
         out = np.zeros((pts.size, pts.size))
-        for k, mid in enumerate(ids):
-            scatter, n = edge_noise[mid]
-            out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = line_corner_covariance(
-                pts[4 * k:4 * k + 4], scatter / focal_px, n, 4.5 / focal_px)
+        for k in range(len(ids)):
+            out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = cov[k]
         return out
 
     C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)

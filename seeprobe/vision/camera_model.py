@@ -88,6 +88,31 @@ def _distort_jacobian(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray
     return J
 
 
+def _newton_undistort(xd: np.ndarray, yd: np.ndarray, d: np.ndarray, iterations: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plain Newton steps solving ``_distort(x, y) = (xd, yd)`` from ``(xd, yd)``, model and
+    Jacobian sharing their terms; returns ``x, y`` and the Jacobian determinant at the last
+    step's start."""
+    k1, k2, p1, p2, k3 = d[:5]
+    x, y = xd.copy(), yd.copy()
+    det = np.ones_like(x)
+    for _ in range(iterations):
+        xx, yy, xy = x * x, y * y, x * y
+        r2 = xx + yy
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        dr = 2 * k1 + r2 * (4 * k2 + 6 * k3 * r2)
+        ex = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * xx) - xd
+        ey = y * radial + p1 * (r2 + 2 * yy) + 2 * p2 * xy - yd
+        j00 = radial + dr * xx + 2 * p1 * y + 6 * p2 * x
+        j01 = dr * xy + 2 * p1 * x + 2 * p2 * y
+        j11 = radial + dr * yy + 6 * p1 * y + 2 * p2 * x
+        det = j00 * j11 - j01 * j01
+        safe = np.where(np.abs(det) < 1e-12, 1e-12, det)
+        x = x - (j11 * ex - j01 * ey) / safe
+        y = y - (j00 * ey - j01 * ex) / safe
+    return x, y, det
+
+
 def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     """4x4 homogeneous pose from an OpenCV rotation vector (rad) and translation (mm)."""
     T = np.eye(4)
@@ -259,22 +284,13 @@ class CameraModel:
         if not self.has_distortion:
             return np.column_stack([xd, yd])
         d = self.dist_coeffs
-        # Fast path: OpenCV's fixed point (C++) as the start, two plain Newton steps; only
-        # points left unconverged go through the damped iteration below.
-        start = cv2.undistortPoints(px.reshape(-1, 1, 2), K, d,
-                                    criteria=(cv2.TERM_CRITERIA_COUNT, 8, 0)).reshape(-1, 2)
-        x, y = start[:, 0].copy(), start[:, 1].copy()
-        if not np.all(np.isfinite(start)):
-            x, y = xd.copy(), yd.copy()
-        for _ in range(2):
-            err = _distort(x, y, d) - np.column_stack([xd, yd])
-            J = _distort_jacobian(x, y, d)
-            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
-            det = np.where(np.abs(det) < 1e-12, 1e-12, det)
-            x = x - (J[:, 1, 1] * err[:, 0] - J[:, 0, 1] * err[:, 1]) / det
-            y = y - (-J[:, 1, 0] * err[:, 0] + J[:, 0, 0] * err[:, 1]) / det
+        # Fast path: three plain Newton steps from the distorted coordinates (converged to
+        # ~1e-16 for ordinary lenses; a third of the cost of cv2.undistortPoints as the
+        # start); points left unconverged, or on the far side of a fold (Jacobian
+        # determinant <= 0, a second root), go through the damped iteration below.
+        x, y, det = _newton_undistort(xd, yd, d, 3)
         err = _distort(x, y, d) - np.column_stack([xd, yd])
-        bad = ~(np.hypot(err[:, 0], err[:, 1]) < 1e-13)
+        bad = ~((np.hypot(err[:, 0], err[:, 1]) < 1e-13) & (det > 0))
         if not bad.any():
             return np.column_stack([x, y])
         x[bad], y[bad] = xd[bad], yd[bad]

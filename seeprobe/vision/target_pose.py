@@ -284,8 +284,8 @@ def refine_pose_lm(
     """Minimise the reprojection error (with distortion) by Levenberg-Marquardt.
 
     Marquardt-scaled damped Gauss-Newton steps on the 6x6 normal equations, with the
-    analytic Jacobian of ``cv2.projectPoints``, until a step moves the parameters by less
-    1e-14 of the cost (or the parameters by 1e-12 of their norm): the optimum
+    analytic Jacobian of ``cv2.projectPoints``, until the next step would lower the cost by
+    less than 1e-14 of it (or move the parameters by 1e-12 of their norm): the optimum
     ``scipy.optimize.least_squares(method="lm")`` reaches at ``xtol=1e-14`` (the tests
     compare them) in half the projections and without scipy's per-call set-up (which was
     most of the map tracker's PnP time).
@@ -317,19 +317,19 @@ def refine_pose_lm(
             step = np.linalg.solve(A + lam * np.diag(np.maximum(np.diag(A), 1e-300)), g)
         except np.linalg.LinAlgError:
             break
+        # converged: the step would lower the cost by less than 1e-14 of it (the parameters
+        # are within ~1e-7 of their standard uncertainty of the optimum; below that the
+        # cost's rounding decides), or it moves them by 1e-12 of their norm
+        if (float(g @ step) <= 1e-14 * cost
+                or np.linalg.norm(step) <= 1e-12 * (1e-12 + np.linalg.norm(p))):
+            break
         trial = p + step
         proj_t, J_t = _project(trial, X, camera)
         r_t = (uv - proj_t).ravel()
         cost_t = float(r_t @ r_t)
         if cost_t <= cost:  # accept; trust the Gauss-Newton model more
-            # converged: the step predicted a decrease below 1e-14 of the cost (the
-            # parameters then move by ~1e-7 of their standard uncertainty), or it is tiny
-            done = (float(g @ step) <= 1e-14 * cost
-                    or np.linalg.norm(step) <= 1e-12 * (1e-12 + np.linalg.norm(trial)))
             p, proj, J, r, cost = trial, proj_t, J_t, r_t, cost_t
             lam = max(lam * 0.1, 1e-12)
-            if done:
-                break
         else:  # reject (also NaN): a shorter, more gradient-like step
             lam *= 10.0
             if lam > 1e12:
