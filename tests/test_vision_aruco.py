@@ -166,3 +166,95 @@ def test_bad_maps_name_file_and_field(tmp_path, text, match):
     with pytest.raises(ValueError, match=match) as info:
         load_map(path)
     assert str(path) in str(info.value)
+
+
+def _projected_corners(amap, cam, T, pose):
+    """Exact corners {id: (4, 2) px} of the sheet and the robot at ``pose`` (no image)."""
+    from seeprobe.vision.aruco_map import marker_corners_local
+
+    out = {mid: cam.project(amap.corner_object_points(mid), T) for mid in amap.corner_markers}
+    r = amap.robot
+    th = math.radians(pose[2])
+    Rz = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    ox, oy = Rz @ np.asarray(r.origin_offset_mm)
+    centre0 = np.array(pose[:2]) - [ox, oy]
+    centres = {r.origin_marker: centre0}
+    if r.front_marker is not None:
+        centres[r.front_marker] = centre0 + Rz @ np.asarray(r.front_offset)
+    for mid, c in centres.items():
+        xy = marker_corners_local(r.marker_length_mm) @ Rz.T + c
+        out[mid] = cam.project(np.column_stack([xy, np.full(4, r.marker_height_mm)]), T)
+    return out
+
+
+def test_linear_systematic_part_matches_re_solving_the_whole_pipeline(scene):
+    """The systematic part is first-order propagation (no re-solves per image): each
+    intrinsic's column through the undistortion (implicit-function theorem), the sheet PnP
+    and the rays must equal central differences that re-undistort, re-solve the PnP and
+    re-intersect with a perturbed camera; likewise print scale and marker height."""
+    from seeprobe.vision import aruco_map as am
+
+    amap, cam0, T = scene[0], scene[1], scene[2]
+    std = {"fx": 3.0, "fy": 2.5, "cx": 2.0, "cy": 1.5, "k1": 4e-3, "k2": 8e-3,
+           "p1": 2e-4, "p2": 3e-4, "k3": 1e-2}
+    cam = CameraModel(cam0.camera_matrix, cam0.dist_coeffs, cam0.image_size, std=std)
+    pose = (640.0, 180.0, 35.0)
+    corners = _projected_corners(amap, cam, T, pose)
+    r = amap.robot
+    sheet_px = np.vstack([corners[i] for i in amap.corner_markers])
+    robot_px = np.vstack([corners[i] for i in r.ids])
+    obj = np.vstack([amap.corner_object_points(i) for i in amap.corner_markers])
+
+    def pipeline(camera, scale=1.0, height=r.marker_height_mm):
+        sheet = am.sheet_pose(obj * scale, camera.undistort_points(sheet_px))
+        return am.robot_on_plane(sheet, camera.undistort_points(robot_px), height, r).pose
+
+    sheet_n, robot_n = cam.undistort_points(sheet_px), cam.undistort_points(robot_px)
+    sheet = am.sheet_pose(obj, sheet_n)
+    got = am.robot_on_plane(sheet, robot_n, r.marker_height_mm, r).pose
+    np.testing.assert_allclose(got, pose, atol=1e-6)
+    sens = am.pose_sensitivity(sheet, robot_n, r.marker_height_mm, r)
+    names, _ = cam.intrinsics_covariance()
+    G = (sens.to_sheet @ am.normalised_sensitivity(cam, sheet_n, names)
+         + sens.to_robot @ am.normalised_sensitivity(cam, robot_n, names))
+    where = {"fx": (0, 0), "fy": (1, 1), "cx": (0, 2), "cy": (1, 2)}
+    for j, key in enumerate(names):
+        h = std[key]
+        moved = []
+        for sign in (1, -1):
+            K, d = cam.camera_matrix.copy(), cam.dist_coeffs.copy()
+            if key in where:
+                K[where[key]] += sign * h
+            else:
+                d[("k1", "k2", "p1", "p2", "k3").index(key)] += sign * h
+            moved.append(pipeline(CameraModel(K, d, cam.image_size)))
+        column = (moved[0] - moved[1]) / (2 * h)
+        np.testing.assert_allclose(G[:, j], column, rtol=0.02, atol=1e-9 * h, err_msg=key)
+    s = 1e-3
+    np.testing.assert_allclose(sens.to_scale, (pipeline(cam, 1 + s) - pipeline(cam, 1 - s))
+                               / (2 * s), rtol=0.01, atol=1e-6)
+    np.testing.assert_allclose(sens.to_height, (pipeline(cam, height=r.marker_height_mm + 1)
+                                                - pipeline(cam, height=r.marker_height_mm - 1))
+                               / 2, rtol=0.01, atol=1e-9)
+    part = am.systematic_part(sens, cam, sheet_n, robot_n, amap.print_scale_std,
+                              r.marker_height_std_mm, 0.0)
+    assert len(part.sources) == 3 and all(u > 0 for u in part.u)
+
+
+def test_tracker_keeps_no_per_image_state(scene):
+    """Results pass between the steps as values: tracking an image leaves the tracker as
+    it was (a worker can serve images in any order)."""
+    amap, cam = scene[0], scene[1]
+    tracker = MapTracker(amap, cam)
+    before = dict(vars(tracker))
+    r = tracker.track(_render(scene, (300.0, 250.0, 15.0)))
+    assert r.ok and vars(tracker) == before
+
+
+def test_the_examples_in_the_docstrings_hold():
+    import doctest
+
+    from seeprobe.vision import aruco_map
+
+    result = doctest.testmod(aruco_map)
+    assert result.attempted > 0 and result.failed == 0
