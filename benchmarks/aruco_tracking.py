@@ -13,10 +13,12 @@ markers 95 mm above the sheet at random poses. Side by side on the same frames:
 - ``opencv-no-height``: the same, intersected with the sheet plane (z = 0);
 - ``homography``: seeprobe without a calibration (sheet-plane homography).
 
-Speed: per-frame time of ``MapTracker.track(path)`` against ``cv2.imread`` +
-``ArucoDetector.detectMarkers`` alone, on the same PNG files, interleaved.
+Speed: per-frame time of ``MapTracker.track(path)`` (with the uncertainties) against
+``cv2.imread`` + ``ArucoDetector.detectMarkers`` alone, on the same PNG files, interleaved;
+``--rounds`` rounds, the ratio their median, with the load average before and after and
+the tracker's own breakdown (imread, detectMarkers, edge refinement, pose and u).
 
-Run: ``python benchmarks/aruco_tracking.py [--frames N]`` (writes
+Run: ``python benchmarks/aruco_tracking.py [--frames N] [--rounds R]`` (writes
 ``benchmarks/results/aruco_tracking.json``).
 """
 
@@ -25,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +35,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from seeprobe.vision.aruco_map import MapTracker, load_map
+from seeprobe.vision.aruco_map import MapTracker, load_map, refine_markers
 from seeprobe.vision.boards import aruco_dictionary
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.synthetic import (
@@ -95,9 +98,65 @@ def summarise(errs):
             "median_heading_error_deg": float(np.median(ang))}
 
 
+def _timed(fn, *args):
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - t0
+
+
+def speed(paths, tracker, plain_det, camera, amap, rounds):
+    """Per-frame ``MapTracker.track(path)`` against ``imread + detectMarkers`` alone: each
+    round runs both on every file, interleaved (which goes first alternates), and gives
+    the ratio of the medians; the answer is the median over rounds, with the load."""
+    load_before = os.getloadavg()
+    per_round = []
+    for _ in range(rounds):
+        t_base, t_ours = [], []
+        for k, path in enumerate(paths):
+            def base(path=path):
+                plain_det.detectMarkers(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
+            runs = [(base, t_base), (lambda path=path: tracker.track(path), t_ours)]
+            for fn, acc in (runs if k % 2 == 0 else runs[::-1]):
+                acc.append(_timed(fn)[1])
+        tb, to = float(np.median(t_base)), float(np.median(t_ours))
+        per_round.append({"median_imread_detect_s": tb, "median_track_s": to,
+                          "ratio": to / tb})
+    load_after = os.getloadavg()
+    # where the tracker's time goes (medians per frame, one more pass)
+    parts = {"imread": [], "detectMarkers": [], "refine_edges": [], "pose_and_u": []}
+    for path in paths:
+        gray, t = _timed(cv2.imread, str(path), cv2.IMREAD_GRAYSCALE)
+        parts["imread"].append(t)
+        (corners, ids, _), t = _timed(tracker.detector.detectMarkers, gray)
+        parts["detectMarkers"].append(t)
+        quads = np.array([c.reshape(4, 2) for c in corners], float)
+        (refined, sig, npts), t = _timed(refine_markers, gray, quads, amap.marker_bits, camera,
+                                         2, True)
+        parts["refine_edges"].append(t)
+        flat = ids.ravel().tolist()
+        found = {int(i): refined[k] for k, i in enumerate(flat)}
+        noise = {int(i): (float(sig[k]), npts[k]) for k, i in enumerate(flat)}
+        parts["pose_and_u"].append(_timed(tracker.pose_from_corners, found, None, noise)[1])
+    ratios = [r["ratio"] for r in per_round]
+    return {"frames": len(paths), "rounds": per_round,
+            "median_imread_detect_s": float(np.median([r["median_imread_detect_s"]
+                                                       for r in per_round])),
+            "median_track_s": float(np.median([r["median_track_s"] for r in per_round])),
+            "ratio": float(np.median(ratios)), "ratio_min": float(min(ratios)),
+            "ratio_max": float(max(ratios)), "target_ratio": 1.1,
+            "track_frames_per_s": 1.0 / float(np.median([r["median_track_s"]
+                                                         for r in per_round])),
+            "breakdown_median_ms": {k: 1e3 * float(np.median(v)) for k, v in parts.items()},
+            "loadavg_1_5_15_before": list(load_before),
+            "loadavg_1_5_15_after": list(load_after),
+            "cpu_count": os.cpu_count(), "opencv_threads": cv2.getNumThreads()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="speed rounds over all frames (the ratio is their median)")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/aruco_tracking.json")
     args = ap.parse_args()
 
@@ -164,23 +223,7 @@ def main() -> None:
             }
             print(sigma, json.dumps(results["accuracy"][f"noise_sigma_{sigma:g}"], indent=1))
 
-        # Speed: interleave baseline and ours on the same files, twice over.
-        t_base, t_ours = [], []
-        for _ in range(2):
-            for path in paths:
-                t0 = time.perf_counter()
-                g = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-                plain_det.detectMarkers(g)
-                t1 = time.perf_counter()
-                ours.track(path)
-                t2 = time.perf_counter()
-                t_base.append(t1 - t0)
-                t_ours.append(t2 - t1)
-        tb, to = float(np.median(t_base)), float(np.median(t_ours))
-        results["speed"] = {"frames": len(t_base),
-                            "median_imread_detect_s": tb, "median_track_s": to,
-                            "ratio": to / tb, "target_ratio": 1.5,
-                            "track_frames_per_s": 1.0 / to}
+        results["speed"] = speed(paths, ours, plain_det, camera, amap, args.rounds)
         print(json.dumps(results["speed"], indent=1))
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -85,6 +85,8 @@ DEFAULT_MARKER_HEIGHT_STD_MM = 1.0
 #: run; a bias of 0.01 px per corner coordinate accounts for it. Real prints and lenses are
 #: worse: declare a measured value (MapTracker(corner_bias_px=...)).
 DEFAULT_CORNER_BIAS_PX = 0.01
+#: Next and previous corner of a quad (TL, TR, BR, BL): side s runs from corner s to s + 1.
+_NEXT, _PREV = np.array([1, 2, 3, 0]), np.array([3, 0, 1, 2])
 #: The normalised camera (identity intrinsics): PnP on undistorted, normalised coordinates.
 _NORMALISED = CameraModel(np.eye(3), np.zeros(5), None)
 
@@ -361,13 +363,14 @@ def _lines_tls(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.
     """Weighted total-least-squares lines through point sets (..., T, 2): unit normals
     (..., 2) and offsets (...,) with ``n . p = c``."""
     wsum = np.maximum(weights.sum(axis=-1), 1e-12)
-    mean = (points * weights[..., None]).sum(axis=-2) / wsum[..., None]
-    d = (points - mean[..., None, :]) * np.sqrt(weights)[..., None]
-    sxx, syy = (d[..., 0] ** 2).sum(axis=-1), (d[..., 1] ** 2).sum(axis=-1)
-    sxy = (d[..., 0] * d[..., 1]).sum(axis=-1)
+    x, y = points[..., 0], points[..., 1]
+    mx, my = (x * weights).sum(axis=-1) / wsum, (y * weights).sum(axis=-1) / wsum
+    dx, dy = x - mx[..., None], y - my[..., None]
+    wdx, wdy = weights * dx, weights * dy
+    sxx, syy, sxy = (wdx * dx).sum(axis=-1), (wdy * dy).sum(axis=-1), (wdx * dy).sum(axis=-1)
     theta = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # principal axis of the scatter
-    n = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
-    return n, (n * mean).sum(axis=-1)
+    nx, ny = -np.sin(theta), np.cos(theta)
+    return np.stack([nx, ny], axis=-1), nx * mx + ny * my
 
 
 def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits: int,
@@ -399,7 +402,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         return (c0, np.zeros(0), np.zeros((0, 4))) if return_sigma else c0
     scatter_px = np.full(M, np.nan)
     n_points = np.zeros((M, 4))
-    side_px = np.linalg.norm(np.roll(c0, -1, axis=1) - c0, axis=2)  # (M, 4)
+    side_px = np.linalg.norm(c0[:, _NEXT] - c0, axis=2)  # (M, 4)
     usable = side_px.min(axis=1) >= 8
     bit_px = side_px.mean(axis=1) / marker_bits
     max_half = np.maximum(0.4 * bit_px, 1.5)
@@ -414,7 +417,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         offsets = np.arange(-reach, reach + 1e-9, step)  # (O,)
         inside = np.abs(offsets)[None, :] <= (half + 1.0)[:, None] + 1e-9  # (M, O)
         margin = (half + 2.0)[:, None]
-        p0, p1 = work, np.roll(work, -1, axis=1)
+        p0, p1 = work, work[:, _NEXT]
         length = np.linalg.norm(p1 - p0, axis=2)  # (M, 4)
         u = (p1 - p0) / np.maximum(length, 1e-9)[..., None]
         nrm = np.stack([u[..., 1], -u[..., 0]], axis=-1)
@@ -469,7 +472,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
             scatter_px = np.sqrt(s2) * scale
             n_points = good.sum(axis=2).astype(float)
         # Corner s = intersection of line s-1 and line s (2x2 solve by Cramer's rule).
-        na, ca = np.roll(n, 1, axis=1), np.roll(cst, 1, axis=1)
+        na, ca = n[:, _PREV], cst[:, _PREV]
         det = na[..., 0] * n[..., 1] - na[..., 1] * n[..., 0]
         det = np.where(np.abs(det) < 1e-12, np.nan, det)
         new = np.stack([(ca * n[..., 1] - na[..., 1] * cst) / det,
