@@ -54,8 +54,7 @@ def image_name(condition: str, trial: int, sample: str) -> str:
 
 def _experiment(run: Any):
     """The run's experiment rebuilt from its stored effective protocol, in ``camera`` mode."""
-    prov = run.provenance or {}
-    protocol_path = prov.get("protocol_path")
+    protocol_path = run.provenance.protocol_path
     base_dir = Path(protocol_path).parent if protocol_path else Path(".")
     overrides = ["measurement=camera"]
     if run.kind in FIVE_AXIS_KINDS:
@@ -72,8 +71,7 @@ def _experiment(run: Any):
             f"{model.camera.driver}): its frames came from the camera, not from the store")  # type: ignore[attr-defined]
     try:
         experiment = get_kind(run.kind).experiment_class()(model, base_dir)
-        experiment.plan()
-        experiment.open()
+        experiment.open(experiment.plan())
     except (ProtocolError, ValueError, OSError) as exc:
         text = exc.problems[-1] if isinstance(exc, ProtocolError) else str(exc)
         raise ExportImagesError(f"run {run.run_id}: cannot rebuild its camera from the stored "
@@ -142,7 +140,7 @@ def _five_axis(experiment, records, out_dir: Path, seed: int, say) -> dict[str, 
     save_camera(sensor.camera, out_dir / "camera.yaml",
                 comment="seeprobe export --images: the simulated camera the frames were made with")
     pd.DataFrame(rows).to_csv(out_dir / "motors.csv", index=False)
-    platform = getattr(experiment.platform, "path", None)
+    platform = experiment.rig.platform.path
     return {"images": len(rows), "camera": str(out_dir / "camera.yaml"),
             "motors": str(out_dir / "motors.csv"), "platform": str(platform),
             "next": f"seeprobe calibrate-platform {out_dir} --platform {platform}"}
@@ -175,4 +173,4 @@ def export_images(store: Any, run_id: str, out_dir: Path,
             doc = _five_axis(experiment, records, out_dir, run.seed, say)
     finally:
         experiment.close()
-    return {"run_id": run_id, "kind": run.kind, "folder": str(out_dir), **doc}
+    return {"run_id": run_id, "protocol_kind": run.kind, "folder": str(out_dir), **doc}

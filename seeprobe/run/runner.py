@@ -10,12 +10,12 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from seeprobe.conventions import DeviceFault
+from seeprobe.conventions import DeviceFault, Provenance
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run.experiment import Experiment
@@ -139,6 +139,7 @@ class RunOutcome:
     """What a run (or a resumed run) ended with."""
 
     run_id: str
+    protocol_kind: str
     status: str  # completed | interrupted | failed
     samples: int  # samples stored in the run, all sessions together
     failed: int  # of which failed measurements
@@ -149,6 +150,7 @@ class RunOutcome:
     def to_dict(self) -> dict[str, Any]:
         return {
             "run_id": self.run_id,
+            "protocol_kind": self.protocol_kind,
             "status": self.status,
             "samples": self.samples,
             "failed": self.failed,
@@ -216,19 +218,19 @@ class Runner:
         run_id = run_id or new_run_id(self.loaded.name)
         device_info = self._open()  # a bad device setting or a dead port: no run is created
         analysis = self.loaded.model.analysis  # type: ignore[attr-defined]
-        provenance = {
-            "protocol_path": str(self.loaded.path) if self.loaded.path else None,
-            "overrides": list(self.loaded.overrides),
-            "seed": self.seed,
-            "versions": package_versions(),
-            "host": platform.node(),
-            "platform": platform.platform(),
-            "user": os.environ.get("USER") or os.environ.get("USERNAME"),
-            "measurement": self.loaded.model.measurement,  # type: ignore[attr-defined]
-            "outlier_policy": analysis.outliers,
-            "alpha": analysis.alpha,
-            "inputs": input_files(self.loaded.model, self.loaded.base_dir),
-        }
+        provenance = Provenance(
+            protocol_path=str(self.loaded.path) if self.loaded.path else None,
+            overrides=tuple(self.loaded.overrides),
+            seed=self.seed,
+            versions=package_versions(),
+            host=platform.node(),
+            platform=platform.platform(),
+            user=os.environ.get("USER") or os.environ.get("USERNAME"),
+            measurement=self.loaded.model.measurement,  # type: ignore[attr-defined]
+            outlier_policy=analysis.outliers,
+            alpha=analysis.alpha,
+            inputs=input_files(self.loaded.model, self.loaded.base_dir),
+        )
         self.store.create_run(
             run_id,
             protocol_name=self.loaded.name,
@@ -265,7 +267,7 @@ class Runner:
         :class:`DeviceFault`. Either way the devices are released and the store is untouched.
         """
         try:
-            return self.experiment.open()
+            return self.experiment.open(self.steps)
         except ValueError as exc:
             self._close_quietly()
             raise ProtocolError(locate_problems(self.loaded, [str(exc)])) from None
@@ -287,14 +289,10 @@ class Runner:
         status, message = "completed", ""
         observer = _OBSERVER.get()
         try:
-            key = "resumes" if resumed else "devices"
             if resumed:
-                prev = self.store.get_run(run_id).provenance.get("resumes", [])
-                self.store.update_provenance(
-                    run_id, {key: prev + [{"at": _now(), "devices": device_info}]}
-                )
+                self.store.update_provenance(run_id, lambda p: p.resumed(_now(), device_info))
             else:
-                self.store.update_provenance(run_id, {key: device_info})
+                self.store.update_provenance(run_id, lambda p: replace(p, devices=device_info))
             self.store.set_status(run_id, "running", "resumed" if resumed else "started")
             self._log_device_events(run_id)
             for step in todo:
@@ -325,6 +323,7 @@ class Runner:
         run = self._finish(run_id, status, message)
         return RunOutcome(
             run_id=run_id,
+            protocol_kind=self.loaded.kind,
             status=status,
             samples=run.samples if run else len(done) + recorded,
             failed=run.failed if run else 0,
