@@ -8,8 +8,10 @@ one place in :func:`seeprobe.cli.app.main` turns them into a one-line message, o
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from rich.console import Console
@@ -82,17 +84,21 @@ def make_progress():
                     TimeRemainingColumn(), console=stderr_console, transient=False)
 
 
-class progress_bar:  # noqa: N801 - used as a context manager, like open()
-    """A progress bar on stderr: ``with progress_bar("measuring images", n) as advance:``
-    then ``advance()`` after each item. stdout stays free for the results and JSON."""
+@contextlib.contextmanager
+def lazy_bar(describe: Callable[[int], str]) -> Iterator[Callable[..., None]]:
+    """A progress bar on stderr, opened by the first ``update(done, total, ...)`` (when the
+    total is known; ``describe(total)`` names it). stdout stays free for the results."""
+    bar, task = make_progress(), None
 
-    def __init__(self, description: str, total: int | None):
-        self._bar = make_progress()
-        self._task = self._bar.add_task(description, total=total)
+    def update(done: int, total: int, *_: object) -> None:
+        nonlocal task
+        if task is None:
+            task = bar.add_task(describe(total), total=total)
+            bar.start()
+        bar.update(task, completed=done)
 
-    def __enter__(self):
-        self._bar.start()
-        return lambda n=1: self._bar.advance(self._task, n)
-
-    def __exit__(self, *exc: object) -> None:
-        self._bar.stop()
+    try:
+        yield update
+    finally:
+        if task is not None:
+            bar.stop()

@@ -20,7 +20,7 @@ from seeprobe.cli.common import (
     RuntimeFault,
     UserError,
     emit_json,
-    progress_bar,
+    lazy_bar,
     stderr_console,
 )
 from seeprobe.cli.options import (
@@ -318,26 +318,13 @@ def _runs_table(rows: list[dict], width: int, title: str) -> Table:
 
 
 def _export_images(db, run_id: str, folder: Path, as_json: bool) -> None:
-    with _bar_for("rendering frames") as say:
-        doc = api.export_images(db, run_id, folder, progress=say)
+    with lazy_bar(lambda _n: "rendering frames") as bar:
+        doc = api.export_images(db, run_id, folder, progress=bar)
     stderr_console.print(f"wrote {doc['images']} images of {run_id} and their camera.yaml to {folder}",
                          highlight=False)
     stderr_console.print(f"next: {doc['next']}", highlight=False, soft_wrap=True, markup=False)
     if as_json:
         emit_json(doc)
-
-
-@contextlib.contextmanager
-def _bar_for(description: str):
-    """``say(i, n, name)`` updates a progress bar on stderr."""
-    state: dict = {}
-    with contextlib.ExitStack() as stack:
-        def say(i: int, n: int, name: str) -> None:
-            if "advance" not in state:
-                state["advance"] = stack.enter_context(progress_bar(description, n))
-            state["advance"]()
-
-        yield say
 
 
 @app.command("export")

@@ -15,25 +15,8 @@ import typer
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import emit_json, progress_bar, say, stderr_console
+from seeprobe.cli.common import emit_json, lazy_bar, say, stderr_console
 from seeprobe.cli.options import JsonOpt, SchedulerOpt, WorkersOpt
-
-
-class _ImageBar:
-    """``on_image(done, total)`` as a progress bar on stderr, opened at the first image."""
-
-    def __init__(self, workers: int):
-        self.workers, self._bar, self._advance = workers, None, None
-
-    def __call__(self, done: int, total: int) -> None:
-        if self._bar is None:
-            self._bar = progress_bar(f"measuring {total} images ({self.workers} workers)", total)
-            self._advance = self._bar.__enter__()
-        self._advance()
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(None, None, None)
 
 
 @app.command("calibrate-platform")
@@ -59,15 +42,12 @@ def calibrate_platform_command(
     as_json: JsonOpt = False,
 ) -> None:
     """Identify the platform's geometric errors from recorded images and motor values."""
-    with api.open_executor(workers, scheduler) as executor:
-        bar = _ImageBar(executor.workers)
-        try:
-            doc, _model = api.calibrate_platform(
-                data_dir, platform, method=method, fix=tuple(fix or ()), executor=executor,
-                encoder_noise_um=encoder_noise_um, encoder_noise_deg=encoder_noise_deg,
-                refine_camera=refine_camera, output=output, on_image=bar, say=say)
-        finally:
-            bar.close()
+    with api.open_executor(workers, scheduler) as executor, lazy_bar(
+            lambda n: f"measuring {n} images ({executor.workers} workers)") as bar:
+        doc, _model = api.calibrate_platform(
+            data_dir, platform, method=method, fix=tuple(fix or ()), executor=executor,
+            encoder_noise_um=encoder_noise_um, encoder_noise_deg=encoder_noise_deg,
+            refine_camera=refine_camera, output=output, on_image=bar, say=say)
     if as_json:
         emit_json(doc)
         return

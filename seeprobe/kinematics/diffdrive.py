@@ -7,17 +7,6 @@ import math
 from seeprobe.conventions import wrap_deg
 
 
-def icc_radius_mm(v_left_mm_s: float, v_right_mm_s: float, wheel_base_mm: float) -> float:
-    """Signed distance from the axle midpoint to the instantaneous centre of curvature.
-
-    Positive when the centre is on the robot's left (``v_right > v_left``); infinite for a
-    straight run. ``R = l/2 · (v_l + v_r) / (v_r − v_l)`` (the NXT study, §2.4.1).
-    """
-    if v_right_mm_s == v_left_mm_s:
-        return math.inf
-    return wheel_base_mm / 2 * (v_left_mm_s + v_right_mm_s) / (v_right_mm_s - v_left_mm_s)
-
-
 def drive_end_pose(
     start: tuple[float, float, float],
     v_left_mm_s: float,

@@ -21,7 +21,7 @@ from seeprobe.kinematics.model import (
     chain,
     forward,
 )
-from seeprobe.kinematics.se3 import inv_T, make_T, pose_residual, rot_axis_angle
+from seeprobe.kinematics.se3 import inv_T, pose_residual, rot_axis_angle
 
 
 class UnreachablePose(ValueError):
@@ -173,10 +173,3 @@ def inverse_numerical(
         out[i] = sol.x
         res[i] = sol.fun / weight
     return out, res
-
-
-def rotate_about_camera_z(T_cam_target: np.ndarray, angle_deg: np.ndarray) -> np.ndarray:
-    """Poses ``Rz(θ)·T`` turned about the camera's Z axis (the circle of Section 5)."""
-    th = np.radians(np.atleast_1d(np.asarray(angle_deg, float)))
-    Rz = rot_axis_angle(np.array([0.0, 0.0, 1.0]), th)
-    return make_T(Rz, np.zeros(3)) @ np.asarray(T_cam_target, float)

@@ -198,10 +198,6 @@ class Chain:
     T_C_target: np.ndarray
 
 
-def _small_rot(axis: np.ndarray, angle_rad: float) -> np.ndarray:
-    return rot_axis_angle(axis, angle_rad)
-
-
 def _mount_T(T_nominal: np.ndarray, dt: np.ndarray, dr: np.ndarray) -> np.ndarray:
     angle = np.linalg.norm(dr)
     dR = np.eye(3) if angle == 0 else rot_axis_angle(dr / angle, angle)
@@ -216,11 +212,11 @@ def chain(geometry: PlatformGeometry, phi: np.ndarray | None = None) -> Chain:
     g = geometry
     e = {name: p[i] for i, name in enumerate(NAMES)}
     d_x = g.axis_directions[0]
-    d_y = _small_rot(E_Z, e["E_C0Y"]) @ g.axis_directions[1]
-    d_z = _small_rot(E_Y, e["E_B0Z"]) @ _small_rot(E_X, e["E_A0Z"]) @ g.axis_directions[2]
-    u_a = _small_rot(E_Z, e["E_C0A"]) @ _small_rot(E_Y, e["E_B0A"]) @ g.a_direction
+    d_y = rot_axis_angle(E_Z, e["E_C0Y"]) @ g.axis_directions[1]
+    d_z = rot_axis_angle(E_Y, e["E_B0Z"]) @ rot_axis_angle(E_X, e["E_A0Z"]) @ g.axis_directions[2]
+    u_a = rot_axis_angle(E_Z, e["E_C0A"]) @ rot_axis_angle(E_Y, e["E_B0A"]) @ g.a_direction
     p_a = g.a_point_mm + np.array([0.0, e["E_Y0A"], e["E_Z0A"]])
-    u_c = _small_rot(E_X, e["E_A0C"]) @ _small_rot(E_Y, e["E_B0C"]) @ g.c_direction
+    u_c = rot_axis_angle(E_X, e["E_A0C"]) @ rot_axis_angle(E_Y, e["E_B0C"]) @ g.c_direction
     p_c = g.c_point_mm + np.array([e["E_X0C"], e["E_Y0C"], 0.0])
     i_cam = INDEX["T_Z_cam.t_x"]
     i_tgt = INDEX["T_C_target.t_x"]

@@ -28,7 +28,7 @@ from seeprobe.kinematics.model import (
     forward,
     limit_violations,
 )
-from seeprobe.kinematics.se3 import make_T, rot_axis_angle
+from seeprobe.kinematics.se3 import rot_axis_angle
 
 
 class PlanningError(ValueError):
@@ -197,12 +197,6 @@ def plan_circle(
                 Q[i, 4] += k
     _check_limits(Q, geometry.limits, "validation circle outside the travel limits")
     return PosePlan(Q, forward(Q, geometry))
-
-
-def circle_reference(T0: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
-    """``Rz(θ)·T0`` — the ideal circle poses for zero tilt (used in tests)."""
-    Rz = rot_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(np.atleast_1d(theta_deg)))
-    return make_T(Rz, np.zeros(3)) @ T0
 
 
 def validation_errors(

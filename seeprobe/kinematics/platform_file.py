@@ -108,10 +108,6 @@ class Platform:
     calibration: dict[str, Any] | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def is_model(self) -> bool:
-        return self.calibration is not None
-
 
 def _lines(text: str) -> dict[tuple, int]:
     """Line (1-based) of every mapping key / sequence item path in a YAML text."""

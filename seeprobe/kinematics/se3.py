@@ -66,19 +66,9 @@ def rotvec_deg_to_R(rotvec_deg: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(np.asarray(rotvec_deg, dtype=float), degrees=True).as_matrix()
 
 
-def R_to_rotvec_deg(R: np.ndarray) -> np.ndarray:
-    """Rotation vector in degrees of rotation matrix(es) ``R``."""
-    return Rotation.from_matrix(np.asarray(R, dtype=float)).as_rotvec(degrees=True)
-
-
 def pose_from_t_rotvec(t_mm: np.ndarray, rotvec_deg: np.ndarray) -> np.ndarray:
     """4x4 transform from a translation (mm) and a rotation vector (degrees)."""
     return make_T(rotvec_deg_to_R(rotvec_deg), np.asarray(t_mm, dtype=float))
-
-
-def log_rotation(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (radians) of rotation matrix(es): the ``log(R)^∨`` of Eq. 22."""
-    return Rotation.from_matrix(np.asarray(R, dtype=float)).as_rotvec()
 
 
 def pose_residual(T_measured: np.ndarray, T_model: np.ndarray) -> np.ndarray:

@@ -37,7 +37,6 @@ from reportlab.platypus import (  # noqa: E402
     Flowable,
     Frame,
     KeepTogether,
-    PageBreak,
     PageTemplate,
     Paragraph,
     Spacer,
@@ -322,13 +321,6 @@ class ReportDocument:
     def bullets(self, items: list[str], style: str = "body") -> None:
         self._emit([Paragraph(safe_text(item), self.styles[style], bulletText="•")
                     for item in items], keep=False)
-
-    def spacer(self, height_mm: float = 4) -> None:
-        self._emit([Spacer(1, height_mm * mm)], keep=False)
-
-    def page_break(self) -> None:
-        self.flush()
-        self.story.append(PageBreak())
 
     # -- figures ------------------------------------------------------------------------
     def figure(self, fig: plt.Figure, caption: str, *, width_mm: float | None = None) -> int:

@@ -27,10 +27,6 @@ _RUN_FIELDS = (
     ("failed", "Failed samples"),
 )
 
-#: Provenance keys shown right after the run fields when present (any nesting).
-_PRIORITY = ("host", "hostname", "user", "versions", "python", "seeprobe", "numpy", "opencv",
-             "device", "camera", "calibration", "outlier_policy", "outliers", "alpha")
-
 
 def flatten(obj: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
     """Depth-first ``(dotted.key, scalar)`` pairs of nested dicts; short lists kept whole."""

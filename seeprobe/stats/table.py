@@ -33,7 +33,6 @@ __all__ = [
 ]
 
 KEY_COLUMNS = ("condition", "trial", "sample")
-TEXT_COLUMNS = ("status", "reason", "axis", "direction")
 NON_VARIABLE = ("condition", "trial", "sample", "status", "reason", "frame")
 PREFIXES = ("nominal_", "true_", "u_", "us_")
 ISO230_COLUMNS = ("target_mm", "direction", "cycle", "actual_mm")

@@ -522,10 +522,6 @@ def render(camera: CameraModel, layers: Sequence[PlanarLayer],
 # -- texture builders ---------------------------------------------------------------------
 
 
-def _texels_per(length_mm: float, target_mm: float) -> int:
-    return max(1, int(round(length_mm / target_mm)))
-
-
 def checkerboard_texture(board: CheckerboardSpec, margin_mm: float | None = None,
                          texels_per_square: int = 32) -> Texture:
     """Checkerboard in the target frame (inner corner (i, j) at (i, j) * pitch), white margin.
