@@ -1011,10 +1011,10 @@ def edge_run_px(img: np.ndarray, corners: np.ndarray, outward: np.ndarray, acros
     The contrast across the line ``c + s u`` (the mean of ``I(c + s u + d v) - I(c + s u - d v)``
     with ``v`` the other edge line's direction and ``d`` = 0.15..0.35 of ``across_px``, the
     spacing along it: the samples stay inside the two squares the edge separates however
-    sheared the grid) is followed outward from the corner: the edge ends where it falls below
-    half its largest value within half a spacing. A border corner has no neighbour off the
-    board, so this is the only measure of how far its outer squares reach; printed boards
-    often cut them short.
+    sheared the grid), averaged over ~0.15 spacing along the line, is followed outward from
+    the corner: the edge ends where it falls below half its median over 0.1..0.3 spacing.
+    A border corner has no neighbour off the board, so this is the only measure of how far
+    its outer squares reach; printed boards often cut them short.
 
     Parameters
     ----------
@@ -1043,21 +1043,31 @@ def edge_run_px(img: np.ndarray, corners: np.ndarray, outward: np.ndarray, acros
     u = _unit(np.asarray(outward, np.float64))
     v = _unit(np.asarray(across, np.float64))
     sp = np.asarray(spacing_px, np.float64)
-    s = np.arange(0.5, max(1.0, float(sp.max())) + 0.5, 0.5)  # (S,)
+    step = 0.5
+    s = np.arange(step, max(1.0, float(sp.max())) + step, step)  # (S,)
     d = np.asarray(across_px, np.float64)[:, None] * np.array([0.15, 0.25, 0.35])[None]  # (K, D)
     on = c[:, None, None, :] + s[None, :, None, None] * u[:, None, None, :]
     off = d[:, None, :, None] * v[:, None, None, :]
     prof = (_sample(img, on + off) - _sample(img, on - off)).mean(axis=2)  # (K, S)
-    near = s[None] <= 0.5 * sp[:, None]
-    sign = np.sign(np.sum(np.where(near, prof, 0.0), 1))
-    p = prof * sign[:, None]
-    peak_s = np.where(near, p, -np.inf).argmax(1)
-    ref = p[np.arange(len(c)), peak_s]
-    ended = (p < 0.5 * ref[:, None]) & (np.arange(len(s))[None] > peak_s[:, None])
-    ended &= s[None] <= sp[:, None]
+    # the edge's contrast: median over 0.1..0.3 of a spacing (clear of the corner's blur and
+    # of any cut an outer square plausibly has); robust to noise, unlike the peak
+    near = (s[None] >= 0.1 * sp[:, None]) & (s[None] <= 0.3 * sp[:, None])
+    near[:, 0] |= ~near.any(1)
+    ref = np.array([np.median(row[m]) for row, m in zip(prof, near, strict=True)])
+    p = prof * np.sign(ref)[:, None]
+    # centred running mean over ~0.15 spacing (at least 2 px): a noise dip is not an end,
+    # and a step end crosses half the contrast where it is
+    n_win = max(4, int(round(0.15 * float(np.median(sp)) / step)))
+    kernel = np.ones(n_win) / n_win
+    p = np.stack([np.convolve(np.pad(row, (n_win // 2, n_win - 1 - n_win // 2), mode="edge"),
+                              kernel, mode="valid") for row in p])
+    # the edge ends where its contrast falls below half after having risen above it (near
+    # the corner it builds up over the blur, from a start a px or two off more slowly)
+    above = p >= 0.5 * np.abs(ref)[:, None]
+    ended = ~above & (np.cumsum(above, axis=1) > 0) & (s[None] <= sp[:, None])
     first = np.where(ended.any(1), ended.argmax(1), -1)
     run = np.where(first >= 0, s[np.maximum(first, 0)], sp)
-    return np.where(ref > 0, run, sp)
+    return np.where(np.abs(ref) > 0, run, sp)
 
 
 def line_reach_px(img: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -1093,22 +1103,36 @@ def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndar
     sigma = max(FINAL_BLUR_PX, _smoothing_sigma(noise))
     img = _blur(full, sigma)
     gx, gy = _gradients(img)
-    corners = P.reshape(-1, 2)
     e_col, e_row, _ = _grid_directions(P)
-    # each edge line reaches 0.6 of the way to the next feature along it: the neighbouring
-    # corner, whose edges cross the line (on a board foreshortened 2:1 one window for both
-    # lines starved the long line or let the short one reach the next corner's edges, 0.07 ->
-    # 0.04 px on 21 px squares, benchmarks/detector_real_like.py), or, at the border, the end
-    # of the outer square, whose boundary edge runs across the line and pulls the corner off
-    # the board (OpenCV's left*.jpg: outer columns cut to half a square, 0.4-1.8 px outward)
-    reach = line_reach_px(img, P)
-    hw = np.clip(0.6 * reach, 3.0, 40.0)
-    # a band stays within 0.4 of the other line's reach (cornerSubPix's window rule): the
-    # edge parallel to a line nearest to it is where the outer square is cut, across the
-    # other line (21 px squares cut to half: 0.17 -> 0.06 px, inside the board no change)
-    band = np.minimum(np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma,
-                      np.maximum(0.4 * reach[:, ::-1], 2.0))
-    corners, ok = refine_corners_subpixel(
-        gx, gy, corners, hw, directions=(e_col.reshape(-1, 2), e_row.reshape(-1, 2)),
-        band_px=band)
+    directions = (e_col.reshape(-1, 2), e_row.reshape(-1, 2))
+
+    def refine(start, reach, idx=slice(None)):
+        # each edge line reaches 0.6 of the way to the next feature along it: the
+        # neighbouring corner, whose edges cross the line (on a board foreshortened 2:1 one
+        # window for both lines starved the long line or let the short one reach the next
+        # corner's edges, 0.07 -> 0.04 px on 21 px squares, benchmarks/detector_real_like.py),
+        # or, at the border, the end of the outer square, whose boundary edge runs across the
+        # line and pulls the corner off the board (OpenCV's left*.jpg: outer columns cut to
+        # half a square, 0.75-1.3 px outward). A band stays within 0.4 of the other line's
+        # reach (cornerSubPix's window rule): the edge parallel to a line nearest to it is
+        # where the outer square is cut, across the other line (21 px squares cut to half:
+        # 0.17 -> 0.06 px; inside the board no change)
+        hw = np.clip(0.6 * reach, 3.0, 40.0)
+        band = np.minimum(np.clip(0.2 * hw, 2.0, 6.0) + 1.5 * sigma,
+                          np.maximum(0.4 * reach[:, ::-1], 2.0))
+        return refine_corners_subpixel(gx, gy, start, hw, band_px=band,
+                                       directions=(directions[0][idx], directions[1][idx]))
+
+    along = np.stack([grid_neighbour_distance(P, 1).ravel(), grid_neighbour_distance(P, 0).ravel()], 1)
+    along = np.where(np.isfinite(along), along, along[:, ::-1])
+    corners, ok = refine(P.reshape(-1, 2), along)
+    # how far the border corners' edges run is measured from the refined corners (a start a
+    # few px off, as the completion path can give, would measure the wrong edge) and only
+    # corners whose edges end short are refined again
+    reach = line_reach_px(img, corners.reshape(R, C, 2))
+    short = np.nonzero(np.any(reach < along - 0.5, axis=1))[0]
+    if len(short):
+        again, ok_again = refine(corners[short], reach[short], short)
+        corners[short] = again
+        ok[short] &= ok_again
     return corners.reshape(R, C, 2), ok
