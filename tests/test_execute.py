@@ -207,3 +207,47 @@ def test_youbot_camera_run_is_the_same_for_any_worker_count(tmp_path, capsys):
         exports.append(capsys.readouterr().out)
     assert exports[0] == exports[1]
     assert exports[0].count("\n") == 1 + 9 * 2  # header, nine placements of two frames
+
+
+class _LookAheadSpy(InlineExecutor):
+    """Runs every job here when submitted, but looks like a 2-worker pool, so a planar
+    camera run looks ahead across samples; counts the jobs."""
+
+    backend, workers = "spy", 2
+
+    def __init__(self) -> None:
+        self.jobs, self.warmed = 0, []
+
+    def submit(self, fn, *args, **kw):
+        self.jobs += 1
+        return super().submit(fn, *args, **kw)
+
+    def warm(self, context=None) -> None:
+        self.warmed.append(context)
+
+
+@pytest.mark.parametrize("protocol, sets, frames", [
+    ("youbot-pick-place.yaml", ["repeats=1", "frames=1"], 9),  # nine placements, 1 frame
+    ("nxt-arcs.yaml", ["repeats=1"], 6),  # three paths x (start, end), 1 frame each
+])
+def test_camera_runs_look_ahead_across_samples_with_the_same_result(tmp_path, capsys,
+                                                                    protocol, sets, frames):
+    """The look-ahead renders each frame once (its frames are the ones the step uses) and
+    stores what rendering the frames step by step stores."""
+    from seeprobe.cli.app import main
+    from seeprobe.execute import use_executor
+
+    path = Path(__file__).resolve().parents[1] / "protocols" / protocol
+    args = ["--set", "measurement=camera", *[a for s in sets for a in ("--set", s)], "--json"]
+    exports = []
+    spy = _LookAheadSpy()
+    for name, executor in (("inline", InlineExecutor()), ("spy", spy)):
+        store = tmp_path / f"{name}.sqlite"
+        with use_executor(executor):
+            assert main(["run", str(path), "--store", str(store), *args]) == 0
+        capsys.readouterr()
+        assert main(["export", "latest", "--store", str(store), "--frames"]) == 0
+        exports.append(capsys.readouterr().out)
+    assert exports[0] == exports[1]
+    assert exports[0].count("\n") == 1 + frames
+    assert spy.jobs == frames and len(spy.warmed) == 1

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
 from pathlib import Path
 from typing import Annotated
@@ -35,7 +34,7 @@ from seeprobe.cli.options import (
     StoreOpt,
     WorkersOpt,
     default_report_path,
-    open_executor,
+    run_executor,
 )
 from seeprobe.conventions import DeviceFault
 from seeprobe.protocol import LoadedProtocol, ProtocolError
@@ -161,7 +160,7 @@ def run_cmd(
             )
         if run.status == "completed":
             raise UserError(f"run {resume} is already completed ({run.samples} samples)")
-    with _run_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
+    with run_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
         try:
             runner = api.runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
         except ProtocolError as exc:
@@ -195,19 +194,6 @@ def run_cmd(
                    "measurement": loaded.model.measurement})  # type: ignore[attr-defined]
         return
     _print_summary(db, outcome.run_id)
-
-
-@contextlib.contextmanager
-def _run_executor(workers: int | None, scheduler: str | None):
-    """The rendered frames' executor when ``--workers``/``--scheduler`` ask for one (else
-    each kind's default: the CPU count, a five-axis protocol's ``optics.workers``)."""
-    from seeprobe.execute import SCHEDULER_ENV, use_executor
-
-    if workers is None and not (scheduler or os.environ.get(SCHEDULER_ENV)):
-        yield None
-        return
-    with open_executor(workers, scheduler) as executor, use_executor(executor):
-        yield executor
 
 
 @contextlib.contextmanager

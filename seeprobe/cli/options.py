@@ -6,9 +6,11 @@ Importing this module costs nothing beyond typer: the metric names come from
 
 from __future__ import annotations
 
+import contextlib
 import re
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -107,6 +109,23 @@ def open_executor(workers: int | None, scheduler: str | None, n_images: int | No
         return make_executor(workers, scheduler)
     except ExecutorError as exc:
         raise UserError(str(exc)) from None
+
+
+@contextlib.contextmanager
+def run_executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    """The executor of a run's rendered frames when ``--workers``/``--scheduler`` ask for
+    one, made current (:func:`seeprobe.execute.use_executor`) for the code deep in the run;
+    else ``None`` and each kind's default (the CPU count, a five-axis protocol's
+    ``optics.workers``)."""
+    import os
+
+    from seeprobe.execute import SCHEDULER_ENV, use_executor
+
+    if workers is None and not (scheduler or os.environ.get(SCHEDULER_ENV)):
+        yield None
+        return
+    with open_executor(workers, scheduler) as executor, use_executor(executor):
+        yield executor
 
 
 def map_images(executor, fn, jobs: list[tuple], names: list, *, context=None,

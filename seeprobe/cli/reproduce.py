@@ -14,7 +14,7 @@ from rich.table import Table
 
 from seeprobe.cli.app import app
 from seeprobe.cli.common import RuntimeFault, UserError, check_writable, emit_json, stderr_console
-from seeprobe.cli.options import JsonOpt
+from seeprobe.cli.options import JsonOpt, SchedulerOpt, WorkersOpt, run_executor
 
 NXT_DATA_ENV = "SEEPROBE_NXT_DATA"
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
@@ -162,6 +162,8 @@ def reproduce_cmd(
         "--set", help="KEY=VALUE override of the simulated run's protocol")] = None,
     verbose: Annotated[bool, typer.Option(
         "--verbose", "-v", help="print every audited row, not only the summary")] = False,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Re-derive a seed's published numbers and audit each: reproduced, differs, not
@@ -187,7 +189,7 @@ def reproduce_cmd(
 
     runs: list[dict] = []
     try:
-        with _run_progress(runs):
+        with _run_progress(runs), run_executor(workers, scheduler):
             result = reproduce(study, data_dir, figures=output is not None, **options)
     except (NxtDataError, SpecError) as exc:
         raise UserError(str(exc)) from None

@@ -162,6 +162,11 @@ def run_job(index: int, fn: Callable[..., Any], args: tuple, ctx: Context | None
     return JobResult(index, value=value)
 
 
+def warm_job(ctx: Context | None) -> None:
+    """A warm-up job (:meth:`Executor.warm`): build the context where it lands."""
+    _context_value(ctx)
+
+
 def job_seeds(seed: np.random.SeedSequence | Sequence[np.random.SeedSequence] | int | None,
               n: int) -> list[np.random.SeedSequence | None]:
     """One seed sequence per job: the ``i``-th child of a root (an int or a SeedSequence,
@@ -249,6 +254,11 @@ class Executor(ABC):
 
     def describe(self) -> dict[str, Any]:
         return {"backend": self.backend, "workers": self.workers}
+
+    def warm(self, context: Context | None = None) -> None:  # noqa: B027 - in-process: nothing
+        """Get the workers ready for jobs with ``context`` (started, the context built) in
+        the background, so their start-up overlaps what this process does before the first
+        job; returns at once."""
 
     def close(self, cancel: bool = False) -> None:  # noqa: B027 - in-process: nothing to release
         """Release the workers (``cancel``: drop what is pending, do not wait)."""

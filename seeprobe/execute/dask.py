@@ -11,7 +11,20 @@ import logging
 from collections.abc import Iterable
 from typing import Any
 
-from seeprobe.execute import Executor, ExecutorError, Handle, JobResult, _error_text, run_job
+from seeprobe.execute import (
+    Executor,
+    ExecutorError,
+    Handle,
+    JobResult,
+    _error_text,
+    run_job,
+    warm_job,
+)
+
+#: Dask settings of a ``local:N`` cluster (see :class:`DaskExecutor`).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.scheduler.worker-saturation": "inf",
+                        "distributed.admin.system-monitor.gil.enabled": False}
 
 EXTRA_HINT = "--scheduler: Dask is not installed (pip install 'seeprobe[dask]')"
 
@@ -53,9 +66,16 @@ class DaskExecutor(Executor):
                     n = int(scheduler.split(":", 1)[1])
                 except ValueError:
                     raise ExecutorError(f"--scheduler: {scheduler!r}: expected local:N") from None
-                self._cluster = distributed.LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True,
-                    dashboard_address=":0", silence_logs=logging.ERROR)
+                import dask
+
+                # a cluster of this machine's cores for image jobs of ~0.1-1 s each: no
+                # statistical profiler sampling every worker's stack each 10 ms, and every
+                # job sent to a worker at once (its next image waits there, as the local
+                # pool's queued call does) instead of a scheduler round trip per job
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True,
+                        dashboard_address=":0", silence_logs=logging.ERROR)
                 address: Any = self._cluster
             else:
                 address = scheduler
@@ -92,6 +112,18 @@ class DaskExecutor(Executor):
 
         return Handle(get, fut.cancel, fut)
 
+    def warm(self, context=None) -> None:
+        """One warm-up job per worker (each builds ``context`` before the real jobs)."""
+        if context is None:
+            return
+        try:
+            workers = list(self.client.scheduler_info()["workers"])
+        except Exception:  # a cluster gone away: the jobs will say so
+            return
+        # kept: a released future's task is forgotten by the scheduler
+        self._warming = [self.client.submit(warm_job, context, workers=[w], pure=False)
+                         for w in workers]
+
     def _wait_each(self, handles: list[Handle]) -> Iterable[JobResult]:
         distributed = _distributed()
         pending = {h.future.key: h for h in handles}
@@ -112,6 +144,7 @@ class DaskExecutor(Executor):
             except Exception:  # the cluster may already be gone
                 pass
         self._futures.clear()
+        self._warming = []
         if self._own_client:
             client.close()
             if self._cluster is not None:

@@ -5,9 +5,18 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import signal
+import threading
 from collections.abc import Iterable
 
-from seeprobe.execute import Executor, Handle, JobResult, run_job
+from seeprobe.execute import Context, Executor, Handle, JobResult, run_job, warm_job
+
+#: Imported once by the fork server, before it forks the workers: each worker then starts
+#: with OpenCV, scipy.stats (~1 s to import) and the job modules in memory instead of
+#: importing them itself (1.5-2.5 s per worker on this 2-core machine). A module that
+#: fails to import is skipped by the fork server.
+PRELOAD = ("numpy", "cv2", "scipy.stats", "seeprobe.execute", "seeprobe.vision.aruco_map",
+           "seeprobe.devices.planar_camera", "seeprobe.kinds.planar",
+           "seeprobe.kinds.five_axis.offline")
 
 
 def _init_worker() -> None:
@@ -24,8 +33,9 @@ def _init_worker() -> None:
 
 class LocalExecutor(Executor):
     """``workers`` processes of a :class:`concurrent.futures.ProcessPoolExecutor`, started
-    at the first job and kept until :meth:`close`; jobs, arguments and contexts are pickled
-    (as they would be for Dask), each worker builds a :class:`Context` once."""
+    at :meth:`warm` or the first job and kept until :meth:`close`; jobs, arguments and
+    contexts are pickled (as they would be for Dask), each worker builds a
+    :class:`Context` once."""
 
     backend = "local"
 
@@ -33,16 +43,34 @@ class LocalExecutor(Executor):
         self.workers = int(workers)
         self._pool: cf.ProcessPoolExecutor | None = None
         self._futures: dict[int, cf.Future] = {}
+        self._lock = threading.Lock()
+        self._warming: threading.Thread | None = None
 
     def _get_pool(self) -> cf.ProcessPoolExecutor:
-        if self._pool is None:
-            # forkserver, not fork: a fork of this process after OpenCV started its thread
-            # pool (or while rich's refresh thread holds a lock) hangs in the child
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["numpy", "seeprobe.execute"])
-            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context,
-                                                initializer=_init_worker)
-        return self._pool
+        with self._lock:
+            if self._pool is None:
+                # forkserver, not fork: a fork of this process after OpenCV started its
+                # thread pool (or while rich's refresh thread holds a lock) hangs the child
+                context = multiprocessing.get_context("forkserver")
+                context.set_forkserver_preload(list(PRELOAD))
+                self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context,
+                                                    initializer=_init_worker)
+            return self._pool
+
+    def warm(self, context: Context | None = None) -> None:
+        """Start the workers now, in the background (the fork server's imports and each
+        worker's ``context`` build overlap what this process does until the first job);
+        returns at once."""
+        def start() -> None:
+            try:
+                pool = self._get_pool()
+                for _ in range(self.workers):
+                    pool.submit(warm_job, context)
+            except RuntimeError:  # closed meanwhile: nothing to warm
+                pass
+
+        self._warming = threading.Thread(target=start, name="seeprobe-warm", daemon=True)
+        self._warming.start()
 
     def submit(self, fn, *args, context=None, seed=None, index=0) -> Handle:
         fut = self._get_pool().submit(run_job, index, fn, args, context, seed)
@@ -65,7 +93,11 @@ class LocalExecutor(Executor):
             yield pending[fut].result()
 
     def close(self, cancel: bool = False) -> None:
-        pool, self._pool = self._pool, None
+        if self._warming is not None:
+            self._warming.join()
+            self._warming = None
+        with self._lock:
+            pool, self._pool = self._pool, None
         if pool is None:
             return
         if cancel:

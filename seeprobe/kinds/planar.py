@@ -7,6 +7,7 @@ never on a GRBL controller.
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +16,11 @@ import numpy as np
 from seeprobe.conventions import DeviceFault
 from seeprobe.devices.manual import ManualSession, check_manual_config
 from seeprobe.devices.planar import make_sensor
-from seeprobe.protocol import ProtocolError, Step
+from seeprobe.protocol import ProtocolError, Step, step_seed
 from seeprobe.run.experiment import Experiment
 from seeprobe.store import SampleRecord
+
+Pose = tuple[float, float, float]
 
 
 class PlanarExperiment(Experiment):
@@ -54,6 +57,8 @@ class PlanarExperiment(Experiment):
                                             self.steps)
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
+        if self.renders():
+            self._start_executor()
         return {
             "device": p.device.model_dump(),
             "camera": p.camera.model_dump(),
@@ -64,6 +69,7 @@ class PlanarExperiment(Experiment):
     def close(self) -> None:
         if self.manual is not None:
             self.manual.close()
+        self._cancel_pending()
         if self._executor is not None and self._owns_executor:
             self._executor.close(cancel=True)
         self._executor = None
@@ -73,26 +79,80 @@ class PlanarExperiment(Experiment):
         """True when the frames are rendered (``measurement: camera``, simulated)."""
         return self.sensor is not None and self.protocol.measurement == "camera"
 
-    def measure_frames(self, poses: list[tuple[float, float, float]],
-                       sensor_seq: np.random.SeedSequence) -> list[dict[str, Any]]:
-        """Render and measure one frame at each true pose, in parallel on the executor the
-        command line opened (:mod:`seeprobe.execute`); frame ``i`` draws from the
-        ``i``-th child of ``sensor_seq`` (:func:`frame_seed`), so the frames do not depend
-        on the backend or the worker count."""
+    @abstractmethod
+    def simulate(self, step: Step, device_seq: np.random.SeedSequence
+                 ) -> tuple[list[Pose], Pose]:
+        """``(frame_poses, truth)``: where the robot truly is in each of the step's frames
+        and the sample's true pose, drawn from ``device_seq`` only (pure: the look-ahead
+        computes a later step's poses before the runner asks for it)."""
+
+    def _start_executor(self) -> None:
+        """The executor for rendered frames (the command line's, else a local pool of the
+        CPU count), warmed up now: its workers start and build the sensor while this
+        process opens the store and plans."""
         from seeprobe.execute import Context, current_or_new
 
+        self._executor, self._owns_executor = current_or_new()
+        p = self.protocol
+        # the sensor holds OpenCV detectors (not picklable): used as-is here, rebuilt (and
+        # its static scene drawn) once per worker
+        self._context = Context.prebuilt(self.sensor, prepared_sensor, p.measurement,
+                                         p.camera.model_dump(), Path(self.base_dir).resolve())
+        self._pending: dict[tuple, tuple[tuple, list[Any]]] = {}
+        self._order = [s.key for s in self.steps or []]
+        self._position = {k: i for i, k in enumerate(self._order)}
+        self._steps_by_key = {s.key: s for s in self.steps or []}
+        if self.manual is None:
+            self._executor.warm(self._context)
+
+    def _submit(self, poses: list[Pose], sensor_seq: np.random.SeedSequence) -> list[Any]:
+        from seeprobe.execute import job_seeds
+
+        return [self._executor.submit(_measure_frame, pose, context=self._context,
+                                      seed=s, index=i)
+                for i, (pose, s) in enumerate(zip(poses, job_seeds(sensor_seq, len(poses)),
+                                                  strict=True))]
+
+    def _prefetch(self, key: tuple) -> None:
+        """Keep the workers busy across samples: submit the frames of this step and of the
+        next ones until ``4 x workers`` frames are queued (an NXT sample has one frame; a
+        youBot sample's last frames would otherwise leave a worker idle)."""
+        if self._executor.backend == "inline" or self.manual is not None:
+            return
+        queued = sum(len(handles) for _, handles in self._pending.values())
+        for k2 in self._order[self._position.get(key, len(self._order)):]:
+            if queued >= 4 * self._executor.workers and k2 != key:
+                break
+            if k2 in self._pending:
+                continue
+            step = self._steps_by_key[k2]
+            device_seq, sensor_seq = step_seed(self.protocol.seed, step).spawn(2)
+            poses = _as_poses(self.simulate(step, device_seq)[0])
+            self._pending[k2] = ((poses, _seed_key(sensor_seq)), self._submit(poses, sensor_seq))
+            queued += len(poses)
+
+    def measure_frames(self, step: Step, poses: list[Pose],
+                       sensor_seq: np.random.SeedSequence) -> list[dict[str, Any]]:
+        """Render and measure one frame at each true pose on the executor
+        (:mod:`seeprobe.execute`), looking ahead across samples; frame ``i`` draws from the
+        ``i``-th child of ``sensor_seq`` (:func:`frame_seed`), so the frames do not depend
+        on the backend, the worker count or the look-ahead."""
         if self._executor is None:
-            self._executor, self._owns_executor = current_or_new()
-            # the sensor holds OpenCV detectors (not picklable): local workers forked from
-            # here inherit it with its scene drawn, a Dask worker builds its own, once a run
-            p = self.protocol
-            self.sensor.prepare()
-            self._context = Context.prebuilt(self.sensor, make_sensor, p.measurement,
-                                             p.camera.model_dump(),
-                                             Path(self.base_dir).resolve())
-        results = self._executor.map(_measure_frame, [(tuple(pose),) for pose in poses],
-                                     context=self._context, seed=sensor_seq)
+            self._start_executor()
+        self._prefetch(step.key)
+        poses = _as_poses(poses)
+        pending = self._pending.pop(step.key, None)
+        handles = (pending[1] if pending is not None
+                   and pending[0] == (poses, _seed_key(sensor_seq))
+                   else self._submit(poses, sensor_seq))
+        results = [h.result() for h in handles]
         return [r.value if r.ok else {"status": "failed", "reason": r.error} for r in results]
+
+    def _cancel_pending(self) -> None:
+        for _, handles in getattr(self, "_pending", {}).values():  # look-ahead nobody reads
+            for h in handles:
+                h.cancel()
+        self._pending = {}
 
     def repeats_of(self, step: Step) -> int:
         cond = next(c for c in self.protocol.conditions if c.name == step.condition)
@@ -117,6 +177,21 @@ def _measure_frame(sensor: Any, pose: tuple[float, float, float],
                    seed: np.random.SeedSequence) -> dict[str, Any]:
     """One rendered frame's measurement (an executor job; ``sensor`` is the context)."""
     return sensor.measure(pose, 1, np.random.default_rng(seed))[0]
+
+
+def _as_poses(poses: list) -> list[Pose]:
+    return [tuple(float(v) for v in pose) for pose in poses]  # type: ignore[misc]
+
+
+def _seed_key(seq: np.random.SeedSequence) -> tuple:
+    return (seq.entropy, tuple(seq.spawn_key))
+
+
+def prepared_sensor(measurement: str, camera: dict[str, Any], base_dir: Path) -> Any:
+    """A worker's sensor (a job context): built, its static scene drawn."""
+    sensor = make_sensor(measurement, camera, base_dir)
+    sensor.prepare()
+    return sensor
 
 
 def frame_seed(sensor_seq: np.random.SeedSequence, i: int) -> np.random.SeedSequence:

@@ -26,6 +26,14 @@ class ArmExperiment(PlanarExperiment):
         self.steps = super().plan()
         return self.steps
 
+    def simulate(self, step: Step, device_seq: np.random.SeedSequence):
+        """Where the block comes to rest and where it is in each frame while it settles."""
+        mass = self.mass_g[step.condition]
+        device_rng = np.random.default_rng(device_seq)
+        nominal = (step.nominal["x_mm"], step.nominal["y_mm"], step.nominal.get("theta_deg", 0.0))
+        rest = self.arm.place(nominal, mass, device_rng)
+        return list(self.arm.settling(rest, mass, step.frames, device_rng)), rest
+
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
         mass = self.mass_g[step.condition]
         record = self.measure_manually(step, arm_prompt(step, self.repeats_of(step), mass),
@@ -33,14 +41,11 @@ class ArmExperiment(PlanarExperiment):
         if record is not None:
             return record
         device_seq, sensor_seq = seq.spawn(2)
-        device_rng = np.random.default_rng(device_seq)
-        sensor_rng = np.random.default_rng(sensor_seq)
-        nominal = (step.nominal["x_mm"], step.nominal["y_mm"], step.nominal.get("theta_deg", 0.0))
-        rest = self.arm.place(nominal, mass, device_rng)
-        poses = list(self.arm.settling(rest, mass, step.frames, device_rng))
+        poses, rest = self.simulate(step, device_seq)
         if self.renders():
-            frames = self.measure_frames(poses, sensor_seq)
+            frames = self.measure_frames(step, poses, sensor_seq)
         else:
+            sensor_rng = np.random.default_rng(sensor_seq)
             frames = [f for pose in poses for f in self.sensor.measure(pose, 1, sensor_rng)]
         truth = {"x_mm": rest[0], "y_mm": rest[1], "theta_deg": rest[2]}
         return self.sample_record(step, frames, truth=truth, extra={"mass_g": mass})

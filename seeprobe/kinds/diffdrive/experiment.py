@@ -43,19 +43,24 @@ class DiffDriveExperiment(PlanarExperiment):
                    self.protocol.start_pose.theta_deg)
         return self.robot.place(nominal, np.random.default_rng(device_seq))
 
+    def simulate(self, step: Step, device_seq: np.random.SeedSequence):
+        """The robot's true pose at the sample (it stands still over the frames)."""
+        start = self._start_truth(step)
+        if step.sample == "start":
+            truth = start
+        else:
+            truth = self.robot.drive(start, step.params["path"], np.random.default_rng(device_seq))
+        return [truth] * step.frames, truth
+
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
         record = self.measure_manually(
             step, diffdrive_prompt(step, self.repeats_of(step), step.params["path"]))
         if record is not None:
             return record
         device_seq, sensor_seq = seq.spawn(2)
-        start = self._start_truth(step)
-        if step.sample == "start":
-            truth = start
-        else:
-            truth = self.robot.drive(start, step.params["path"], np.random.default_rng(device_seq))
+        poses, truth = self.simulate(step, device_seq)
         if self.renders():
-            frames = self.measure_frames([truth] * step.frames, sensor_seq)
+            frames = self.measure_frames(step, poses, sensor_seq)
         else:
             frames = self.sensor.measure(truth, step.frames, np.random.default_rng(sensor_seq))
         truth_d = {"x_mm": truth[0], "y_mm": truth[1], "theta_deg": truth[2]}
