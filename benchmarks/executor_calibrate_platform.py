@@ -8,10 +8,13 @@ whole ``calibrate-platform`` once (``api.calibrate_platform``, two-step identifi
 the camera refinement, which is serial and the same whatever the backend): that warms its
 workers up and gives its MODEL document. Then the per-image step the executor runs
 (:func:`seeprobe.kinds.five_axis.offline.measure_images`) is timed in alternating rounds.
-Reports the median wall time and images/s per backend, the ratio Dask / local, and whether
-the three models (and every round's measurements) are identical.
+Reports the median wall time and images/s per backend, the ratio Dask / local (of the
+medians, and per round: the two backends timed back to back, so a change of the machine's
+load between rounds does not enter it), the load before each round, and whether the three
+models (and every round's measurements) are identical. On this shared machine run it in a
+session of its own with autogroup nice -15 (see benchmarks/executor_youbot_camera.py).
 
-Usage: ``python benchmarks/executor_calibrate_platform.py [--images 40] [--rounds 3]``.
+Usage: ``python benchmarks/executor_calibrate_platform.py [--images 40] [--rounds 5]``.
 Writes ``benchmarks/results/executor_calibrate_platform.json``.
 """
 
@@ -31,7 +34,7 @@ import numpy as np
 from seeprobe import api
 from seeprobe.devices.five_axis import PlatformWorld
 from seeprobe.execute import make_executor
-from seeprobe.execute.dask import DaskExecutor
+from seeprobe.execute.dask import LOCAL_CLUSTER_CONFIG, DaskExecutor
 from seeprobe.kinematics import PlatformGeometry, plan_identification
 from seeprobe.vision.boards import parse_board
 from seeprobe.vision.camera_model import CameraModel, save_camera
@@ -77,10 +80,17 @@ def measure(folder: Path, executor) -> tuple[float, list]:
     return time.perf_counter() - t0, [f.get("t_x_mm") for f in frames]
 
 
+def _autogroup_nice() -> int | None:
+    try:
+        return int(Path("/proc/self/autogroup").read_text().split()[-1])
+    except (OSError, ValueError):
+        return None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--images", type=int, default=40)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -88,12 +98,14 @@ def main() -> None:
         backends = {"workers=1": make_executor(1), "local:2": make_executor(2),
                     "dask:2": DaskExecutor("local:2")}
         times: dict[str, list[float]] = {k: [] for k in backends}
+        load: list[float] = []
         models: dict[str, dict] = {}
         measured: dict[str, list] = {}
         try:
             for name, ex in backends.items():  # warm-up: workers started, imports done
                 models[name] = calibrate(folder, ex)
             for r in range(args.rounds):
+                load.append(round(os.getloadavg()[0], 2))
                 names = list(backends) if r % 2 == 0 else list(reversed(backends))
                 for name in names:
                     wall, values = measure(folder, backends[name])
@@ -104,14 +116,20 @@ def main() -> None:
             for ex in backends.values():
                 ex.close()
     med = {k: statistics.median(v) for k, v in times.items()}
+    per_round = [a / b for a, b in zip(times["local:2"], times["dask:2"], strict=True)]
     doc = {
         "benchmark": "calibrate-platform: local pool vs 2-worker Dask LocalCluster",
         "images": args.images, "image_size_px": [1280, 1024], "rounds": args.rounds,
-        "load_average_1min": os.getloadavg()[0], "cpu_count": os.cpu_count(),
-        "wall_s": times, "median_wall_s": med,
-        "median_images_per_s": {k: args.images / v for k, v in med.items()},
-        "throughput_dask_over_local": med["local:2"] / med["dask:2"],
-        "speedup_local2_over_workers1": med["workers=1"] / med["local:2"],
+        "load_average_1min": load, "cpu_count": os.cpu_count(),
+        "autogroup_nice": _autogroup_nice(),
+        "dask_local_cluster_config": LOCAL_CLUSTER_CONFIG,
+        "wall_s": {k: [round(t, 2) for t in v] for k, v in times.items()},
+        "median_wall_s": {k: round(v, 2) for k, v in med.items()},
+        "median_images_per_s": {k: round(args.images / v, 3) for k, v in med.items()},
+        "throughput_dask_over_local": round(med["local:2"] / med["dask:2"], 3),
+        "throughput_dask_over_local_per_round": [round(x, 3) for x in per_round],
+        "median_of_per_round_ratios": round(statistics.median(per_round), 3),
+        "speedup_local2_over_workers1": round(med["workers=1"] / med["local:2"], 3),
         "models_identical": all(models[k] == models["workers=1"] for k in models),
         "measurements_identical": all(measured[k] == measured["workers=1"] for k in measured),
         "timed": "measure_images (the executor's step); models from one whole calibration",

@@ -138,6 +138,10 @@ def test_cli_missing_dask_extra_is_one_line_exit_2(capsys, monkeypatch, tmp_path
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert err.splitlines() == [err.splitlines()[0]] and "seeprobe[dask]" in err
+    # reproduce runs protocols too (rendered frames in camera mode): same options, same error
+    code = main(["reproduce", "see-youbot", "--scheduler", "tcp://127.0.0.1:8786"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "seeprobe[dask]" in err[-1] and "Traceback" not in "".join(err)
 
 
 # -- the commands' per-image work: the same on every backend ------------------------------

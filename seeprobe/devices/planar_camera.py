@@ -31,7 +31,8 @@ from seeprobe.vision.synthetic import (
     synthetic_camera,
 )
 
-__all__ = ["CameraPlanarSensor", "make_planar_sensor", "EDGE_NOISE_PX_PER_GREY"]
+__all__ = ["CameraPlanarSensor", "make_planar_sensor", "prepared_planar_sensor", "measure_frame",
+           "EDGE_NOISE_PX_PER_GREY"]
 
 #: Scatter of one sub-pixel edge point (one profile across a marker border) per grey level
 #: of image noise, as MapTracker's edge fits measure it on renders of the NXT scene
@@ -262,3 +263,18 @@ def make_planar_sensor(measurement: str, camera: dict[str, Any],
                               distance_mm=float(camera.get("distance_mm", 1100.0)),
                               noise_sigma=float(camera.get("noise_sigma", 2.0)),
                               blur_sigma_px=float(camera.get("blur_sigma_px", 0.0)))
+
+
+# -- rendered frames as executor jobs (seeprobe.execute): a worker imports only this module --
+def prepared_planar_sensor(measurement: str, camera: dict[str, Any],
+                           base_dir: Path) -> CameraPlanarSensor:
+    """A worker's sensor (a job context): built, its static scene drawn once."""
+    sensor = make_planar_sensor(measurement, camera, base_dir)
+    sensor.prepare()
+    return sensor
+
+
+def measure_frame(sensor: CameraPlanarSensor, pose: tuple[float, float, float],
+                  seed: np.random.SeedSequence) -> dict[str, Any]:
+    """One rendered frame's measurement (an executor job; ``sensor`` is the context)."""
+    return sensor.measure(pose, 1, np.random.default_rng(seed))[0]

@@ -7,16 +7,23 @@ import multiprocessing
 import signal
 import threading
 from collections.abc import Iterable
+from typing import Any
 
 from seeprobe.execute import Context, Executor, Handle, JobResult, run_job, warm_job
 
-#: Imported once by the fork server, before it forks the workers: each worker then starts
-#: with OpenCV, scipy.stats (~1 s to import) and the job modules in memory instead of
-#: importing them itself (1.5-2.5 s per worker on this 2-core machine). A module that
-#: fails to import is skipped by the fork server.
-PRELOAD = ("numpy", "cv2", "scipy.stats", "seeprobe.execute", "seeprobe.vision.aruco_map",
-           "seeprobe.devices.planar_camera", "seeprobe.kinds.planar",
-           "seeprobe.kinds.five_axis.offline")
+#: Imported once by the fork server, before it forks the workers, with the modules of the
+#: first jobs' function and context recipe (:func:`_job_modules`): each worker then starts
+#: with OpenCV and the job's imports (scipy, the vision modules: 1.5-2.5 s on this 2-core
+#: machine) in memory instead of importing them itself. The fork server skips a module
+#: that fails to import.
+PRELOAD = ("numpy", "cv2", "seeprobe.execute")
+
+
+def _job_modules(fn: Any, context: Context | None) -> tuple[str, ...]:
+    """The modules a job needs imported: its function's and its context factory's."""
+    names = (getattr(fn, "__module__", None),
+             getattr(getattr(context, "factory", None), "__module__", None))
+    return tuple(n for n in names if n and n != "__main__")
 
 
 def _init_worker() -> None:
@@ -46,13 +53,14 @@ class LocalExecutor(Executor):
         self._lock = threading.Lock()
         self._warming: threading.Thread | None = None
 
-    def _get_pool(self) -> cf.ProcessPoolExecutor:
+    def _get_pool(self, modules: tuple[str, ...] = ()) -> cf.ProcessPoolExecutor:
         with self._lock:
             if self._pool is None:
                 # forkserver, not fork: a fork of this process after OpenCV started its
-                # thread pool (or while rich's refresh thread holds a lock) hangs the child
+                # thread pool (or while rich's refresh thread holds a lock) hangs the child.
+                # The fork server is one per process: the first pool's preload stays.
                 context = multiprocessing.get_context("forkserver")
-                context.set_forkserver_preload(list(PRELOAD))
+                context.set_forkserver_preload(list(dict.fromkeys(PRELOAD + modules)))
                 self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context,
                                                     initializer=_init_worker)
             return self._pool
@@ -63,7 +71,7 @@ class LocalExecutor(Executor):
         returns at once."""
         def start() -> None:
             try:
-                pool = self._get_pool()
+                pool = self._get_pool(_job_modules(None, context))
                 for _ in range(self.workers):
                     pool.submit(warm_job, context)
             except RuntimeError:  # closed meanwhile: nothing to warm
@@ -73,7 +81,8 @@ class LocalExecutor(Executor):
         self._warming.start()
 
     def submit(self, fn, *args, context=None, seed=None, index=0) -> Handle:
-        fut = self._get_pool().submit(run_job, index, fn, args, context, seed)
+        fut = self._get_pool(_job_modules(fn, context)).submit(run_job, index, fn, args,
+                                                               context, seed)
         self._futures[id(fut)] = fut
 
         def get() -> JobResult:

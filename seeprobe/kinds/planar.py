@@ -90,13 +90,14 @@ class PlanarExperiment(Experiment):
         """The executor for rendered frames (the command line's, else a local pool of the
         CPU count), warmed up now: its workers start and build the sensor while this
         process opens the store and plans."""
+        from seeprobe.devices.planar_camera import prepared_planar_sensor
         from seeprobe.execute import Context, current_or_new
 
         self._executor, self._owns_executor = current_or_new()
         p = self.protocol
         # the sensor holds OpenCV detectors (not picklable): used as-is here, rebuilt (and
         # its static scene drawn) once per worker
-        self._context = Context.prebuilt(self.sensor, prepared_sensor, p.measurement,
+        self._context = Context.prebuilt(self.sensor, prepared_planar_sensor, p.measurement,
                                          p.camera.model_dump(), Path(self.base_dir).resolve())
         self._pending: dict[tuple, tuple[tuple, list[Any]]] = {}
         self._order = [s.key for s in self.steps or []]
@@ -106,9 +107,10 @@ class PlanarExperiment(Experiment):
             self._executor.warm(self._context)
 
     def _submit(self, poses: list[Pose], sensor_seq: np.random.SeedSequence) -> list[Any]:
+        from seeprobe.devices.planar_camera import measure_frame
         from seeprobe.execute import job_seeds
 
-        return [self._executor.submit(_measure_frame, pose, context=self._context,
+        return [self._executor.submit(measure_frame, pose, context=self._context,
                                       seed=s, index=i)
                 for i, (pose, s) in enumerate(zip(poses, job_seeds(sensor_seq, len(poses)),
                                                   strict=True))]
@@ -173,25 +175,12 @@ class PlanarExperiment(Experiment):
         return None
 
 
-def _measure_frame(sensor: Any, pose: tuple[float, float, float],
-                   seed: np.random.SeedSequence) -> dict[str, Any]:
-    """One rendered frame's measurement (an executor job; ``sensor`` is the context)."""
-    return sensor.measure(pose, 1, np.random.default_rng(seed))[0]
-
-
 def _as_poses(poses: list) -> list[Pose]:
     return [tuple(float(v) for v in pose) for pose in poses]  # type: ignore[misc]
 
 
 def _seed_key(seq: np.random.SeedSequence) -> tuple:
     return (seq.entropy, tuple(seq.spawn_key))
-
-
-def prepared_sensor(measurement: str, camera: dict[str, Any], base_dir: Path) -> Any:
-    """A worker's sensor (a job context): built, its static scene drawn."""
-    sensor = make_sensor(measurement, camera, base_dir)
-    sensor.prepare()
-    return sensor
 
 
 def frame_seed(sensor_seq: np.random.SeedSequence, i: int) -> np.random.SeedSequence:
