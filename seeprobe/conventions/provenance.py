@@ -15,6 +15,55 @@ from typing import Any
 
 #: the fields written only once set (absent from the JSON before)
 _WHEN_SET = ("devices", "resumes", "analysis")
+#: a key of an input file holding one of these words declares a tolerance of it
+TOLERANCE_WORDS = ("tolerance", "std", "uncertainty")
+_FILE_FIELDS = ("field", "path", "error", "sha256", "bytes", "modified", "header")
+
+
+@dataclass(frozen=True)
+class InputFile:
+    """One input file of a run (camera calibration, map, platform) as read when it started.
+
+    ``declared`` is what the file says of itself (``rms_px``, ``date``, ``std.fx``, ...);
+    in the JSON its keys sit beside the others. ``error`` says why it could not be read.
+
+    Examples
+    --------
+    >>> f = InputFile.from_dict({"field": "camera.map", "path": "m.yaml", "sha256": "ab",
+    ...                          "date": "2024-05-01", "marker_std_mm": 0.1})
+    >>> f.date, f.tolerances, InputFile.from_dict(f.to_dict()) == f
+    ('2024-05-01', {'marker_std_mm': 0.1}, True)
+    """
+
+    field: str
+    path: str
+    error: str | None = None
+    sha256: str | None = None
+    bytes: int | None = None
+    modified: str | None = None  # ISO 8601, UTC
+    header: str | None = None  # its first comment line: who or what wrote it
+    declared: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def date(self) -> Any:
+        """The date the file declares (``date`` or ``created``), else ``None``."""
+        return self.declared.get("date") or self.declared.get("created")
+
+    @property
+    def tolerances(self) -> dict[str, Any]:
+        """The tolerances the file declares."""
+        return {k: v for k, v in self.declared.items() if any(w in k for w in TOLERANCE_WORDS)}
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: getattr(self, k) for k in _FILE_FIELDS}
+        return {**{k: v for k, v in out.items() if v is not None}, **self.declared}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> InputFile:
+        known = {k: v for k, v in doc.items() if k in _FILE_FIELDS}
+        known.setdefault("field", "")
+        known.setdefault("path", "")
+        return cls(**known, declared={k: v for k, v in doc.items() if k not in _FILE_FIELDS})
 
 
 @dataclass(frozen=True)
@@ -30,8 +79,7 @@ class Provenance:
     host, platform, user : the machine and who ran it.
     measurement : ``ideal`` | ``corners`` | ``camera``.
     outlier_policy, alpha : the protocol's analysis settings.
-    inputs : the input files as read when the run started (what the file is -> path,
-        SHA-256, what it declares).
+    inputs : the input files as read when the run started, by what the file is.
     devices : what the experiment's devices reported when opened (driver, model,
         settings read back, the simulation's hidden truth), or ``None`` before.
     resumes : one ``{"at", "devices"}`` per resumed session.
@@ -57,7 +105,7 @@ class Provenance:
     measurement: str | None = None
     outlier_policy: str | None = None
     alpha: float | None = None
-    inputs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    inputs: Mapping[str, InputFile] = field(default_factory=dict)
     devices: Mapping[str, Any] | None = None
     resumes: tuple[Mapping[str, Any], ...] = ()
     analysis: Mapping[str, Any] | None = None
@@ -75,6 +123,8 @@ class Provenance:
             value = getattr(self, f.name)
             if f.name == "other" or (f.name in _WHEN_SET and value in (None, ())):
                 continue
+            if f.name == "inputs":
+                value = {what: facts.to_dict() for what, facts in value.items()}
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return {**out, **self.other}
 
@@ -87,7 +137,8 @@ class Provenance:
         for name in ("overrides", "resumes"):
             if name in known:
                 known[name] = tuple(known[name] or ())
-        for name in ("versions", "inputs"):
-            if name in known and known[name] is None:
-                known[name] = {}
+        if known.get("versions") is None:
+            known.pop("versions", None)
+        known["inputs"] = {what: InputFile.from_dict(facts)
+                           for what, facts in (known.get("inputs") or {}).items()}
         return cls(**known, other=doc)

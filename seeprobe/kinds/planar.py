@@ -7,7 +7,7 @@ never on a GRBL controller.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,8 @@ class PlanarExperiment(Experiment):
             if problems:
                 raise ProtocolError(problems)
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         p = self.protocol
         # A simulated pose needs a simulated sensor; a manual trial with a real camera has none
         # (its frames come from the camera), one with the synthetic camera is a rehearsal.

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from seeprobe.conventions import Provenance
+from seeprobe.conventions.provenance import InputFile
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
     format_measurement,
@@ -93,25 +94,23 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
 
 # -- measurement conditions ---------------------------------------------------------------
 
-def _file_rows(what: str, facts: dict | None) -> list[list[str]]:
+def _file_rows(what: str, facts: InputFile | None) -> list[list[str]]:
     """Rows describing one input file as the run recorded it (path, hash, its own header)."""
-    if not facts:
+    if facts is None:
         return []
-    if facts.get("error"):
-        return [[what, f"{facts.get('path')}: could not be read when the run started "
-                       f"({facts['error']})"]]
+    if facts.error:
+        return [[what, f"{facts.path}: could not be read when the run started "
+                       f"({facts.error})"]]
     what = what[0].upper() + what[1:]
-    rows = [[what, str(facts.get("path"))],
-            [f"{what}: SHA-256", str(facts.get("sha256", "—"))]]
-    if facts.get("header"):
-        rows.append([f"{what}: header comment (who or what made it)", str(facts["header"])])
-    date = facts.get("date") or facts.get("created")
-    rows.append([f"{what}: date", f"{date} (declared)" if date
-                 else f"{facts.get('modified', '—')} (file modified; no date declared)"])
-    if facts.get("rms_px") is not None:
-        rows.append([f"{what}: reprojection RMS", f"{format_number(facts['rms_px'], 3)} px"])
-    declared = {k: v for k, v in facts.items()
-                if any(w in k for w in ("tolerance", "std", "uncertainty"))}
+    rows = [[what, facts.path], [f"{what}: SHA-256", facts.sha256 or "—"]]
+    if facts.header:
+        rows.append([f"{what}: header comment (who or what made it)", facts.header])
+    rows.append([f"{what}: date", f"{facts.date} (declared)" if facts.date
+                 else f"{facts.modified or '—'} (file modified; no date declared)"])
+    if facts.declared.get("rms_px") is not None:
+        rows.append([f"{what}: reprojection RMS",
+                     f"{format_number(facts.declared['rms_px'], 3)} px"])
+    declared = facts.tolerances
     if declared:
         rows.append([f"{what}: declared tolerances",
                      "; ".join(f"{k} = {format_number(v, 4) if isinstance(v, float) else v}"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +35,6 @@ class Experiment(ABC):
         self.protocol = protocol
         self.base_dir = Path(base_dir)
         self.operator = operator
-        #: The stored run's event log when resuming (``{"time", "kind", "message"}``), so that
-        #: :meth:`open` can refuse what the earlier sessions make unsafe.
-        self.prior_events: list[dict[str, str]] = []
 
     def plan(self) -> list[Step]:
         """The steps to run, each with its moves; raise ``ProtocolError`` here for anything
@@ -45,9 +42,13 @@ class Experiment(ABC):
         and sets no attribute."""
         return expand(self.protocol)
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
-        """Build and connect the devices for the plan ``steps`` (once a run); return what
-        the run's provenance records of them (device and camera configuration)."""
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
+        """Build and connect the devices for the plan ``steps`` (once a session); return
+        what the run's provenance records of them (device and camera configuration).
+
+        ``prior_events`` is the stored run's event log when resuming (``{"time", "kind",
+        "message"}``), so that what the earlier sessions make unsafe can be refused."""
         return {}
 
     @abstractmethod

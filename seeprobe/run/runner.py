@@ -7,7 +7,7 @@ import os
 import platform
 import secrets
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, replace
@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from seeprobe.conventions import DeviceFault, Provenance
+from seeprobe.conventions.provenance import TOLERANCE_WORDS, InputFile
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run.experiment import Experiment
@@ -63,7 +64,6 @@ def observe_runs(observer: RunObserver) -> Iterator[RunObserver]:
 _INPUT_FIELDS = (("camera.calibration", "camera calibration"), ("camera.map", "ArUco map"),
                  ("platform", "platform description"))
 _IDENTITY_KEYS = ("rms_px", "date", "created", "created_by", "camera_id", "serial")
-_TOLERANCE_WORDS = ("tolerance", "std", "uncertainty")
 
 
 def _declared(doc: dict, prefix: str = "", depth: int = 0) -> dict[str, Any]:
@@ -71,7 +71,7 @@ def _declared(doc: dict, prefix: str = "", depth: int = 0) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in doc.items():
         name = f"{prefix}{key}"
-        if str(key) in _IDENTITY_KEYS or any(w in str(key) for w in _TOLERANCE_WORDS):
+        if str(key) in _IDENTITY_KEYS or any(w in str(key) for w in TOLERANCE_WORDS):
             if hasattr(value, "isoformat"):  # YAML dates
                 value = value.isoformat()
             if isinstance(value, (str, int, float)) and not isinstance(value, bool):
@@ -84,7 +84,7 @@ def _declared(doc: dict, prefix: str = "", depth: int = 0) -> dict[str, Any]:
     return out
 
 
-def _file_facts(path: Path) -> dict[str, Any]:
+def _file_facts(field: str, path: Path) -> InputFile:
     """What a report needs to identify an input file: its SHA-256, size, modification time
     and what it declares of itself (``rms_px``, a date, tolerances, the first comment line:
     who or what wrote it)."""
@@ -92,41 +92,35 @@ def _file_facts(path: Path) -> dict[str, Any]:
 
     import yaml
 
-    facts: dict[str, Any] = {"path": str(path)}
     try:
         data = path.read_bytes()
     except OSError as exc:
-        facts["error"] = exc.strerror or str(exc)
-        return facts
-    facts["sha256"] = hashlib.sha256(data).hexdigest()
-    facts["bytes"] = len(data)
-    facts["modified"] = datetime.fromtimestamp(path.stat().st_mtime, UTC).isoformat(
-        timespec="seconds")
+        return InputFile(field, str(path), error=exc.strerror or str(exc))
     text = data.decode("utf-8", errors="replace")
     comment = next((ln.lstrip("# ").strip() for ln in text.splitlines()
                     if ln.startswith("#") and ln.lstrip("# ").strip()), None)
-    if comment:
-        facts["header"] = comment[:200]
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError:
         doc = None
-    if isinstance(doc, dict):
-        facts.update(_declared(doc))
-    return facts
+    return InputFile(field, str(path), sha256=hashlib.sha256(data).hexdigest(), bytes=len(data),
+                     modified=datetime.fromtimestamp(path.stat().st_mtime, UTC).isoformat(
+                         timespec="seconds"),
+                     header=comment[:200] if comment else None,
+                     declared=_declared(doc) if isinstance(doc, dict) else {})
 
 
-def input_files(model: Any, base_dir: Path) -> dict[str, dict[str, Any]]:
+def input_files(model: Any, base_dir: Path) -> dict[str, InputFile]:
     """The protocol's input files (camera calibration, map, platform) as read when the
-    run started: path, SHA-256 and what they declare, keyed by what the file is."""
-    out: dict[str, dict[str, Any]] = {}
+    run started, keyed by what the file is."""
+    out: dict[str, InputFile] = {}
     for field, what in _INPUT_FIELDS:
         node: Any = model
         for part in field.split("."):
             node = getattr(node, part, None)
         if isinstance(node, str) and node:
             path = Path(node) if Path(node).is_absolute() else base_dir / node
-            out[what] = {"field": field, **_file_facts(path)}
+            out[what] = _file_facts(field, path)
     return out
 
 
@@ -256,10 +250,10 @@ class Runner:
                 f"{run.protocol_hash[:12]} != {self.loaded.hash[:12]}): resume with the same "
                 "protocol file and --set overrides"
             )
-        self.experiment.prior_events = self.store.events(run_id)
-        return self._execute(run_id, resumed=True, device_info=self._open())
+        device_info = self._open(self.store.events(run_id))
+        return self._execute(run_id, resumed=True, device_info=device_info)
 
-    def _open(self) -> dict[str, Any]:
+    def _open(self, prior_events: Sequence[Mapping[str, str]] = ()) -> dict[str, Any]:
         """Connect the devices before anything is recorded.
 
         A device setting the experiment rejects (``ValueError``) is bad input: a
@@ -267,7 +261,7 @@ class Runner:
         :class:`DeviceFault`. Either way the devices are released and the store is untouched.
         """
         try:
-            return self.experiment.open(self.steps)
+            return self.experiment.open(self.steps, prior_events)
         except ValueError as exc:
             self._close_quietly()
             raise ProtocolError(locate_problems(self.loaded, [str(exc)])) from None

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -27,10 +27,11 @@ class ArmExperiment(PlanarExperiment):
         mass_g = {c.name: c.mass_g for c in p.conditions}
         return [replace(s, params={"mass_g": mass_g[s.condition]}) for s in expand(p)]
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         fields = set(SimulatedArm.__dataclass_fields__) - {"base_xy_mm"}
         self.arm = SimulatedArm(**self.protocol.device.model_dump(include=fields))
-        return super().open(steps)
+        return super().open(steps, prior_events)
 
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
         mass = step.params["mass_g"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -37,11 +37,12 @@ class DiffDriveExperiment(PlanarExperiment):
             steps.append(replace(step, nominal=nominal, params={"path": path}))
         return steps
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         self.robot = SimulatedDiffDrive(
             **self.protocol.device.model_dump(include=set(SimulatedDiffDrive.__dataclass_fields__))
         )
-        return super().open(steps)
+        return super().open(steps, prior_events)
 
     def _start_truth(self, step: Step) -> tuple[float, float, float]:
         # The start placement of a trial is drawn from the trial's start-sample stream, so

@@ -267,7 +267,8 @@ class _FiveAxisExperiment(Experiment):
                     repeatability_deg=d.repeatability_deg, backlash_um=d.backlash_um,
                     backlash_deg=d.backlash_deg)
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         p = self.protocol
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
@@ -292,7 +293,7 @@ class _FiveAxisExperiment(Experiment):
                 raise DeviceFault(str(exc)) from None
         self._events: list[tuple[str, str]] = []
         if not self.simulated:
-            self._connect_hardware()
+            self._connect_hardware(prior_events)
         else:
             self.controller.connect()
         u = self.world.unmodelled
@@ -341,14 +342,14 @@ class _FiveAxisExperiment(Experiment):
                                                "scale is rendered, its bow only in corners mode)"]
         return info
 
-    def _connect_hardware(self) -> None:
+    def _connect_hardware(self, prior_events: Sequence[Mapping[str, str]]) -> None:
         """Connect (and home), refusing -- as bad input, before anything is recorded -- a
         controller that lacks an axis the protocol moves, and a resume after an alarm that
         may have lost the position, unless the protocol homes or the operator confirms."""
         from seeprobe.devices.grbl import EVENT_POSITION_CONFIRMED, PositionUnknown
 
         d = self.protocol.device
-        lost = _position_lost(self.prior_events)
+        lost = _position_lost(prior_events)
         if lost and not d.homing and not d.confirm_position:
             raise ValueError(
                 f"device.homing: the run stopped after '{lost}', so the machine position may be "
@@ -666,7 +667,7 @@ class SingleAxisDistance(_FiveAxisExperiment):
         return steps
 
 
-def _position_lost(events: list[dict[str, str]]) -> str | None:
+def _position_lost(events: Sequence[Mapping[str, str]]) -> str | None:
     """The last position-losing event of a run not followed by homing or a confirmation
     (its message without the port), else ``None``."""
     from seeprobe.devices.grbl import EVENT_HOMED, EVENT_POSITION_CONFIRMED, EVENT_POSITION_LOST
