@@ -8,6 +8,7 @@ never on a GRBL controller.
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +28,6 @@ class PlanarExperiment(Experiment):
     """Sensor, manual session and device checks of a planar-pose experiment."""
 
     manual: ManualSession | None = None
-    steps: list[Step] | None = None
     _executor: Any = None
     _owns_executor = False
 
@@ -43,7 +43,8 @@ class PlanarExperiment(Experiment):
             if problems:
                 raise ProtocolError(problems)
 
-    def open(self) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         p = self.protocol
         # A simulated pose needs a simulated sensor; a manual trial with a real camera has none
         # (its frames come from the camera), one with the synthetic camera is a rehearsal.
@@ -54,11 +55,11 @@ class PlanarExperiment(Experiment):
         if p.device.driver == "manual":
             try:
                 self.manual = ManualSession(p.camera.model_dump(), self.base_dir, self.operator,
-                                            self.steps)
+                                            steps)
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
         if self.renders():
-            self._start_executor()
+            self._start_executor(steps)
         return {
             "device": p.device.model_dump(),
             "camera": p.camera.model_dump(),
@@ -86,7 +87,7 @@ class PlanarExperiment(Experiment):
         and the sample's true pose, drawn from ``device_seq`` only (pure: the look-ahead
         computes a later step's poses before the runner asks for it)."""
 
-    def _start_executor(self) -> None:
+    def _start_executor(self, steps: Sequence[Step]) -> None:
         """The executor for rendered frames (the command line's, else a local pool of the
         CPU count), warmed up now: its workers start and build the sensor while this
         process opens the store and plans."""
@@ -100,9 +101,9 @@ class PlanarExperiment(Experiment):
         self._context = Context.prebuilt(self.sensor, prepared_planar_sensor, p.measurement,
                                          p.camera.model_dump(), Path(self.base_dir).resolve())
         self._pending: dict[tuple, tuple[tuple, list[Any]]] = {}
-        self._order = [s.key for s in self.steps or []]
+        self._order = [s.key for s in steps]
         self._position = {k: i for i, k in enumerate(self._order)}
-        self._steps_by_key = {s.key: s for s in self.steps or []}
+        self._steps_by_key = {s.key: s for s in steps}
         if self.manual is None:
             self._executor.warm(self._context)
 
@@ -140,7 +141,7 @@ class PlanarExperiment(Experiment):
         ``i``-th child of ``sensor_seq`` (:func:`frame_seed`), so the frames do not depend
         on the backend, the worker count or the look-ahead."""
         if self._executor is None:
-            self._start_executor()
+            self._start_executor([step])
         self._prefetch(step.key)
         poses = _as_poses(poses)
         pending = self._pending.pop(step.key, None)

@@ -1,14 +1,16 @@
 """What the runner executes: the :class:`Experiment` of a protocol kind (``seeprobe.kinds``).
 
-An experiment owns its devices and turns a plan step into a :class:`SampleRecord`. The
-runner knows nothing of robots or cameras; it loops, stores and resumes.
+An experiment has a pure plan (:meth:`Experiment.plan`: the same steps from the same
+protocol, no device built, nothing kept), builds its devices once in :meth:`Experiment.open`
+and turns one step into a :class:`SampleRecord`. The runner knows nothing of robots or
+cameras; it plans, opens, loops, stores and resumes.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,16 +35,20 @@ class Experiment(ABC):
         self.protocol = protocol
         self.base_dir = Path(base_dir)
         self.operator = operator
-        #: The stored run's event log when resuming (``{"time", "kind", "message"}``), so that
-        #: :meth:`open` can refuse what the earlier sessions make unsafe.
-        self.prior_events: list[dict[str, str]] = []
 
     def plan(self) -> list[Step]:
-        """The steps to run; raise ``ProtocolError`` here for anything found before motion."""
+        """The steps to run, each with its moves; raise ``ProtocolError`` here for anything
+        found before motion. Pure: it reads the protocol (and its files), builds no device
+        and sets no attribute."""
         return expand(self.protocol)
 
-    def open(self) -> dict[str, Any]:
-        """Connect the devices; return provenance (device and camera configuration)."""
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
+        """Build and connect the devices for the plan ``steps`` (once a session); return
+        what the run's provenance records of them (device and camera configuration).
+
+        ``prior_events`` is the stored run's event log when resuming (``{"time", "kind",
+        "message"}``), so that what the earlier sessions make unsafe can be refused."""
         return {}
 
     @abstractmethod
