@@ -409,10 +409,7 @@ def run_summary(store: RunStore, run_id: str) -> dict[str, Any]:
     """What ``run`` prints of a stored run: per group n, failed and the mean ± std of each
     value column (circular for ``_deg``; no outlier removal). ``groups`` is ``None`` when
     the table is too wide or too long for a terminal (``conditions`` gives the counts)."""
-    import math
-
-    from scipy.stats import circmean, circstd
-
+    from seeprobe.stats.circular import circular_mean_deg, circular_std_deg
     from seeprobe.store import samples_table
 
     run = store.get_run(run_id)
@@ -433,11 +430,10 @@ def run_summary(store: RunStore, run_id: str) -> dict[str, Any]:
     multi = table.groupby("condition")["sample"].nunique().max() > 1
 
     def mean_std(values, col: str) -> tuple[float, float]:
-        if not col.endswith("_deg"):
-            return float(values.mean()), float(values.std(ddof=1))
-        v = values.dropna()
-        return (circmean(v, high=180, low=-180) if len(v) else math.nan,
-                circstd(v, high=180, low=-180) if len(v) > 1 else math.nan)
+        if col.endswith("_deg"):  # headings: circular statistics
+            return circular_mean_deg(values), (circular_std_deg(values) if values.count() > 1
+                                               else float("nan"))
+        return float(values.mean()), float(values.std(ddof=1))
 
     doc["groups"] = []
     for (cond, sample), rows in table.groupby(["condition", "sample"], sort=False):
@@ -571,16 +567,6 @@ def _map_images(fn, jobs: list[tuple], names: list, *, context, workers, schedul
         return executor.map(fn, jobs, context=context, progress=report)
 
 
-def _quiet_opencv() -> None:
-    # OpenCV logs decoder failures itself; the results carry the reason already.
-    import cv2
-
-    try:
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    except AttributeError:  # pragma: no cover - builds without the logging module
-        pass
-
-
 def _images(paths: Sequence[str | Path]) -> list[Path]:
     from seeprobe.conventions.files import require_file
 
@@ -614,11 +600,12 @@ def load_camera(path: str | Path):
 # -- calibrate-camera, track, pose --------------------------------------------------------
 def _detect_view(context: tuple, image: str):
     """One image's board view or rejection (an executor job; ``context`` = board, detector)."""
+    from seeprobe.devices.cameras import quiet_opencv  # decoders log failures we report
     from seeprobe.vision.calibration import detect_board
 
-    _quiet_opencv()
     board, detector = context
-    return detect_board(image, board, detector=detector)
+    with quiet_opencv():
+        return detect_board(image, board, detector=detector)
 
 
 def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str = "opencv",
@@ -634,7 +621,6 @@ def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str 
     from seeprobe.vision.calibration import DETECTORS, Rejection, calibrate_views
     from seeprobe.vision.camera_model import save_camera
 
-    _quiet_opencv()
     spec = _board(board, "--board")
     if detector not in DETECTORS:
         raise InputError(f"--detector: expected one of {', '.join(DETECTORS)}, got {detector!r}")
@@ -668,8 +654,10 @@ def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str 
 
 def _track_image(tracker, image: str):
     """One image's track result (an executor job; ``tracker`` is the context)."""
-    _quiet_opencv()
-    return tracker.track(image)
+    from seeprobe.devices.cameras import quiet_opencv
+
+    with quiet_opencv():
+        return tracker.track(image)
 
 
 def track(images: Sequence[str | Path], map_path: str | Path,
@@ -684,7 +672,6 @@ def track(images: Sequence[str | Path], map_path: str | Path,
     from seeprobe.execute import Context
     from seeprobe.vision.aruco_map import MapTracker, TrackResult, load_map
 
-    _quiet_opencv()
     require_file(Path(map_path), "map file")
     try:
         amap = load_map(map_path)

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions.pose import pose_values
+from seeprobe.kinematics.se3 import POSE_STEPS, perturbed_poses
 from seeprobe.vision.boards import CheckerboardSpec
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.target_pose import estimate_target_pose, pose_from_corners
@@ -52,17 +53,9 @@ def pose_covariance(
     """Covariance of ``[t (mm), δ (rad)]`` of a PnP pose: ``σ²·(AᵀA)⁻¹``, A = ∂px/∂[t, δ]."""
     A = np.zeros((obj.shape[0] * 2, 6))
     for k in range(6):
-        h = 1e-4 if k < 3 else 1e-6
-        Tp, Tm = T.copy(), T.copy()
-        if k < 3:
-            Tp[k, 3] += h
-            Tm[k, 3] -= h
-        else:
-            d = np.zeros(3)
-            d[k - 3] = h
-            Tp[:3, :3] = Rotation.from_rotvec(d).as_matrix() @ T[:3, :3]
-            Tm[:3, :3] = Rotation.from_rotvec(-d).as_matrix() @ T[:3, :3]
-        A[:, k] = (_project(camera, obj, Tp) - _project(camera, obj, Tm)).ravel() / (2 * h)
+        Tp, Tm = perturbed_poses(T, k)
+        A[:, k] = (_project(camera, obj, Tp) - _project(camera, obj, Tm)).ravel() / (
+            2 * POSE_STEPS[k])
     return sigma_px**2 * np.linalg.inv(A.T @ A)
 
 

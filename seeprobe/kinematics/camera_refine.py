@@ -32,6 +32,7 @@ from seeprobe.kinematics.identification import (
     parameter_table,
 )
 from seeprobe.kinematics.model import N_PARAMS, NAMES, TO_REPORT, PlatformGeometry, forward
+from seeprobe.kinematics.se3 import POSE_STEPS, perturbed_poses
 
 #: intrinsics in CAMERA.yaml's ``std`` order, with their finite-difference steps
 INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
@@ -122,22 +123,12 @@ def _whiteners(p: _Problem, phi: np.ndarray, theta: np.ndarray) -> tuple[np.ndar
             cols.append(p.q_sigma[k] * (p.pixels(phi, theta, p.Q + dq)
                                         - p.pixels(phi, theta, p.Q - dq)).reshape(n, -1) / 2e-3)
     if p.pose_sigma is not None and np.any(p.pose_sigma > 0):
-        from scipy.spatial.transform import Rotation
-
         T = forward(p.Q, p.geometry, phi)
+        obj = p.obj * (1.0 + 1e-6 * theta[9])
         for k in range(6):
-            h = 1e-4 if k < 3 else 1e-6
-            Tp, Tm = T.copy(), T.copy()
-            if k < 3:
-                Tp[:, k, 3] += h
-                Tm[:, k, 3] -= h
-            else:
-                dv = np.zeros(3)
-                dv[k - 3] = h
-                Tp[:, :3, :3] = Rotation.from_rotvec(dv).as_matrix() @ T[:, :3, :3]
-                Tm[:, :3, :3] = Rotation.from_rotvec(-dv).as_matrix() @ T[:, :3, :3]
-            obj = p.obj * (1.0 + 1e-6 * theta[9])
-            dpx = (project(theta[:9], Tp, obj) - project(theta[:9], Tm, obj)).reshape(n, -1) / (2 * h)
+            Tp, Tm = perturbed_poses(T, k)
+            dpx = (project(theta[:9], Tp, obj) - project(theta[:9], Tm, obj)).reshape(n, -1) / (
+                2 * POSE_STEPS[k])
             cols.append(p.pose_sigma[k] * dpx)
     if not cols:
         return np.zeros((n, 2 * m, 0)), np.zeros((n, 0))

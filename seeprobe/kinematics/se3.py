@@ -71,6 +71,27 @@ def pose_from_t_rotvec(t_mm: np.ndarray, rotvec_deg: np.ndarray) -> np.ndarray:
     return make_T(rotvec_deg_to_R(rotvec_deg), np.asarray(t_mm, dtype=float))
 
 
+#: central-difference steps of the pose parameters ``[t (mm) x3, δ (rad) x3]``
+POSE_STEPS = (1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6)
+
+
+def perturbed_poses(T: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` (one ``(4, 4)`` or a stack) with pose parameter ``k`` of ``[t, δ]`` moved by
+    ``±POSE_STEPS[k]``; a rotation step is ``R = exp([δ]×)·R`` (the identification's
+    residual convention, :func:`pose_residual`)."""
+    h = POSE_STEPS[k]
+    Tp, Tm = np.array(T, dtype=float), np.array(T, dtype=float)
+    if k < 3:
+        Tp[..., k, 3] += h
+        Tm[..., k, 3] -= h
+    else:
+        d = np.zeros(3)
+        d[k - 3] = h
+        Tp[..., :3, :3] = Rotation.from_rotvec(d).as_matrix() @ Tp[..., :3, :3]
+        Tm[..., :3, :3] = Rotation.from_rotvec(-d).as_matrix() @ Tm[..., :3, :3]
+    return Tp, Tm
+
+
 def pose_residual(T_measured: np.ndarray, T_model: np.ndarray) -> np.ndarray:
     """Pose error ``ΔS`` of Eq. 15 as ``(..., 6)``: ``[t_a − t_d (mm), log(R_a·R_dᵀ)^∨ (rad)]``.
 
