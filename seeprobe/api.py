@@ -13,6 +13,7 @@ which have no protocol).
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,11 +45,12 @@ __all__ = [  # the entry points and the types and errors they raise or return
     "AnalysisSettings", "ExportImagesError", "Kind", "ProtocolError", "Reproduction",
     "ResumeMismatch", "RunObserver", "StoreError", "StoreUnavailable", "analyze",
     "analyze_run", "calibrate_camera", "calibrate_platform", "catalogue", "check_resume",
-    "copy_runs", "export_images", "export_table", "get_kind", "kinds", "list_devices",
-    "list_runs", "load_camera", "load_priors", "load_protocol", "load_protocol_text",
-    "observe_runs", "open_executor", "open_store", "operator_for", "package_versions",
-    "plan", "pose", "predict_pose", "report", "reproduce", "resolve_run", "run_summary",
-    "runner", "track", "use_executor", "write_report", "write_table",
+    "copy_runs", "default_report_path", "export_images", "export_table", "get_kind",
+    "kinds", "list_devices", "list_runs", "load_camera", "load_priors", "load_protocol",
+    "load_protocol_text", "observe_runs", "open_executor", "open_store", "operator_for",
+    "package_versions", "plan", "pose", "predict_pose", "report", "reproduce",
+    "resolve_run", "run_summary", "runner", "track", "use_executor", "write_report",
+    "write_table",
 ]
 
 #: file suffixes that name a table, so a missing one is "no such table file", not a run id
@@ -253,6 +255,25 @@ def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
 
 
 # -- reports ------------------------------------------------------------------------------
+#: Where ``report`` writes when no output is given (relative to the current folder).
+REPORTS_FOLDER = Path("reports")
+
+
+def default_report_path(source: str) -> Path:
+    """Where ``report SOURCE`` writes without ``-o``: ``reports/<run id or table stem>.pdf``.
+
+    Examples
+    --------
+    >>> default_report_path("nxt-arcs-20260101T000000-ab12").as_posix()
+    'reports/nxt-arcs-20260101T000000-ab12.pdf'
+    >>> default_report_path("data/table 1.csv").as_posix()
+    'reports/table_1.pdf'
+    """
+    stem = Path(source).stem if Path(source).suffix.lower() in TABLE_SUFFIXES \
+        or Path(source).is_file() else source
+    return REPORTS_FOLDER / (re.sub(r"[^A-Za-z0-9._-]+", "_", stem) + ".pdf")
+
+
 def _run_inputs(source: str, store_path: str | Path | None) -> tuple[dict, Any, Any]:
     """The run's record with provenance, its long table and (with > 1 frame) its frames."""
     from seeprobe.store import frames_table, samples_table
@@ -286,14 +307,15 @@ def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
     path = Path(map_path)
     if not path.is_absolute() and protocol_path:
         path = Path(protocol_path).parent / path
-    try:
-        import yaml
+    from seeprobe.vision.aruco_map import load_map
 
-        doc = yaml.safe_load(path.read_text()) or {}
-        w, h = (float(v) for v in doc["sheet_size_mm"])
-        x0, y0 = (float(v) for v in doc.get("sheet_origin_mm") or (0.0, 0.0))
-    except Exception:  # a missing or odd map file only costs the outline, never the report
+    try:
+        amap = load_map(path)
+    except ValueError:  # a missing or odd map file only costs the outline, never the report
         return None
+    if amap.sheet_size_mm is None:
+        return None
+    (x0, y0), (w, h) = amap.sheet_origin_mm, amap.sheet_size_mm
     return (x0, y0, w, h) if w > 0 and h > 0 else None
 
 
@@ -312,12 +334,13 @@ def write_report(path: str | Path, *, analysis: dict, table, run: dict | None = 
                         source=source, map_sheet_mm=map_sheet_mm, progress=progress)
 
 
-def report(source: str, output: Path, *, store_path: str | Path | None = None,
+def report(source: str, output: Path | None = None, *, store_path: str | Path | None = None,
            metrics: Sequence[str] | None = None, outliers: str | None = None,
            alpha: float | None = None, pairs: str | None = None, title: str | None = None,
            progress: Callable[[str], None] | None = None) -> dict:
     """Analyse ``source`` (a table file or raw data folder, else a run id) and write its
-    PDF report to ``output``; returns ``ReportInfo.to_dict()``.
+    PDF report to ``output`` (default :func:`default_report_path`, named after the whole run
+    id); returns ``ReportInfo.to_dict()``.
 
     Bad input (an unknown run, an unreadable table, an unwritable output) raises
     :class:`InputError` before anything is written; a disk that fails while writing raises
@@ -325,6 +348,13 @@ def report(source: str, output: Path, *, store_path: str | Path | None = None,
     """
     from seeprobe.conventions.files import check_writable
 
+    if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
+        with open_store(store_path, must_exist=True) as store:
+            source = resolve_run(store, source)
+    if output is None:
+        output = default_report_path(source)
+        if output.parent == REPORTS_FOLDER:
+            REPORTS_FOLDER.mkdir(parents=True, exist_ok=True)
     check_writable(output)
     say = progress or (lambda _m: None)
     say("analysing")
@@ -357,12 +387,6 @@ def resolve_run(store: RunStore, ref: str) -> str:
         return store.resolve_run_id(ref)
     except RunNotFound as exc:
         raise InputError(str(exc)) from None
-
-
-def resolve_run_in(store_path: str | Path | None, ref: str) -> str:
-    """:func:`resolve_run` in the store ``store_path`` names (which must exist)."""
-    with open_store(store_path, must_exist=True) as store:
-        return resolve_run(store, ref)
 
 
 def check_resume(store: RunStore, ref: str, loaded: LoadedProtocol) -> str:

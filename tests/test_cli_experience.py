@@ -280,3 +280,12 @@ def test_shared_options_say_the_same_everywhere(capsys, monkeypatch):
         assert code == 0
         assert all(form in out for form in POLICY_FORMS), name
         assert "raw NXT data folder" in out, name
+
+
+@pytest.mark.parametrize("module", ["seeprobe.api", "seeprobe.cli.experiments"])
+def test_the_examples_in_the_docstrings_hold(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module))
+    assert result.attempted > 0 and result.failed == 0

@@ -521,3 +521,12 @@ def test_a_hard_limit_mid_move_is_a_position_lost_event():
 def test_missing_axes_of_an_xyz_controller(emu):
     with controller(emu.port) as c:
         assert c.missing_axes("xyz") == [] and c.missing_axes("xyzac") == ["A", "C"]
+
+
+@pytest.mark.parametrize("module", ["seeprobe.devices.grbl_codes", "seeprobe.devices.ports"])
+def test_the_examples_in_the_docstrings_hold(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module))
+    assert result.attempted > 0 and result.failed == 0

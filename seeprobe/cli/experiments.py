@@ -30,7 +30,6 @@ from seeprobe.cli.options import (
     SetOpt,
     StoreOpt,
     WorkersOpt,
-    default_report_path,
 )
 from seeprobe.conventions import DeviceFault
 
@@ -240,7 +239,7 @@ def _print_next(console: Console, run_id: str) -> None:
     """The next commands, one a line and never wrapped inside a command (copy-pastable)."""
     for i, line in enumerate((f"seeprobe analyze {run_id}",
                               f"seeprobe report {run_id}",
-                              f"  (writes {default_report_path(run_id)}; -o FILE.pdf for another path)")):
+                              f"  (writes {api.default_report_path(run_id)}; -o FILE.pdf for another path)")):
         console.print(("next: " if i == 0 else "      ") + line, soft_wrap=True, highlight=False,
                       markup=False)
 

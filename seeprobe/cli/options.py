@@ -6,32 +6,11 @@ Importing this module costs nothing beyond typer: the metric names come from
 
 from __future__ import annotations
 
-import re
-from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY, POLICY_FORMS
-
-#: Where ``report`` writes when ``-o`` is not given (relative to the current folder).
-REPORTS_FOLDER = Path("reports")
-
-
-def default_report_path(source: str) -> Path:
-    """Where ``report SOURCE`` writes without ``-o``: ``reports/<run id or table stem>.pdf``.
-
-    Examples
-    --------
-    >>> default_report_path("nxt-arcs-20260101T000000-ab12").as_posix()
-    'reports/nxt-arcs-20260101T000000-ab12.pdf'
-    >>> default_report_path("data/table 1.csv").as_posix()
-    'reports/table_1.pdf'
-    """
-    stem = Path(source).stem if Path(source).suffix.lower() in (".csv", ".tsv", ".txt", ".dat") \
-        or Path(source).is_file() else source
-    return REPORTS_FOLDER / (re.sub(r"[^A-Za-z0-9._-]+", "_", stem) + ".pdf")
-
 
 StoreOpt = Annotated[
     str | None,

@@ -11,17 +11,13 @@ from seeprobe import api
 from seeprobe.cli.app import app
 from seeprobe.cli.common import emit_json, stderr_console
 from seeprobe.cli.options import (
-    REPORTS_FOLDER,
     AlphaOpt,
     MetricOpt,
     OutliersOpt,
     PairsOpt,
     SourceArg,
     StoreOpt,
-    default_report_path,
 )
-
-DEFAULT_FOLDER = REPORTS_FOLDER
 
 
 @app.command("report")
@@ -29,7 +25,8 @@ def report_cmd(
     source: SourceArg,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", metavar="REPORT.pdf",
-        help=f"PDF to write (default {REPORTS_FOLDER}/RUN_ID.pdf in the current folder)")] = None,
+        help=f"PDF to write (default {api.REPORTS_FOLDER}/RUN_ID.pdf in the current folder)")]
+    = None,
     store: StoreOpt = None,
     metric: MetricOpt = None,
     outliers: OutliersOpt = None,
@@ -41,13 +38,6 @@ def report_cmd(
     = False,
 ) -> None:
     """The statistical PDF report of a run or a measurement table."""
-    if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
-        source = api.resolve_run_in(store, source)
-    if output is None:
-        output = default_report_path(source)
-        if output.parent == DEFAULT_FOLDER and not DEFAULT_FOLDER.exists():
-            DEFAULT_FOLDER.mkdir(parents=True, exist_ok=True)
-
     def progress(message: str) -> None:
         stderr_console.print(f"[dim]report:[/dim] {message}", highlight=False)
 
