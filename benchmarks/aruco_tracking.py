@@ -188,7 +188,11 @@ def main() -> None:
         for sigma in (2.0, 4.0):
             eff = RenderEffects(noise_sigma=sigma, blur_sigma_px=0.5, shadow_strength=0.2)
             e_ours, e_cv, e_cv0, e_h, u_pos, u_ang = [], [], [], [], [], []
-            signed, u_axes = [], []  # per-axis errors and reported u, for u's calibration
+            # per-axis errors and reported random u, for u's calibration: the renders use
+            # the map's exact print scale, marker height and intrinsics, so the error is
+            # the random part's (the systematic part, mostly the 0.1 % print scale, is not
+            # exercised here)
+            signed, u_axes, u_rand_pos, u_rand_ang = [], [], [], []
             for k in range(args.frames):
                 pose = (rng.uniform(180, 770), rng.uniform(170, 515), rng.uniform(-180, 180))
                 img = sc.render(robot_layers(amap, T_cam_map, pose), eff, rng, base=base)
@@ -202,7 +206,9 @@ def main() -> None:
                     u_ang.append(r.u_theta_deg)
                     signed.append([r.x_mm - pose[0], r.y_mm - pose[1],
                                    (r.theta_deg - pose[2] + 180) % 360 - 180])
-                    u_axes.append([r.u_x_mm, r.u_y_mm, r.u_theta_deg])
+                    u_axes.append(list(r.u_random))
+                    u_rand_pos.append(math.hypot(r.u_random[0], r.u_random[1]))
+                    u_rand_ang.append(r.u_random[2])
                 e_cv.append(errors(opencv_pipeline(img, amap, camera, cv_det, h), pose))
                 e_cv0.append(errors(opencv_pipeline(img, amap, camera, cv_det, 0.0), pose))
                 rh = homog.track(img)
@@ -211,8 +217,12 @@ def main() -> None:
                 "seeprobe": summarise(e_ours) | {
                     "median_reported_u_position_mm": float(np.median(u_pos)) if u_pos else None,
                     "median_reported_u_theta_deg": float(np.median(u_ang)) if u_ang else None,
-                    # RMS actual error / RMS reported u per axis (1 = u calibrated)
-                    "rms_error_over_rms_u": dict(zip(
+                    "median_reported_u_random_position_mm":
+                        float(np.median(u_rand_pos)) if u_rand_pos else None,
+                    "median_reported_u_random_theta_deg":
+                        float(np.median(u_rand_ang)) if u_rand_ang else None,
+                    # RMS actual error / RMS reported random u per axis (1 = u calibrated)
+                    "rms_error_over_rms_u_random": dict(zip(
                         ["x_mm", "y_mm", "theta_deg"],
                         (np.sqrt(np.mean(np.square(signed), axis=0))
                          / np.sqrt(np.mean(np.square(u_axes), axis=0))).tolist(),

@@ -258,3 +258,37 @@ def test_the_examples_in_the_docstrings_hold():
 
     result = doctest.testmod(aruco_map)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_line_corner_covariance_matches_monte_carlo_line_fits():
+    """Corners of a marker from four fitted edge lines: the correlated covariance that
+    line_corner_covariance states is the scatter of 4000 simulated fits."""
+    from seeprobe.vision.aruco_map import _lines_tls, line_corner_covariance
+
+    rng = np.random.default_rng(5)
+    quad = np.array([[-30.0, 32.0], [31.0, 30.0], [29.0, -31.0], [-32.0, -29.0]])
+    scatter, margin, n = 0.2, 4.5, np.array([40, 55, 35, 60])
+    draws = 4000
+    nxt = np.roll(quad, -1, axis=0)
+    fitted = []
+    for side in range(4):
+        a, b = quad[side], nxt[side]
+        L = np.linalg.norm(b - a)
+        u = (b - a) / L
+        nrm = np.array([u[1], -u[0]])
+        t = margin + np.linspace(0, 1, n[side]) * (L - 2 * margin)
+        pts = a + t[:, None] * u + rng.normal(0, scatter, (draws, n[side], 1)) * nrm
+        fitted.append(_lines_tls(pts, np.ones(pts.shape[:2])))
+    normals = np.stack([f[0] for f in fitted], axis=1)  # (draws, 4, 2)
+    offsets = np.stack([f[1] for f in fitted], axis=1)  # (draws, 4)
+    corners = []
+    for c in range(4):  # corner c = intersection of sides c - 1 and c
+        A = np.stack([normals[:, c - 1], normals[:, c]], axis=1)
+        corners.append(np.linalg.solve(A, np.stack([offsets[:, c - 1], offsets[:, c]],
+                                                   axis=1)[..., None])[..., 0])
+    sample = np.concatenate(corners, axis=1)  # (draws, 8)
+    np.testing.assert_allclose(sample.mean(axis=0), quad.ravel(), atol=0.02)
+    stated = line_corner_covariance(quad, scatter, n, margin)
+    seen = np.cov(sample, rowvar=False)
+    np.testing.assert_allclose(np.diag(seen) / np.diag(stated), 1.0, atol=0.12)
+    assert np.linalg.norm(seen - stated) < 0.1 * np.linalg.norm(stated)

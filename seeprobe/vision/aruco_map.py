@@ -10,26 +10,35 @@ With a camera calibration (:class:`MapTracker` with ``camera``):
 
 1. detect markers (``cv2.aruco.ArucoDetector``), then refine every marker's four corners by
    fitting straight lines to sub-pixel edge points along its whole border — in undistorted
-   (normalised) coordinates, where the printed edges are straight — and intersecting them;
+   (normalised) coordinates, where the printed edges are straight — and intersecting them
+   (:func:`detect_map_markers`, :func:`refine_markers`);
 2. pose ``T_cam_map`` of the sheet plane from all corner-marker corners (both IPPE
-   solutions, each refined by Gauss-Newton to the least-squares optimum);
+   solutions, each refined by seeprobe's one PnP solver to the least-squares optimum;
+   :func:`sheet_pose`);
 3. intersect the rays of the robot-marker corners with the plane ``z = marker_height_mm``
    (the parallax the NXT study could not correct); marker centres are the means of the
-   four intersected corners (float, never truncated);
+   four intersected corners (float, never truncated; :func:`robot_on_plane`);
 4. heading = direction origin→front marker, counter-clockwise from map +x (one-marker
    objects: the marker's own x axis); robot origin = origin-marker centre + ``origin_offset_mm``
    rotated into the heading;
 5. standard uncertainties ``u_x_mm, u_y_mm, u_theta_deg``: every marker's corner covariance
    from the scatter of its edge points about the fitted lines (corners of one marker are
-   correlated: a whole side shifts), carried through the PnP Jacobian and the ray
-   intersection; scaled up if the sheet's PnP residuals are larger (a type-B input for
-   the GUM budget; matches the observed scatter within ~±20 % on renders) -- the random
-   part ``u_random_*``; the systematic part ``u_systematic_*`` (common to every image of
-   that camera and map) from the camera's intrinsics covariance (CAMERA.yaml ``covariance:``
-   / ``std:``), the sheet's print scale (MAP.yaml ``print_scale_std``, default
-   :data:`DEFAULT_PRINT_SCALE_STD`) and the marker-height tolerance (``robot.
-   marker_height_std_mm``, default :data:`DEFAULT_MARKER_HEIGHT_STD_MM`), by central
-   differences of the whole pipeline; ``u_*`` is their combination.
+   correlated: a whole side shifts; :func:`corner_covariances`), carried through the PnP
+   Jacobian and the ray intersection (:func:`pose_sensitivity`); scaled up if the sheet's
+   PnP residuals are larger (a type-B input for the GUM budget; matches the observed
+   scatter within ~±20 % on renders) -- the random part ``u_random_*``; the systematic
+   part ``u_systematic_*`` (common to every image of that camera and map) from the
+   camera's intrinsics covariance (CAMERA.yaml ``covariance:`` / ``std:``), the sheet's
+   print scale (MAP.yaml ``print_scale_std``, default :data:`DEFAULT_PRINT_SCALE_STD`),
+   the marker-height tolerance (``robot.marker_height_std_mm``, default
+   :data:`DEFAULT_MARKER_HEIGHT_STD_MM`) and a corner localisation bias, propagated to
+   first order through the undistortion (implicit-function theorem), the sheet PnP and
+   the rays (:func:`systematic_part`; it equals re-solving the whole pipeline with each
+   input moved, which the tests check); ``u_*`` is their combination.
+
+Each step is a pure function returning a frozen result (NaN-filled when degenerate);
+:class:`MapTracker` holds only what every image shares (map, camera, settings, the OpenCV
+detector) and chains them.
 
 Without a calibration, a homography on the sheet plane maps marker centres to the map. It
 corrects neither the robot markers' height (parallax, tens of mm toward the sheet's edges)
@@ -51,6 +60,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from scipy.linalg import block_diag
 from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions import load_yaml_text, wrap_deg
@@ -64,6 +74,19 @@ __all__ = [
     "load_map",
     "TrackResult",
     "MapTracker",
+    "MarkerDetections",
+    "SheetPose",
+    "PlanePose",
+    "PoseSensitivity",
+    "SystematicPart",
+    "detect_map_markers",
+    "sheet_pose",
+    "robot_on_plane",
+    "pose_sensitivity",
+    "normalised_sensitivity",
+    "corner_covariances",
+    "systematic_part",
+    "homography_pose",
     "refine_marker_corners",
     "refine_markers",
     "line_corner_covariance",
@@ -87,6 +110,8 @@ DEFAULT_MARKER_HEIGHT_STD_MM = 1.0
 DEFAULT_CORNER_BIAS_PX = 0.01
 #: Next and previous corner of a quad (TL, TR, BR, BL): side s runs from corner s to s + 1.
 _NEXT, _PREV = np.array([1, 2, 3, 0]), np.array([3, 0, 1, 2])
+#: ``_SIDE_ENDS[corner, side]``: -1 where the side starts at the corner, +1 where it ends.
+_SIDE_ENDS = np.eye(4)[:, _NEXT] - np.eye(4)
 #: The normalised camera (identity intrinsics): PnP on undistorted, normalised coordinates.
 _NORMALISED = CameraModel(np.eye(3), np.zeros(5), None)
 
@@ -555,7 +580,7 @@ def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np
     points per side (K, 4); returns (K, 8, 8)."""
     q = np.asarray(quads, float).reshape(-1, 4, 2)
     K = len(q)
-    nxt = np.roll(q, -1, axis=1)
+    nxt = q[:, _NEXT]
     L = np.linalg.norm(nxt - q, axis=2)  # (K, 4)
     u = (nxt - q) / np.maximum(L, 1e-12)[..., None]
     nrm = np.stack([u[..., 1], -u[..., 0]], axis=-1)
@@ -567,12 +592,12 @@ def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np
     var = np.empty((K, 8))
     var[:, 0::2] = s2 / n  # offset
     var[:, 1::2] = 12 * s2 / (n * span ** 2)  # tilt
-    D = np.zeros((K, 8, 8))
-    for side in range(4):
-        for corner, sign in ((side, -1.0), ((side + 1) % 4, 1.0)):
-            D[:, 2 * corner:2 * corner + 2, 2 * side] += nrm[:, side]
-            D[:, 2 * corner:2 * corner + 2, 2 * side + 1] += (
-                sign * nrm[:, side] * L[:, side, None] / 2)
+    # D[k, corner, xy, side, (offset, tilt)]: a side's offset moves both its corners along
+    # its normal, its tilt moves them oppositely by half its length
+    D = np.empty((K, 4, 2, 4, 2))
+    D[..., 0] = np.abs(_SIDE_ENDS)[None, :, None, :] * nrm.transpose(0, 2, 1)[:, None]
+    D[..., 1] = _SIDE_ENDS[None, :, None, :] * (nrm * L[..., None] / 2).transpose(0, 2, 1)[:, None]
+    D = D.reshape(K, 8, 8)
     return (D * var[:, None, :]) @ D.transpose(0, 2, 1)
 
 
@@ -855,10 +880,7 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
         cov = line_corner_covariances(
             pts.reshape(-1, 4, 2), np.array([edge_noise[i][0] for i in ids]) / focal_px,
             np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
-        out = np.zeros((pts.size, pts.size))
-        for k in range(len(ids)):
-            out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = cov[k]
-        return out
+        return block_diag(*cov)
 
     C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)
     predicted = float(np.sqrt(np.mean(np.diag(C_s))))
