@@ -455,26 +455,34 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         O = offsets.size
         # Signed gradient centroid = area estimate of the edge position: unbiased for any
         # symmetric blur inside the window; zero-mean noise stays zero-mean (no clipping).
-        g = np.diff(vals, axis=3)  # (M, 4, T, O-1), rising dark -> light outward
-        win = (inside[:, 1:] & inside[:, :-1])[:, None, None, :]  # (M, 1, 1, O-1)
-        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])[None, None]  # (1, 1, T, O-1)
+        # The gradient g = diff(vals) along each profile (rising dark -> light outward) is
+        # only ever summed with weights, sum_j g_j w_j = sum_i vals_i (w_{i-1} - w_i), so
+        # the sums are taken on the samples directly (no (M, 4, T, O) temporaries).
+        win = (inside[:, 1:] & inside[:, :-1]).astype(np.float64)  # (M, O-1)
+        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])  # (T, O-1)
         # Illumination gradients (shadows, vignetting) tilt the plateaus and would pull the
         # centroid off the edge; subtract the mean plateau gradient, measured at both window
         # ends and averaged along each side (it varies slowly; only a constant is removed,
         # a fitted slope would feed noise back in through the window's second moment).
-        first = np.argmax(win[:, 0, 0, :], axis=1)[:, None]  # (M, 1)
-        last = O - 2 - np.argmax(win[:, 0, 0, ::-1], axis=1)[:, None]
+        first = np.argmax(win, axis=1)[:, None]  # (M, 1)
+        last = O - 2 - np.argmax(win[:, ::-1], axis=1)[:, None]
         j = np.arange(O - 1)[None, :]
         ends = (((j >= first) & (j < first + 3)) | ((j >= last - 2) & (j <= last)))
-        ends = ends[:, None, None, :]
-        n_ends = ends[:, 0, 0, :].sum(axis=1)[:, None] * n_along  # (M, 1)
-        plateau = (g.sum(axis=2) * ends[:, :, 0]).sum(axis=2) / np.maximum(n_ends, 1)  # (M, 4)
-        g = (g - plateau[..., None, None]) * win
-        contrast = g.sum(axis=3)  # (M, 4, T)
+        n_ends = ends.sum(axis=1)[:, None] * n_along  # (M, 1)
+        plateau = np.einsum("msti,mi->ms", vals, _by_parts(ends.astype(np.float64))
+                            ) / np.maximum(n_ends, 1)  # (M, 4)
+        w1, w2 = win[:, None, :] * mid, win[:, None, :] * mid * mid  # (M, T, O-1)
+        # sums of (g - plateau) * win with weights 1, mid, mid^2
+        contrast = (np.einsum("msti,mi->mst", vals, _by_parts(win))
+                    - plateau[..., None] * win.sum(axis=1)[:, None, None])  # (M, 4, T)
+        first_moment = (np.einsum("msti,mti->mst", vals, _by_parts(w1))
+                        - plateau[..., None] * w1.sum(axis=2)[:, None, :])
+        second_moment = (np.einsum("msti,mti->mst", vals, _by_parts(w2))
+                         - plateau[..., None] * w2.sum(axis=2)[:, None, :])
         good = contrast > 0.25 * np.abs(contrast).mean(axis=2, keepdims=True) + 1e-6
         safe = np.where(good, contrast, 1.0)
-        off = (g * mid).sum(axis=3) / safe
-        spread2 = (g * mid * mid).sum(axis=3) / safe - off * off  # 2nd moment about off
+        off = first_moment / safe
+        spread2 = second_moment / safe - off * off  # 2nd moment about off
         usable &= good.sum(axis=2).min(axis=1) >= 4
         spread = np.sqrt(np.maximum(_masked_median(spread2.reshape(M, -1),
                                                    good.reshape(M, -1), 1.0), 0.0))
@@ -537,6 +545,20 @@ def _sample_profiles(gray: np.ndarray, base: np.ndarray, nrm: np.ndarray,
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
                            ).reshape(4, T, O)
     return out
+
+
+def _by_parts(weights: np.ndarray) -> np.ndarray:
+    """Weights ``v`` (..., O) on samples with ``sum_i vals_i v_i = sum_j diff(vals)_j w_j``
+    for weights ``w`` (..., O - 1) on their differences (summation by parts).
+
+    Examples
+    --------
+    >>> vals, w = np.array([1.0, 4.0, 9.0, 16.0]), np.array([0.5, 1.0, 2.0])
+    >>> float(np.diff(vals) @ w), float(vals @ _by_parts(w))
+    (22.5, 22.5)
+    """
+    zero = np.zeros(weights.shape[:-1] + (1,))
+    return np.concatenate([zero, weights], axis=-1) - np.concatenate([weights, zero], axis=-1)
 
 
 def _masked_median(values: np.ndarray, mask: np.ndarray, empty: float) -> np.ndarray:
