@@ -60,7 +60,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-from scipy.linalg import block_diag
 from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions import load_yaml_text, wrap_deg
@@ -897,7 +896,10 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
         cov = line_corner_covariances(
             pts.reshape(-1, 4, 2), np.array([edge_noise[i][0] for i in ids]) / focal_px,
             np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
-        return block_diag(*cov)
+        k = len(ids)
+        out = np.zeros((k, 8, k, 8))
+        out[np.arange(k), :, np.arange(k), :] = cov  # block-diagonal
+        return out.reshape(8 * k, 8 * k)
 
     C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)
     predicted = float(np.sqrt(np.mean(np.diag(C_s))))
@@ -1052,14 +1054,15 @@ class MapTracker:
             return _fail(name, f"robot {which} marker {hidden[0]} not found (hidden?)")
         sheet_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in sheet_ids])
         robot_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in robot.ids])
+        object_mm = self._object
         if self.camera is None:
-            return _uncalibrated(name, homography_pose(sheet_px, self._object[:, :2],
-                                                       robot_px, robot), robot)
+            return _uncalibrated(name, homography_pose(sheet_px, object_mm[:, :2], robot_px,
+                                                       robot), robot)
         cam = self.camera
         focal_px = 0.5 * (cam.fx + cam.fy)
         both_n = cam.undistort_points(np.vstack([sheet_px, robot_px]))
         sheet_n, robot_n = both_n[:len(sheet_px)], both_n[len(sheet_px):]
-        sheet = sheet_pose(self._object, sheet_n)
+        sheet = sheet_pose(object_mm, sheet_n)
         plane = robot_on_plane(sheet, robot_n, robot.marker_height_mm, robot) if sheet.ok \
             else None
         if plane is None or not plane.ok:

@@ -313,15 +313,17 @@ def refine_pose_lm(
     lam = 1e-3
     for _ in range(max_iterations):
         A, g = J.T @ J, J.T @ r
-        try:
-            step = np.linalg.solve(A + lam * np.diag(np.maximum(np.diag(A), 1e-300)), g)
-        except np.linalg.LinAlgError:
+        A.flat[::7] *= 1.0 + lam  # Marquardt: the diagonal scaled up by 1 + lambda
+        # Cholesky of the 6x6 normal matrix (cv2.solve: a tenth of np.linalg.solve's call
+        # overhead, which dominated at this size); not positive definite = degenerate
+        solved, step = cv2.solve(A, g.reshape(6, 1), flags=cv2.DECOMP_CHOLESKY)
+        if not solved:
             break
+        step = step.ravel()
         # converged: the step would lower the cost by less than 1e-14 of it (the parameters
         # are within ~1e-7 of their standard uncertainty of the optimum; below that the
         # cost's rounding decides), or it moves them by 1e-12 of their norm
-        if (float(g @ step) <= 1e-14 * cost
-                or np.linalg.norm(step) <= 1e-12 * (1e-12 + np.linalg.norm(p))):
+        if float(g @ step) <= 1e-14 * cost or float(step @ step) <= 1e-24 * (1e-12 + p @ p):
             break
         trial = p + step
         proj_t, J_t = _project(trial, X, camera)
