@@ -554,7 +554,7 @@ def _by_parts(weights: np.ndarray) -> np.ndarray:
     --------
     >>> vals, w = np.array([1.0, 4.0, 9.0, 16.0]), np.array([0.5, 1.0, 2.0])
     >>> float(np.diff(vals) @ w), float(vals @ _by_parts(w))
-    (22.5, 22.5)
+    (20.5, 20.5)
     """
     zero = np.zeros(weights.shape[:-1] + (1,))
     return np.concatenate([zero, weights], axis=-1) - np.concatenate([weights, zero], axis=-1)
