@@ -876,6 +876,14 @@ def normalised_sensitivity(camera: CameraModel, normalised: np.ndarray,
     return -np.linalg.solve(du_dx, du_dk).reshape(2 * len(xy), -1)
 
 
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """The block-diagonal matrix (K b, K b) of K square blocks (K, b, b)."""
+    k, b = blocks.shape[:2]
+    out = np.zeros((k, b, k, b))
+    out[np.arange(k), :, np.arange(k), :] = blocks
+    return out.reshape(k * b, k * b)
+
+
 def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequence[int],
                        robot_ids: Sequence[int],
                        edge_noise: Mapping[int, tuple[float, np.ndarray]] | None,
@@ -892,16 +900,12 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
         s2 = sigma_resid ** 2 if np.isfinite(sigma_resid) else 0.0
         return s2 * np.eye(sheet_n.size), s2 * np.eye(robot_n.size)
 
-    def blocks(ids, pts):
-        cov = line_corner_covariances(
-            pts.reshape(-1, 4, 2), np.array([edge_noise[i][0] for i in ids]) / focal_px,
-            np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
-        k = len(ids)
-        out = np.zeros((k, 8, k, 8))
-        out[np.arange(k), :, np.arange(k), :] = cov  # block-diagonal
-        return out.reshape(8 * k, 8 * k)
-
-    C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)
+    ids = [*sheet_ids, *robot_ids]
+    cov = line_corner_covariances(
+        np.vstack([sheet_n, robot_n]).reshape(-1, 4, 2),
+        np.array([edge_noise[i][0] for i in ids]) / focal_px,
+        np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
+    C_s, C_r = _block_diagonal(cov[:len(sheet_ids)]), _block_diagonal(cov[len(sheet_ids):])
     predicted = float(np.sqrt(np.mean(np.diag(C_s))))
     if np.isfinite(sigma_resid) and predicted > 0 and sigma_resid > predicted:
         factor = (sigma_resid / predicted) ** 2
@@ -920,8 +924,8 @@ def systematic_part(sens: PoseSensitivity, camera: CameraModel, sheet_n: np.ndar
     sources = []
     names, C = camera.intrinsics_covariance()
     if names:
-        G = (sens.to_sheet @ normalised_sensitivity(camera, sheet_n, names)
-             + sens.to_robot @ normalised_sensitivity(camera, robot_n, names))
+        dn = normalised_sensitivity(camera, np.vstack([sheet_n, robot_n]), names)
+        G = sens.to_sheet @ dn[:sheet_n.size] + sens.to_robot @ dn[sheet_n.size:]
         cov += G @ C @ G.T
         sources.append("camera intrinsics (" + ", ".join(names) + ")")
     if print_scale_std > 0:
