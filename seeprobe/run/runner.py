@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -142,15 +142,8 @@ class RunOutcome:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "run_id": self.run_id,
-            "protocol_kind": self.protocol_kind,
-            "status": self.status,
-            "samples": self.samples,
-            "failed": self.failed,
-            "planned": self.planned,
-            "recorded_now": self.recorded_now,
-        }
+        """The ``run --json`` document (the message goes to stderr)."""
+        return {k: v for k, v in asdict(self).items() if k != "message"}
 
 
 def package_versions() -> dict[str, str]:
