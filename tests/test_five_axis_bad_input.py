@@ -45,6 +45,8 @@ def no_run_recorded(capsys, db: Path) -> bool:
         ("focus_point_mm: [0, 0, 300]\n", (), "z_mm"),
         ("identification: {fix: [E_NOPE]}\n", (), "unknown parameter"),
         ("platform: nowhere.yaml\n", (), "no such platform file"),
+        ("identification: {poses_file: nowhere.csv}\n", (),
+         "identification.poses_file: "),
     ],
 )
 def test_refused_before_motion(capsys, tmp_path, extra, sets, message):

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import pose_values
+from seeprobe.conventions import InputError, pose_values
 from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.five_axis import (
     AXES,
@@ -46,9 +46,9 @@ from seeprobe.devices.five_axis_sensor import (
     IdealPoseSensor,
     ImagePoseSensor,
 )
+from seeprobe.kinds.five_axis.inputs import board_of, camera_of, fixed_names, read_motors_csv
 from seeprobe.kinematics import (
     MOTOR_COLUMNS,
-    NAMES,
     IdentificationError,
     PlanningError,
     check_pose_set,
@@ -129,8 +129,7 @@ class Rig:
 
 def load_rig(p: Any, base_dir: Path) -> Rig:
     """The protocol's rig; ``ProtocolError`` for a driver this kind cannot use or a bad file."""
-    from seeprobe.vision.boards import CheckerboardSpec, parse_board
-    from seeprobe.vision.camera_model import CameraModel, camera_from_doc, load_camera
+    from seeprobe.vision.camera_model import CameraModel, load_camera
 
     if p.device.driver == "manual":
         raise ProtocolError(["device.driver: manual is not supported by the five-axis kinds "
@@ -145,21 +144,16 @@ def load_rig(p: Any, base_dir: Path) -> Rig:
     except PlatformFileError as exc:
         raise ProtocolError([f"platform: {exc}"]) from None
     try:
-        board = parse_board(platform.target)
-    except ValueError as exc:
-        raise ProtocolError([f"platform: target: {exc}"]) from None
-    if not isinstance(board, CheckerboardSpec):
-        raise ProtocolError(["platform: target: the five-axis kinds use a checkerboard"])
-    try:
+        board = board_of(platform)
         if p.camera.calibration:
             camera = load_camera(base_dir / p.camera.calibration)
-        elif isinstance(platform.camera, Path):
-            camera = load_camera(platform.camera)
-        elif isinstance(platform.camera, dict):
-            camera = camera_from_doc(platform.camera, f"{platform.path}: camera")
+        elif platform.camera is not None:
+            camera = camera_of(platform)
         else:
             camera = CameraModel.from_focal(p.camera.focal_px, tuple(p.camera.image_size),
                                             p.camera.dist_coeffs)
+    except InputError as exc:
+        raise ProtocolError([f"platform: {exc}"]) from None
     except (ValueError, KeyError) as exc:
         raise ProtocolError([f"camera: {exc}"]) from None
     if camera.image_size is None:
@@ -509,10 +503,8 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         p = self.protocol
         ident = p.identification
         g = rig.geometry
-        free_names = [f.rsplit("_", 1)[0] if f.rsplit("_", 1)[0] in NAMES else f
-                      for f in ident.fix]
         try:
-            free = free_mask(fixed=tuple(free_names))
+            free = free_mask(fixed=fixed_names(ident.fix))
         except KeyError as exc:
             raise ProtocolError([f"identification.fix: {exc.args[0]}"]) from None
         lim = g.limits
@@ -526,7 +518,7 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         rng = np.random.default_rng(np.random.SeedSequence([p.seed, 0x1DE]))
         try:
             if ident.poses_file:
-                Q = _read_motor_csv(self.base_dir / ident.poses_file)
+                Q = read_motors_csv(self.base_dir / ident.poses_file, need_image=False)[1]
                 check_pose_set(Q, g, free)
             else:
                 Q = plan_identification(
@@ -541,6 +533,8 @@ class FiveAxisCalibration(_FiveAxisExperiment):
             ).Q if p.validation.poses > 0 else np.zeros((0, 5))
         except (PlanningError, IdentificationError) as exc:
             raise ProtocolError([f"identification.poses: {exc}"]) from None
+        except InputError as exc:
+            raise ProtocolError([f"identification.poses_file: {exc}"]) from None
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
         circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
@@ -695,16 +689,3 @@ def _true_camera(camera: Any, file_minus_true: Mapping[str, float]) -> Any:
     for i, k in enumerate(("k1", "k2", "p1", "p2", "k3")):
         d[i] -= e.get(k, 0.0)
     return CameraModel(K, d, camera.image_size)
-
-
-def _read_motor_csv(path: Path) -> np.ndarray:
-    """Motor values from a CSV with columns x_mm, y_mm, z_mm, a_deg, c_deg."""
-    import pandas as pd
-
-    if not path.is_file():
-        raise ValueError(f"{path}: no such motor file")
-    frame = pd.read_csv(path)
-    missing = [c for c in MOTOR_COLUMNS if c not in frame.columns]
-    if missing:
-        raise ValueError(f"{path}: missing columns {', '.join(missing)}")
-    return frame[list(MOTOR_COLUMNS)].to_numpy(float)

@@ -57,9 +57,9 @@ def read_motors_csv(path: Path, *, need_image: bool) -> tuple[list[str | None], 
     """``(images, Q (N, 5), roles)`` of a motors.csv; raises :class:`InputError`."""
     import pandas as pd  # loaded only when a CSV is read
 
+    need = (["image"] if need_image else []) + list(MOTOR_COLUMNS)
     if not path.is_file():
-        raise InputError(f"{path}: no such file (expected columns image, "
-                        f"{', '.join(MOTOR_COLUMNS)})")
+        raise InputError(f"{path}: no such file (expected columns {', '.join(need)})")
     try:
         with warnings.catch_warnings():
             # index_col=False: a row with more fields than the header is an error, not a
@@ -72,7 +72,6 @@ def read_motors_csv(path: Path, *, need_image: bool) -> tuple[list[str | None], 
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"{path}: cannot be read as CSV ({reason})") from None
-    need = list(MOTOR_COLUMNS) + (["image"] if need_image else [])
     missing = [c for c in need if c not in frame.columns]
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)} (has "
