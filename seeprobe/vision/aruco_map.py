@@ -10,26 +10,35 @@ With a camera calibration (:class:`MapTracker` with ``camera``):
 
 1. detect markers (``cv2.aruco.ArucoDetector``), then refine every marker's four corners by
    fitting straight lines to sub-pixel edge points along its whole border — in undistorted
-   (normalised) coordinates, where the printed edges are straight — and intersecting them;
+   (normalised) coordinates, where the printed edges are straight — and intersecting them
+   (:func:`detect_map_markers`, :func:`refine_markers`);
 2. pose ``T_cam_map`` of the sheet plane from all corner-marker corners (both IPPE
-   solutions, each refined by Gauss-Newton to the least-squares optimum);
+   solutions, each refined by seeprobe's one PnP solver to the least-squares optimum;
+   :func:`sheet_pose`);
 3. intersect the rays of the robot-marker corners with the plane ``z = marker_height_mm``
    (the parallax the NXT study could not correct); marker centres are the means of the
-   four intersected corners (float, never truncated);
+   four intersected corners (float, never truncated; :func:`robot_on_plane`);
 4. heading = direction origin→front marker, counter-clockwise from map +x (one-marker
    objects: the marker's own x axis); robot origin = origin-marker centre + ``origin_offset_mm``
    rotated into the heading;
 5. standard uncertainties ``u_x_mm, u_y_mm, u_theta_deg``: every marker's corner covariance
    from the scatter of its edge points about the fitted lines (corners of one marker are
-   correlated: a whole side shifts), carried through the PnP Jacobian and the ray
-   intersection; scaled up if the sheet's PnP residuals are larger (a type-B input for
-   the GUM budget; matches the observed scatter within ~±20 % on renders) -- the random
-   part ``u_random_*``; the systematic part ``u_systematic_*`` (common to every image of
-   that camera and map) from the camera's intrinsics covariance (CAMERA.yaml ``covariance:``
-   / ``std:``), the sheet's print scale (MAP.yaml ``print_scale_std``, default
-   :data:`DEFAULT_PRINT_SCALE_STD`) and the marker-height tolerance (``robot.
-   marker_height_std_mm``, default :data:`DEFAULT_MARKER_HEIGHT_STD_MM`), by central
-   differences of the whole pipeline; ``u_*`` is their combination.
+   correlated: a whole side shifts; :func:`corner_covariances`), carried through the PnP
+   Jacobian and the ray intersection (:func:`pose_sensitivity`); scaled up if the sheet's
+   PnP residuals are larger (a type-B input for the GUM budget; matches the observed
+   scatter within ~±20 % on renders) -- the random part ``u_random_*``; the systematic
+   part ``u_systematic_*`` (common to every image of that camera and map) from the
+   camera's intrinsics covariance (CAMERA.yaml ``covariance:`` / ``std:``), the sheet's
+   print scale (MAP.yaml ``print_scale_std``, default :data:`DEFAULT_PRINT_SCALE_STD`),
+   the marker-height tolerance (``robot.marker_height_std_mm``, default
+   :data:`DEFAULT_MARKER_HEIGHT_STD_MM`) and a corner localisation bias, propagated to
+   first order through the undistortion (implicit-function theorem), the sheet PnP and
+   the rays (:func:`systematic_part`; it equals re-solving the whole pipeline with each
+   input moved, which the tests check); ``u_*`` is their combination.
+
+Each step is a pure function returning a frozen result (NaN-filled when degenerate);
+:class:`MapTracker` holds only what every image shares (map, camera, settings, the OpenCV
+detector) and chains them.
 
 Without a calibration, a homography on the sheet plane maps marker centres to the map. It
 corrects neither the robot markers' height (parallax, tens of mm toward the sheet's edges)
@@ -65,6 +74,19 @@ __all__ = [
     "load_map",
     "TrackResult",
     "MapTracker",
+    "MarkerDetections",
+    "SheetPose",
+    "PlanePose",
+    "PoseSensitivity",
+    "SystematicPart",
+    "detect_map_markers",
+    "sheet_pose",
+    "robot_on_plane",
+    "pose_sensitivity",
+    "normalised_sensitivity",
+    "corner_covariances",
+    "systematic_part",
+    "homography_pose",
     "refine_marker_corners",
     "refine_markers",
     "line_corner_covariance",
@@ -88,6 +110,8 @@ DEFAULT_MARKER_HEIGHT_STD_MM = 1.0
 DEFAULT_CORNER_BIAS_PX = 0.01
 #: Next and previous corner of a quad (TL, TR, BR, BL): side s runs from corner s to s + 1.
 _NEXT, _PREV = np.array([1, 2, 3, 0]), np.array([3, 0, 1, 2])
+#: ``_SIDE_ENDS[corner, side]``: -1 where the side starts at the corner, +1 where it ends.
+_SIDE_ENDS = np.eye(4)[:, _NEXT] - np.eye(4)
 #: The normalised camera (identity intrinsics): PnP on undistorted, normalised coordinates.
 _NORMALISED = CameraModel(np.eye(3), np.zeros(5), None)
 
@@ -430,26 +454,34 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         O = offsets.size
         # Signed gradient centroid = area estimate of the edge position: unbiased for any
         # symmetric blur inside the window; zero-mean noise stays zero-mean (no clipping).
-        g = np.diff(vals, axis=3)  # (M, 4, T, O-1), rising dark -> light outward
-        win = (inside[:, 1:] & inside[:, :-1])[:, None, None, :]  # (M, 1, 1, O-1)
-        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])[None, None]  # (1, 1, T, O-1)
+        # The gradient g = diff(vals) along each profile (rising dark -> light outward) is
+        # only ever summed with weights, sum_j g_j w_j = sum_i vals_i (w_{i-1} - w_i), so
+        # the sums are taken on the samples directly (no (M, 4, T, O) temporaries).
+        win = (inside[:, 1:] & inside[:, :-1]).astype(np.float64)  # (M, O-1)
+        mid = 0.5 * (offs[:, 1:] + offs[:, :-1])  # (T, O-1)
         # Illumination gradients (shadows, vignetting) tilt the plateaus and would pull the
         # centroid off the edge; subtract the mean plateau gradient, measured at both window
         # ends and averaged along each side (it varies slowly; only a constant is removed,
         # a fitted slope would feed noise back in through the window's second moment).
-        first = np.argmax(win[:, 0, 0, :], axis=1)[:, None]  # (M, 1)
-        last = O - 2 - np.argmax(win[:, 0, 0, ::-1], axis=1)[:, None]
+        first = np.argmax(win, axis=1)[:, None]  # (M, 1)
+        last = O - 2 - np.argmax(win[:, ::-1], axis=1)[:, None]
         j = np.arange(O - 1)[None, :]
         ends = (((j >= first) & (j < first + 3)) | ((j >= last - 2) & (j <= last)))
-        ends = ends[:, None, None, :]
-        n_ends = ends[:, 0, 0, :].sum(axis=1)[:, None] * n_along  # (M, 1)
-        plateau = (g.sum(axis=2) * ends[:, :, 0]).sum(axis=2) / np.maximum(n_ends, 1)  # (M, 4)
-        g = (g - plateau[..., None, None]) * win
-        contrast = g.sum(axis=3)  # (M, 4, T)
+        n_ends = ends.sum(axis=1)[:, None] * n_along  # (M, 1)
+        plateau = np.einsum("msti,mi->ms", vals, _by_parts(ends.astype(np.float64))
+                            ) / np.maximum(n_ends, 1)  # (M, 4)
+        w1, w2 = win[:, None, :] * mid, win[:, None, :] * mid * mid  # (M, T, O-1)
+        # sums of (g - plateau) * win with weights 1, mid, mid^2
+        contrast = (np.einsum("msti,mi->mst", vals, _by_parts(win))
+                    - plateau[..., None] * win.sum(axis=1)[:, None, None])  # (M, 4, T)
+        first_moment = (np.einsum("msti,mti->mst", vals, _by_parts(w1))
+                        - plateau[..., None] * w1.sum(axis=2)[:, None, :])
+        second_moment = (np.einsum("msti,mti->mst", vals, _by_parts(w2))
+                         - plateau[..., None] * w2.sum(axis=2)[:, None, :])
         good = contrast > 0.25 * np.abs(contrast).mean(axis=2, keepdims=True) + 1e-6
         safe = np.where(good, contrast, 1.0)
-        off = (g * mid).sum(axis=3) / safe
-        spread2 = (g * mid * mid).sum(axis=3) / safe - off * off  # 2nd moment about off
+        off = first_moment / safe
+        spread2 = second_moment / safe - off * off  # 2nd moment about off
         usable &= good.sum(axis=2).min(axis=1) >= 4
         spread = np.sqrt(np.maximum(_masked_median(spread2.reshape(M, -1),
                                                    good.reshape(M, -1), 1.0), 0.0))
@@ -514,6 +546,20 @@ def _sample_profiles(gray: np.ndarray, base: np.ndarray, nrm: np.ndarray,
     return out
 
 
+def _by_parts(weights: np.ndarray) -> np.ndarray:
+    """Weights ``v`` (..., O) on samples with ``sum_i vals_i v_i = sum_j diff(vals)_j w_j``
+    for weights ``w`` (..., O - 1) on their differences (summation by parts).
+
+    Examples
+    --------
+    >>> vals, w = np.array([1.0, 4.0, 9.0, 16.0]), np.array([0.5, 1.0, 2.0])
+    >>> float(np.diff(vals) @ w), float(vals @ _by_parts(w))
+    (20.5, 20.5)
+    """
+    zero = np.zeros(weights.shape[:-1] + (1,))
+    return np.concatenate([zero, weights], axis=-1) - np.concatenate([weights, zero], axis=-1)
+
+
 def _masked_median(values: np.ndarray, mask: np.ndarray, empty: float) -> np.ndarray:
     """Median of each row of ``values`` (R, K) over its ``mask``ed entries; ``empty`` for
     rows with none.
@@ -550,7 +596,7 @@ def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np
     points per side (K, 4); returns (K, 8, 8)."""
     q = np.asarray(quads, float).reshape(-1, 4, 2)
     K = len(q)
-    nxt = np.roll(q, -1, axis=1)
+    nxt = q[:, _NEXT]
     L = np.linalg.norm(nxt - q, axis=2)  # (K, 4)
     u = (nxt - q) / np.maximum(L, 1e-12)[..., None]
     nrm = np.stack([u[..., 1], -u[..., 0]], axis=-1)
@@ -562,12 +608,12 @@ def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np
     var = np.empty((K, 8))
     var[:, 0::2] = s2 / n  # offset
     var[:, 1::2] = 12 * s2 / (n * span ** 2)  # tilt
-    D = np.zeros((K, 8, 8))
-    for side in range(4):
-        for corner, sign in ((side, -1.0), ((side + 1) % 4, 1.0)):
-            D[:, 2 * corner:2 * corner + 2, 2 * side] += nrm[:, side]
-            D[:, 2 * corner:2 * corner + 2, 2 * side + 1] += (
-                sign * nrm[:, side] * L[:, side, None] / 2)
+    # D[k, corner, xy, side, (offset, tilt)]: a side's offset moves both its corners along
+    # its normal, its tilt moves them oppositely by half its length
+    D = np.empty((K, 4, 2, 4, 2))
+    D[..., 0] = np.abs(_SIDE_ENDS)[None, :, None, :] * nrm.transpose(0, 2, 1)[:, None]
+    D[..., 1] = _SIDE_ENDS[None, :, None, :] * (nrm * L[..., None] / 2).transpose(0, 2, 1)[:, None]
+    D = D.reshape(K, 8, 8)
     return (D * var[:, None, :]) @ D.transpose(0, 2, 1)
 
 
@@ -830,6 +876,14 @@ def normalised_sensitivity(camera: CameraModel, normalised: np.ndarray,
     return -np.linalg.solve(du_dx, du_dk).reshape(2 * len(xy), -1)
 
 
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """The block-diagonal matrix (K b, K b) of K square blocks (K, b, b)."""
+    k, b = blocks.shape[:2]
+    out = np.zeros((k, b, k, b))
+    out[np.arange(k), :, np.arange(k), :] = blocks
+    return out.reshape(k * b, k * b)
+
+
 def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequence[int],
                        robot_ids: Sequence[int],
                        edge_noise: Mapping[int, tuple[float, np.ndarray]] | None,
@@ -846,16 +900,12 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
         s2 = sigma_resid ** 2 if np.isfinite(sigma_resid) else 0.0
         return s2 * np.eye(sheet_n.size), s2 * np.eye(robot_n.size)
 
-    def blocks(ids, pts):
-        cov = line_corner_covariances(
-            pts.reshape(-1, 4, 2), np.array([edge_noise[i][0] for i in ids]) / focal_px,
-            np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
-        out = np.zeros((pts.size, pts.size))
-        for k in range(len(ids)):
-            out[8 * k:8 * k + 8, 8 * k:8 * k + 8] = cov[k]
-        return out
-
-    C_s, C_r = blocks(sheet_ids, sheet_n), blocks(robot_ids, robot_n)
+    ids = [*sheet_ids, *robot_ids]
+    cov = line_corner_covariances(
+        np.vstack([sheet_n, robot_n]).reshape(-1, 4, 2),
+        np.array([edge_noise[i][0] for i in ids]) / focal_px,
+        np.array([edge_noise[i][1] for i in ids]), 4.5 / focal_px)
+    C_s, C_r = _block_diagonal(cov[:len(sheet_ids)]), _block_diagonal(cov[len(sheet_ids):])
     predicted = float(np.sqrt(np.mean(np.diag(C_s))))
     if np.isfinite(sigma_resid) and predicted > 0 and sigma_resid > predicted:
         factor = (sigma_resid / predicted) ** 2
@@ -874,8 +924,8 @@ def systematic_part(sens: PoseSensitivity, camera: CameraModel, sheet_n: np.ndar
     sources = []
     names, C = camera.intrinsics_covariance()
     if names:
-        G = (sens.to_sheet @ normalised_sensitivity(camera, sheet_n, names)
-             + sens.to_robot @ normalised_sensitivity(camera, robot_n, names))
+        dn = normalised_sensitivity(camera, np.vstack([sheet_n, robot_n]), names)
+        G = sens.to_sheet @ dn[:sheet_n.size] + sens.to_robot @ dn[sheet_n.size:]
         cov += G @ C @ G.T
         sources.append("camera intrinsics (" + ", ".join(names) + ")")
     if print_scale_std > 0:
@@ -1008,14 +1058,15 @@ class MapTracker:
             return _fail(name, f"robot {which} marker {hidden[0]} not found (hidden?)")
         sheet_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in sheet_ids])
         robot_px = np.vstack([np.asarray(corners[i], float).reshape(4, 2) for i in robot.ids])
+        object_mm = self._object
         if self.camera is None:
-            return _uncalibrated(name, homography_pose(sheet_px, self._object[:, :2],
-                                                       robot_px, robot), robot)
+            return _uncalibrated(name, homography_pose(sheet_px, object_mm[:, :2], robot_px,
+                                                       robot), robot)
         cam = self.camera
         focal_px = 0.5 * (cam.fx + cam.fy)
         both_n = cam.undistort_points(np.vstack([sheet_px, robot_px]))
         sheet_n, robot_n = both_n[:len(sheet_px)], both_n[len(sheet_px):]
-        sheet = sheet_pose(self._object, sheet_n)
+        sheet = sheet_pose(object_mm, sheet_n)
         plane = robot_on_plane(sheet, robot_n, robot.marker_height_mm, robot) if sheet.ok \
             else None
         if plane is None or not plane.ok:
