@@ -38,8 +38,12 @@ from seeprobe.protocol import load_protocol_text as _load_protocol_text
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run import ResumeMismatch, Runner
 from seeprobe.run.runner import RunObserver, observe_runs, package_versions
-from seeprobe.store import RunNotFound, RunStore, StoreError, StoreUnavailable
-from seeprobe.store import open_store as _open_store
+from seeprobe.store import (
+    RunStore,
+    StoreError,
+    StoreUnavailable,
+    open_store,  # bad input: StoreError; no server: StoreUnavailable (exit 1)
+)
 
 __all__ = [  # the entry points and the types and errors they raise or return
     "AnalysisSettings", "ExportImagesError", "Kind", "ProtocolError", "Reproduction",
@@ -49,8 +53,7 @@ __all__ = [  # the entry points and the types and errors they raise or return
     "kinds", "list_devices", "list_runs", "load_camera", "load_priors", "load_protocol",
     "load_protocol_text", "observe_runs", "open_executor", "open_store", "operator_for",
     "package_versions", "plan", "pose", "predict_pose", "report", "reproduce",
-    "resolve_run", "run_summary", "runner", "track", "use_executor", "write_report",
-    "write_table",
+    "run_summary", "runner", "track", "use_executor", "write_report", "write_table",
 ]
 
 #: file suffixes that name a table, so a missing one is "no such table file", not a run id
@@ -113,18 +116,6 @@ def runner(loaded: LoadedProtocol, store: RunStore, *, operator: Any | None = No
                   operator=operator, progress=progress)
 
 
-def open_store(target: str | Path | None = None, *, must_exist: bool = False) -> RunStore:
-    """The store ``target`` names (an SQLite file or a ``postgresql://`` URL; default
-    ``$SEEPROBE_STORE``, else ``./seeprobe-runs.sqlite``): a store that cannot be used is
-    bad input, a server that cannot be reached a :class:`RuntimeFault`."""
-    try:
-        return _open_store(target, must_exist=must_exist)
-    except StoreUnavailable as exc:
-        raise RuntimeFault(str(exc)) from None
-    except StoreError as exc:
-        raise InputError(str(exc)) from None
-
-
 # -- analysis -----------------------------------------------------------------------------
 def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None = None,
                 outliers: str | None = None, alpha: float | None = None,
@@ -134,10 +125,7 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
     ``None`` for a setting means: the run's protocol ``analysis`` section, else the default.
     ``run_id`` may be a whole id, ``latest`` or a unique prefix.
     """
-    try:
-        run = store.get_run(store.resolve_run_id(run_id))
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
+    run = store.get_run(store.resolve_run_id(run_id))
     run_id = run.run_id
     protocol = protocol_doc(run.protocol_yaml)
     warnings = [] if protocol is not None else [
@@ -160,15 +148,12 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
 
 def _nxt_table(path: Path):
     """The long table of a folder of the NXT study's raw marker files."""
-    from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
+    from seeprobe.reproduce.nxt_data import NXT_FILES, load_nxt_runs
 
     if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
         raise InputError(f"{path}: is a directory, expected a table file, a run id or a"
                          " folder of raw NXT marker files (start/forward/left/right.txt)")
-    try:
-        return load_nxt_runs(path)
-    except NxtDataError as exc:
-        raise InputError(str(exc)) from None
+    return load_nxt_runs(path)
 
 
 def read_source_table(path: Path):
@@ -176,12 +161,9 @@ def read_source_table(path: Path):
     of raw NXT marker files."""
     if path.is_dir():
         return _nxt_table(path)
-    from seeprobe.stats.table import TableError, read_table  # scipy loads only when used
+    from seeprobe.stats.table import read_table  # scipy loads only when used
 
-    try:
-        return read_table(path)
-    except TableError as exc:
-        raise InputError(str(exc)) from None
+    return read_table(path)
 
 
 def analyze(source: str, store_path: str | Path | None = None, *,
@@ -279,10 +261,7 @@ def _run_inputs(source: str, store_path: str | Path | None) -> tuple[dict, Any, 
     from seeprobe.store import frames_table, samples_table
 
     with open_store(store_path, must_exist=True) as store:
-        try:
-            record = store.get_run(source)
-        except RunNotFound as exc:
-            raise InputError(str(exc)) from None
+        record = store.get_run(source)
         # the effective protocol: environment, operator, frames for the report
         run = {**record.to_dict(), "provenance": record.provenance,
                "protocol_doc": protocol_doc(record.protocol_yaml) or {}}
@@ -350,7 +329,7 @@ def report(source: str, output: Path | None = None, *, store_path: str | Path | 
 
     if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
         with open_store(store_path, must_exist=True) as store:
-            source = resolve_run(store, source)
+            source = store.resolve_run_id(source)
     if output is None:
         output = default_report_path(source)
         if output.parent == REPORTS_FOLDER:
@@ -380,19 +359,10 @@ def report(source: str, output: Path | None = None, *, store_path: str | Path | 
 
 
 # -- stores and runs ----------------------------------------------------------------------
-def resolve_run(store: RunStore, ref: str) -> str:
-    """The run id ``ref`` names in ``store`` (a whole id, ``latest`` or a unique prefix);
-    bad input with the candidates when a prefix is ambiguous, or when no run matches."""
-    try:
-        return store.resolve_run_id(ref)
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
-
-
 def check_resume(store: RunStore, ref: str, loaded: LoadedProtocol) -> str:
     """The id of the run ``ref`` names, if ``loaded`` may continue it: made with the same
     effective protocol, and not completed."""
-    run_id = resolve_run(store, ref)
+    run_id = store.resolve_run_id(ref)
     run = store.get_run(run_id)
     if run.protocol_hash != loaded.hash:
         raise InputError(
@@ -473,11 +443,8 @@ def export_table(store: RunStore, run_id: str, *, frames: bool = False, truth: b
     the simulated ground truth), a ``pandas.DataFrame``."""
     from seeprobe.store import frames_table, samples_table
 
-    try:
-        return frames_table(store, run_id) if frames else samples_table(store, run_id,
-                                                                          truth=truth)
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
+    return frames_table(store, run_id) if frames else samples_table(store, run_id,
+                                                                      truth=truth)
 
 
 def table_records(table) -> list[dict[str, Any]]:
@@ -510,8 +477,6 @@ def export_images(store: RunStore, run_id: str, folder: Path,
         raise InputError(f"--images {folder}: is a file, expected a folder")
     try:
         return _export_images(store, run_id, folder, progress=progress)
-    except ExportImagesError as exc:
-        raise InputError(str(exc)) from None
     except OSError as exc:
         raise RuntimeFault(f"{folder}: cannot be written ({exc.strerror or exc})") from None
 
@@ -519,16 +484,12 @@ def export_images(store: RunStore, run_id: str, folder: Path,
 def copy_runs(source: str | Path, destination: str | Path, run_ids: Sequence[str] = ()):
     """Copy runs (default all) from one store to another (:func:`seeprobe.store.copy.copy_runs`);
     returns ``(CopyResult, destination location)``."""
-    from seeprobe.store.copy import CopyConflict
     from seeprobe.store.copy import copy_runs as _copy
 
     with open_store(source, must_exist=True) as src, open_store(destination) as dst:
         if src.location == dst.location:
             raise InputError(f"{src.location}: source and destination are the same store")
-        try:
-            return _copy(src, dst, tuple(run_ids)), dst.location
-        except (RunNotFound, CopyConflict) as exc:
-            raise InputError(str(exc)) from None
+        return _copy(src, dst, tuple(run_ids)), dst.location
 
 
 # -- executors for per-image work ---------------------------------------------------------
@@ -547,15 +508,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None,
     bad values are bad input."""
     import os
 
-    from seeprobe.execute import SCHEDULER_ENV, ExecutorError, make_executor
+    from seeprobe.execute import SCHEDULER_ENV, make_executor
 
     if (workers is None and n_images is not None and n_images < POOL_MIN_IMAGES
             and not (scheduler or os.environ.get(SCHEDULER_ENV))):
         workers = 1
-    try:
-        return make_executor(workers, scheduler)
-    except ExecutorError as exc:
-        raise InputError(str(exc)) from None
+    return make_executor(workers, scheduler)
 
 
 @contextlib.contextmanager
@@ -903,9 +861,7 @@ def reproduce(study: str, data: Path | None = None, *, overrides: Sequence[str] 
     total)`` after each of its samples; ``warn`` for ignored options."""
     from seeprobe.conventions.files import check_writable
     from seeprobe.reproduce import reproduce as _reproduce
-    from seeprobe.reproduce.nxt_data import NxtDataError
     from seeprobe.reproduce.pdf import write_reproduction_pdf
-    from seeprobe.reproduce.spec import SpecError
 
     warn = warn or (lambda _m: None)
     data_dir = reproduction_data_dir(study, data)
@@ -932,8 +888,6 @@ def reproduce(study: str, data: Path | None = None, *, overrides: Sequence[str] 
     try:
         with observe_runs(RunObserver(started=started, step=on_step or (lambda d, t: None))):
             result = _reproduce(study, data_dir, figures=output is not None, **options)
-    except (NxtDataError, SpecError) as exc:
-        raise InputError(str(exc)) from None
     except RuntimeError as exc:  # a simulated run that did not complete
         raise RuntimeFault(str(exc)) from None
     if output is not None:

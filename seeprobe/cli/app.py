@@ -317,13 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         code = 0
     except Exception as exc:  # a bug: one line by default, the traceback on request
-        from seeprobe.api import StoreError, StoreUnavailable
-
         if os.environ.get("SEEPROBE_DEBUG"):
             raise
-        if isinstance(exc, StoreError):  # e.g. a store server lost in the middle of a command
-            return _exit(_fail(str(exc), 1 if isinstance(exc, StoreUnavailable) else 2, as_json),
-                         argv)
         code = _fail(
             f"internal error: {type(exc).__name__}: {exc} (set SEEPROBE_DEBUG=1 for the traceback;"
             " please report it)",

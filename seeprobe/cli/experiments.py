@@ -343,7 +343,7 @@ def export_cmd(
     """Write a run's long measurement table as CSV (--json: as JSON records, or with -o what
     was written), or with --images its camera frames for the offline commands."""
     db = api.open_store(store, must_exist=True)
-    run_id = api.resolve_run(db, run_id)
+    run_id = db.resolve_run_id(run_id)
     if images is not None:
         _export_images(db, run_id, images, json_)
         if output is None:

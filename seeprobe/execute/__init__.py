@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions.errors import InputError
+
 __all__ = [
     "Context",
     "Executor",
@@ -57,7 +59,7 @@ SCHEDULER_ENV = "SEEPROBE_SCHEDULER"
 _TOKENS = itertools.count()
 
 
-class ExecutorError(ValueError):
+class ExecutorError(InputError, ValueError):
     """The executor cannot be set up (bad worker count, Dask missing, scheduler unreachable);
     the message is one line for the command line (exit 2)."""
 

@@ -41,13 +41,9 @@ def protocol_section(protocol_yaml: str | None, name: str) -> dict:
 def check_settings(settings: AnalysisSettings) -> None:
     """Refuse a bad ``--outliers``/``--alpha``/``--metric``/``--pairs`` for every kind, also
     those whose analysis does not use them (refused, not silently ignored)."""
-    from seeprobe.stats.analysis import AnalysisError
     from seeprobe.stats.analysis import check_settings as stats_check
 
-    try:
-        stats_check(settings.outliers, settings.alpha, settings.metrics, settings.pairs)
-    except AnalysisError as exc:
-        raise InputError(str(exc)) from None
+    stats_check(settings.outliers, settings.alpha, settings.metrics, settings.pairs)
 
 
 def acceptance_of(protocol: dict) -> dict | None:
@@ -128,16 +124,11 @@ def run_header(store, run, outliers: str) -> tuple[dict[str, Any], list]:
 def analyze_table(table, settings: AnalysisSettings, source: str,
                   kind: str | None = None) -> dict:
     """``analyze_table(...).to_dict()``; a bad setting or table raises :class:`InputError`."""
-    from seeprobe.stats.analysis import AnalysisError
     from seeprobe.stats.analysis import analyze_table as stats_analyze_table
 
-    try:
-        result = stats_analyze_table(table, outliers=settings.outliers, alpha=settings.alpha,
-                                     metrics=list(settings.metrics) if settings.metrics else None,
-                                     pairs=settings.pairs, source=source, kind=kind)
-    except AnalysisError as exc:
-        raise InputError(str(exc)) from None
-    return result.to_dict()
+    return stats_analyze_table(table, outliers=settings.outliers, alpha=settings.alpha,
+                               metrics=list(settings.metrics) if settings.metrics else None,
+                               pairs=settings.pairs, source=source, kind=kind).to_dict()
 
 
 def analyze_table_run(store, run, settings: AnalysisSettings) -> dict:

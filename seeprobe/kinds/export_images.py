@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions.errors import InputError
 from seeprobe.kinds import get_kind, schemas
 from seeprobe.kinds.planar import frame_seed
 from seeprobe.protocol import ProtocolError, load_protocol_text, step_seed
@@ -36,7 +37,7 @@ FIVE_AXIS_KINDS = ("five-axis-calibration", "five-axis-repeats", "single-axis-di
 MOTOR_COLUMNS = ("x_mm", "y_mm", "z_mm", "a_deg", "c_deg")
 
 
-class ExportImagesError(ValueError):
+class ExportImagesError(InputError, ValueError):
     """The run's frames cannot be made (a real rig's run, a moved protocol, no samples)."""
 
 

@@ -29,6 +29,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from seeprobe.conventions import load_yaml_text
+from seeprobe.conventions.errors import InputError
 from seeprobe.conventions.files import read_text
 from seeprobe.kinematics.model import (
     MOTOR_COLUMNS,
@@ -42,7 +43,7 @@ from seeprobe.kinematics.se3 import pose_from_t_rotvec
 Vector3 = tuple[float, float, float]
 
 
-class PlatformFileError(ValueError):
+class PlatformFileError(InputError, ValueError):
     """PLATFORM.yaml / MODEL.yaml cannot be used; the message names file, line and field."""
 
 

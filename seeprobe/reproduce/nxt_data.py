@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from seeprobe.conventions.errors import InputError
+
 __all__ = ["NXT_FILES", "NxtDataError", "load_nxt_runs", "parse_nxt_line"]
 
 #: file stem -> (condition, sample)
@@ -32,7 +34,7 @@ NXT_FILES = {
 }
 
 
-class NxtDataError(ValueError):
+class NxtDataError(InputError, ValueError):
     """A raw NXT file that cannot be read; the message names file and line."""
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from seeprobe.conventions import load_yaml_text
+from seeprobe.conventions.errors import InputError
 from seeprobe.conventions.studies import analysis_dir
 from seeprobe.reproduce.result import Tolerance
 
@@ -32,7 +33,7 @@ from seeprobe.reproduce.result import Tolerance
 ANALYSIS_DIR = analysis_dir()
 
 
-class SpecError(ValueError):
+class SpecError(InputError, ValueError):
     """An analysis YAML that cannot be read; the message names the file and the field."""
 
 

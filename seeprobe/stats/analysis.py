@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 from seeprobe.conventions import is_angle as _is_angle
 from seeprobe.conventions import jsonable, unwrap_about_deg, wrap_deg
 from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY
+from seeprobe.conventions.errors import InputError
 from seeprobe.stats.circular import circular_mean_deg, circular_sample_std_deg
 from seeprobe.stats.iso230_2 import iso230_2_table
 from seeprobe.stats.metrics import (
@@ -98,7 +99,7 @@ LABELS = {
 }
 
 
-class AnalysisError(ValueError):
+class AnalysisError(InputError, ValueError):
     """Bad input to the analysis (table, policy, alpha, metric names): exit 2 at the CLI."""
 
 

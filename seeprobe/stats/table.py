@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from seeprobe.conventions import unit_of
+from seeprobe.conventions.errors import InputError
 
 __all__ = [
     "ISO230_COLUMNS",
@@ -38,7 +39,7 @@ PREFIXES = ("nominal_", "true_", "u_", "us_")
 ISO230_COLUMNS = ("target_mm", "direction", "cycle", "actual_mm")
 
 
-class TableError(ValueError):
+class TableError(InputError, ValueError):
     """A table that cannot be analysed; the message names column/condition/line."""
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from seeprobe.conventions import Provenance, jsonable
+from seeprobe.conventions.errors import InputError
 
 #: Version 1: the tables below. Version 2: events indexed by run (a lab server's ``runs``
 #: listing reads every run's last event for the stale check).
@@ -87,12 +88,14 @@ MIGRATIONS: dict[int, tuple[str, ...]] = {
 SQLITE_SCHEMA = SCHEMA.replace("{event_key}", "")
 
 
-class StoreError(Exception):
+class StoreError(InputError):
     """The store cannot be opened or is not a seeprobe store (bad input: exit 2)."""
 
 
 class StoreUnavailable(StoreError):
     """The store's server cannot be reached, or went away (a runtime fault: exit 1)."""
+
+    exit_code = 1
 
 
 class RunNotFound(StoreError):

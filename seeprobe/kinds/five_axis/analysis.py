@@ -20,7 +20,6 @@ from seeprobe.kinds.five_axis.inputs import (
     camera_of,
     encoder_sigma,
     fixed_names,
-    load_platform_file,
 )
 from seeprobe.kinematics import MOTOR_COLUMNS, IdentificationError, free_mask, phi_from_report
 from seeprobe.kinematics.calibration import (
@@ -31,7 +30,7 @@ from seeprobe.kinematics.calibration import (
     true_validation,
     validation_document,
 )
-from seeprobe.kinematics.platform_file import Platform, PlatformFileError, parse_platform
+from seeprobe.kinematics.platform_file import Platform, load_platform, parse_platform
 
 #: the paper's validation figures (section 5, Figs. 12-13), ids of analysis/five-axis.yaml
 _PAPER_IDS = {("position_error_um", w, m): f"position.{w}.{m}"
@@ -94,15 +93,12 @@ def _run_platform(run) -> Platform:
     devices = run.provenance.devices or {}
     raw = devices.get("platform_doc")
     if raw is not None:
-        try:
-            return parse_platform(yaml.safe_dump(raw), source=f"run {run.run_id} platform")
-        except PlatformFileError as exc:
-            raise InputError(str(exc)) from None
+        return parse_platform(yaml.safe_dump(raw), source=f"run {run.run_id} platform")
     path = devices.get("platform")
     if not path:
         raise InputError(f"run {run.run_id}: no platform recorded (the run never opened its "
                         "devices)")
-    return load_platform_file(Path(path))
+    return load_platform(Path(path))
 
 
 def _approach_lag(run) -> np.ndarray | None:

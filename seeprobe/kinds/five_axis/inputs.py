@@ -10,7 +10,7 @@ import numpy as np
 
 from seeprobe.conventions import InputError
 from seeprobe.kinematics import MOTOR_COLUMNS, NAMES
-from seeprobe.kinematics.platform_file import Platform, PlatformFileError, load_platform
+from seeprobe.kinematics.platform_file import Platform
 
 
 def camera_of(platform: Platform, data_dir: Path | None = None):
@@ -42,14 +42,6 @@ def board_of(platform: Platform):
     if not isinstance(board, CheckerboardSpec):
         raise InputError(f"{platform.path}: target: the platform calibration uses a checkerboard")
     return board
-
-
-def load_platform_file(path: Path) -> Platform:
-    """PLATFORM.yaml or MODEL.yaml; a bad file is an :class:`InputError`."""
-    try:
-        return load_platform(path)
-    except PlatformFileError as exc:
-        raise InputError(str(exc)) from None
 
 
 def read_motors_csv(path: Path, *, need_image: bool) -> tuple[list[str | None], np.ndarray,

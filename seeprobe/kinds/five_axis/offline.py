@@ -17,7 +17,6 @@ from seeprobe.kinds.five_axis.inputs import (
     camera_of,
     encoder_sigma,
     fixed_names,
-    load_platform_file,
     read_motors_csv,
 )
 from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask
@@ -27,7 +26,7 @@ from seeprobe.kinematics.calibration import (
     predicted_pose_std,
     validation_document,
 )
-from seeprobe.kinematics.platform_file import calibration_section, model_document
+from seeprobe.kinematics.platform_file import calibration_section, load_platform, model_document
 
 
 def _measure_file(camera_board: tuple, path: str, T_prior: np.ndarray) -> dict:
@@ -82,7 +81,7 @@ def _read_data_dir(data_dir: Path, platform_path: Path, fix: tuple[str, ...]) ->
     if not data_dir.is_dir():
         raise InputError(f"{data_dir}: no such folder (DATA_DIR with motors.csv, images, "
                          "camera.yaml)")
-    platform = load_platform_file(platform_path)
+    platform = load_platform(platform_path)
     images, Q, roles = read_motors_csv(data_dir / "motors.csv", need_image=True)
     paths = [data_dir / name for name in images]  # type: ignore[operator]
     absent = [str(p) for p in paths if not p.is_file()]
@@ -191,7 +190,7 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
 def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
     """``T_cam_target`` (``R``, ``t_mm``, and ``u_*`` from the model's covariance when it
     has one) the model predicts for each row of motors.csv."""
-    platform = load_platform_file(model)
+    platform = load_platform(model)
     images, Q, _ = read_motors_csv(motors, need_image=False)
     T = forward(Q, platform.geometry, platform.phi)
     std = predicted_pose_std(Q, platform.geometry, platform.phi,
