@@ -311,7 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         code = _fail("interrupted", 130, as_json)
     except (UserError, RuntimeFault, Interrupted) as exc:
-        code = _fail(str(exc), exc.exit_code, as_json)
+        problems = getattr(exc, "problems", None)  # a protocol's: one a line, the last the error
+        for line in (problems or [])[:-1]:
+            stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
+        code = _fail(f"{problems[-1]}  ({len(problems)} problems)" if problems and len(problems) > 1
+                     else problems[-1] if problems else str(exc), exc.exit_code, as_json)
     except KeyboardInterrupt:
         code = _fail("interrupted", 130, as_json)
     except BrokenPipeError:

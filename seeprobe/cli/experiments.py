@@ -33,15 +33,6 @@ from seeprobe.cli.options import (
 )
 from seeprobe.conventions import DeviceFault
 
-ProtocolError = api.ProtocolError
-
-
-def _protocol_errors(exc: ProtocolError) -> UserError:
-    for line in exc.problems[:-1]:
-        stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
-    return UserError(exc.problems[-1] if len(exc.problems) == 1 else
-                     f"{exc.problems[-1]}  ({len(exc.problems)} problems)")
-
 
 @app.command("validate")
 def validate_cmd(
@@ -57,7 +48,7 @@ def validate_cmd(
             loaded = api.load_protocol(path, set_ or [])
             checked.append({"protocol": str(path), "ok": True, "kind": loaded.kind,
                             "hash": loaded.hash, "steps": len(api.plan(loaded))})
-        except ProtocolError as exc:
+        except api.ProtocolError as exc:
             problems.extend(exc.problems)
             checked.append({"protocol": str(path), "ok": False, "problems": exc.problems})
     if json_:
@@ -115,26 +106,16 @@ def run_cmd(
         if seed < 0:
             raise UserError(f"--seed: must be an integer >= 0, got {seed}")
         overrides.append(f"seed={seed}")
-    try:
-        loaded = api.load_protocol(protocol, overrides)
-    except ProtocolError as exc:
-        raise _protocol_errors(exc) from None
+    loaded = api.load_protocol(protocol, overrides)
     db = api.open_store(store)
     if resume is not None:
         resume = api.check_resume(db, resume, loaded)
     with api.use_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
-        try:
-            runner = api.runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
-        except ProtocolError as exc:
-            raise _protocol_errors(exc) from None
+        runner = api.runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
         bar.update(bar.task_ids[0], total=len(runner.steps), description=loaded.name)
         with _sigterm_as_interrupt():
             try:
                 outcome = runner.resume(resume) if resume else runner.start()
-            except api.ResumeMismatch as exc:
-                raise UserError(str(exc)) from None
-            except ProtocolError as exc:
-                raise _protocol_errors(exc) from None
             except DeviceFault as exc:
                 raise RuntimeFault(f"{exc} (nothing was recorded)") from None
             except KeyboardInterrupt:

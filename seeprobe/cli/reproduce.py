@@ -12,7 +12,7 @@ from rich.table import Table
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import UserError, emit_json, make_progress, say, stderr_console, warn
+from seeprobe.cli.common import emit_json, make_progress, say, warn
 from seeprobe.cli.options import JsonOpt, SetOpt
 
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
@@ -84,14 +84,9 @@ def reproduce_cmd(
         if tasks:
             bar.update(tasks[-1], completed=done, total=total)
 
-    try:
-        with bar:
-            done = api.reproduce(study, data, overrides=set_ or (), output=output, on_run=on_run,
-                                 on_step=on_step, warn=warn, say=say)
-    except api.ProtocolError as exc:
-        for line in exc.problems[:-1]:
-            stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
-        raise UserError(exc.problems[-1] if exc.problems else str(exc)) from None
+    with bar:
+        done = api.reproduce(study, data, overrides=set_ or (), output=output, on_run=on_run,
+                             on_step=on_step, warn=warn, say=say)
     if output is not None:
         say(f"wrote {output}")
     if json_:

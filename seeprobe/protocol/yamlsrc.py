@@ -13,12 +13,14 @@ from typing import Any
 
 import yaml
 
+from seeprobe.conventions.errors import InputError
+
 PathKey = tuple[str | int, ...]
 
 
-class ProtocolError(Exception):
+class ProtocolError(InputError):
     """A protocol that cannot be used; ``problems`` holds one ``FILE:LINE: path: message``
-    line per problem."""
+    line per problem (the command line prints them one a line)."""
 
     def __init__(self, problems: list[str]):
         self.problems = problems

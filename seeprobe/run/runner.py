@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from seeprobe.conventions import DeviceFault, Provenance
+from seeprobe.conventions import DeviceFault, InputError, Provenance
 from seeprobe.conventions.provenance import TOLERANCE_WORDS, InputFile
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
@@ -124,7 +124,7 @@ def input_files(model: Any, base_dir: Path) -> dict[str, InputFile]:
     return out
 
 
-class ResumeMismatch(Exception):
+class ResumeMismatch(InputError):
     """``--resume`` with a protocol whose effective content differs from the stored run's."""
 
 
