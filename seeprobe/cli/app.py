@@ -311,19 +311,18 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         code = _fail("interrupted", 130, as_json)
     except (UserError, RuntimeFault, Interrupted) as exc:
-        code = _fail(str(exc), exc.exit_code, as_json)
+        problems = getattr(exc, "problems", None)  # a protocol's: one a line, the last the error
+        for line in (problems or [])[:-1]:
+            stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
+        code = _fail(f"{problems[-1]}  ({len(problems)} problems)" if problems and len(problems) > 1
+                     else problems[-1] if problems else str(exc), exc.exit_code, as_json)
     except KeyboardInterrupt:
         code = _fail("interrupted", 130, as_json)
     except BrokenPipeError:
         code = 0
     except Exception as exc:  # a bug: one line by default, the traceback on request
-        from seeprobe.api import StoreError, StoreUnavailable
-
         if os.environ.get("SEEPROBE_DEBUG"):
             raise
-        if isinstance(exc, StoreError):  # e.g. a store server lost in the middle of a command
-            return _exit(_fail(str(exc), 1 if isinstance(exc, StoreUnavailable) else 2, as_json),
-                         argv)
         code = _fail(
             f"internal error: {type(exc).__name__}: {exc} (set SEEPROBE_DEBUG=1 for the traceback;"
             " please report it)",

@@ -10,12 +10,12 @@ import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from seeprobe.conventions import DeviceFault, Provenance
+from seeprobe.conventions import DeviceFault, InputError, Provenance
 from seeprobe.conventions.provenance import TOLERANCE_WORDS, InputFile
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
@@ -124,7 +124,7 @@ def input_files(model: Any, base_dir: Path) -> dict[str, InputFile]:
     return out
 
 
-class ResumeMismatch(Exception):
+class ResumeMismatch(InputError):
     """``--resume`` with a protocol whose effective content differs from the stored run's."""
 
 
@@ -142,15 +142,8 @@ class RunOutcome:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "run_id": self.run_id,
-            "protocol_kind": self.protocol_kind,
-            "status": self.status,
-            "samples": self.samples,
-            "failed": self.failed,
-            "planned": self.planned,
-            "recorded_now": self.recorded_now,
-        }
+        """The ``run --json`` document (the message goes to stderr)."""
+        return {k: v for k, v in asdict(self).items() if k != "message"}
 
 
 def package_versions() -> dict[str, str]:
