@@ -13,6 +13,7 @@ which have no protocol).
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,18 +38,22 @@ from seeprobe.protocol import load_protocol_text as _load_protocol_text
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run import ResumeMismatch, Runner
 from seeprobe.run.runner import RunObserver, observe_runs, package_versions
-from seeprobe.store import RunNotFound, RunStore, StoreError, StoreUnavailable
-from seeprobe.store import open_store as _open_store
+from seeprobe.store import (
+    RunStore,
+    StoreError,
+    StoreUnavailable,
+    open_store,  # bad input: StoreError; no server: StoreUnavailable (exit 1)
+)
 
 __all__ = [  # the entry points and the types and errors they raise or return
     "AnalysisSettings", "ExportImagesError", "Kind", "ProtocolError", "Reproduction",
     "ResumeMismatch", "RunObserver", "StoreError", "StoreUnavailable", "analyze",
     "analyze_run", "calibrate_camera", "calibrate_platform", "catalogue", "check_resume",
-    "copy_runs", "export_images", "export_table", "get_kind", "kinds", "list_devices",
-    "list_runs", "load_camera", "load_priors", "load_protocol", "load_protocol_text",
-    "observe_runs", "open_executor", "open_store", "operator_for", "package_versions",
-    "plan", "pose", "predict_pose", "report", "reproduce", "resolve_run", "run_summary",
-    "runner", "track", "use_executor", "write_report", "write_table",
+    "copy_runs", "default_report_path", "export_images", "export_table", "get_kind",
+    "kinds", "list_devices", "list_runs", "load_camera", "load_priors", "load_protocol",
+    "load_protocol_text", "observe_runs", "open_executor", "open_store", "operator_for",
+    "package_versions", "plan", "pose", "predict_pose", "report", "reproduce",
+    "run_summary", "runner", "track", "use_executor", "write_report", "write_table",
 ]
 
 #: file suffixes that name a table, so a missing one is "no such table file", not a run id
@@ -111,18 +116,6 @@ def runner(loaded: LoadedProtocol, store: RunStore, *, operator: Any | None = No
                   operator=operator, progress=progress)
 
 
-def open_store(target: str | Path | None = None, *, must_exist: bool = False) -> RunStore:
-    """The store ``target`` names (an SQLite file or a ``postgresql://`` URL; default
-    ``$SEEPROBE_STORE``, else ``./seeprobe-runs.sqlite``): a store that cannot be used is
-    bad input, a server that cannot be reached a :class:`RuntimeFault`."""
-    try:
-        return _open_store(target, must_exist=must_exist)
-    except StoreUnavailable as exc:
-        raise RuntimeFault(str(exc)) from None
-    except StoreError as exc:
-        raise InputError(str(exc)) from None
-
-
 # -- analysis -----------------------------------------------------------------------------
 def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None = None,
                 outliers: str | None = None, alpha: float | None = None,
@@ -132,10 +125,7 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
     ``None`` for a setting means: the run's protocol ``analysis`` section, else the default.
     ``run_id`` may be a whole id, ``latest`` or a unique prefix.
     """
-    try:
-        run = store.get_run(store.resolve_run_id(run_id))
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
+    run = store.get_run(store.resolve_run_id(run_id))
     run_id = run.run_id
     protocol = protocol_doc(run.protocol_yaml)
     warnings = [] if protocol is not None else [
@@ -158,15 +148,12 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
 
 def _nxt_table(path: Path):
     """The long table of a folder of the NXT study's raw marker files."""
-    from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
+    from seeprobe.reproduce.nxt_data import NXT_FILES, load_nxt_runs
 
     if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
         raise InputError(f"{path}: is a directory, expected a table file, a run id or a"
                          " folder of raw NXT marker files (start/forward/left/right.txt)")
-    try:
-        return load_nxt_runs(path)
-    except NxtDataError as exc:
-        raise InputError(str(exc)) from None
+    return load_nxt_runs(path)
 
 
 def read_source_table(path: Path):
@@ -174,12 +161,9 @@ def read_source_table(path: Path):
     of raw NXT marker files."""
     if path.is_dir():
         return _nxt_table(path)
-    from seeprobe.stats.table import TableError, read_table  # scipy loads only when used
+    from seeprobe.stats.table import read_table  # scipy loads only when used
 
-    try:
-        return read_table(path)
-    except TableError as exc:
-        raise InputError(str(exc)) from None
+    return read_table(path)
 
 
 def analyze(source: str, store_path: str | Path | None = None, *,
@@ -253,15 +237,31 @@ def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
 
 
 # -- reports ------------------------------------------------------------------------------
+#: Where ``report`` writes when no output is given (relative to the current folder).
+REPORTS_FOLDER = Path("reports")
+
+
+def default_report_path(source: str) -> Path:
+    """Where ``report SOURCE`` writes without ``-o``: ``reports/<run id or table stem>.pdf``.
+
+    Examples
+    --------
+    >>> default_report_path("nxt-arcs-20260101T000000-ab12").as_posix()
+    'reports/nxt-arcs-20260101T000000-ab12.pdf'
+    >>> default_report_path("data/table 1.csv").as_posix()
+    'reports/table_1.pdf'
+    """
+    stem = Path(source).stem if Path(source).suffix.lower() in TABLE_SUFFIXES \
+        or Path(source).is_file() else source
+    return REPORTS_FOLDER / (re.sub(r"[^A-Za-z0-9._-]+", "_", stem) + ".pdf")
+
+
 def _run_inputs(source: str, store_path: str | Path | None) -> tuple[dict, Any, Any]:
     """The run's record with provenance, its long table and (with > 1 frame) its frames."""
     from seeprobe.store import frames_table, samples_table
 
     with open_store(store_path, must_exist=True) as store:
-        try:
-            record = store.get_run(source)
-        except RunNotFound as exc:
-            raise InputError(str(exc)) from None
+        record = store.get_run(source)
         # the effective protocol: environment, operator, frames for the report
         run = {**record.to_dict(), "provenance": record.provenance,
                "protocol_doc": protocol_doc(record.protocol_yaml) or {}}
@@ -286,14 +286,15 @@ def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
     path = Path(map_path)
     if not path.is_absolute() and protocol_path:
         path = Path(protocol_path).parent / path
-    try:
-        import yaml
+    from seeprobe.vision.aruco_map import load_map
 
-        doc = yaml.safe_load(path.read_text()) or {}
-        w, h = (float(v) for v in doc["sheet_size_mm"])
-        x0, y0 = (float(v) for v in doc.get("sheet_origin_mm") or (0.0, 0.0))
-    except Exception:  # a missing or odd map file only costs the outline, never the report
+    try:
+        amap = load_map(path)
+    except ValueError:  # a missing or odd map file only costs the outline, never the report
         return None
+    if amap.sheet_size_mm is None:
+        return None
+    (x0, y0), (w, h) = amap.sheet_origin_mm, amap.sheet_size_mm
     return (x0, y0, w, h) if w > 0 and h > 0 else None
 
 
@@ -312,12 +313,13 @@ def write_report(path: str | Path, *, analysis: dict, table, run: dict | None = 
                         source=source, map_sheet_mm=map_sheet_mm, progress=progress)
 
 
-def report(source: str, output: Path, *, store_path: str | Path | None = None,
+def report(source: str, output: Path | None = None, *, store_path: str | Path | None = None,
            metrics: Sequence[str] | None = None, outliers: str | None = None,
            alpha: float | None = None, pairs: str | None = None, title: str | None = None,
            progress: Callable[[str], None] | None = None) -> dict:
     """Analyse ``source`` (a table file or raw data folder, else a run id) and write its
-    PDF report to ``output``; returns ``ReportInfo.to_dict()``.
+    PDF report to ``output`` (default :func:`default_report_path`, named after the whole run
+    id); returns ``ReportInfo.to_dict()``.
 
     Bad input (an unknown run, an unreadable table, an unwritable output) raises
     :class:`InputError` before anything is written; a disk that fails while writing raises
@@ -325,6 +327,13 @@ def report(source: str, output: Path, *, store_path: str | Path | None = None,
     """
     from seeprobe.conventions.files import check_writable
 
+    if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
+        with open_store(store_path, must_exist=True) as store:
+            source = store.resolve_run_id(source)
+    if output is None:
+        output = default_report_path(source)
+        if output.parent == REPORTS_FOLDER:
+            REPORTS_FOLDER.mkdir(parents=True, exist_ok=True)
     check_writable(output)
     say = progress or (lambda _m: None)
     say("analysing")
@@ -350,25 +359,10 @@ def report(source: str, output: Path, *, store_path: str | Path | None = None,
 
 
 # -- stores and runs ----------------------------------------------------------------------
-def resolve_run(store: RunStore, ref: str) -> str:
-    """The run id ``ref`` names in ``store`` (a whole id, ``latest`` or a unique prefix);
-    bad input with the candidates when a prefix is ambiguous, or when no run matches."""
-    try:
-        return store.resolve_run_id(ref)
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
-
-
-def resolve_run_in(store_path: str | Path | None, ref: str) -> str:
-    """:func:`resolve_run` in the store ``store_path`` names (which must exist)."""
-    with open_store(store_path, must_exist=True) as store:
-        return resolve_run(store, ref)
-
-
 def check_resume(store: RunStore, ref: str, loaded: LoadedProtocol) -> str:
     """The id of the run ``ref`` names, if ``loaded`` may continue it: made with the same
     effective protocol, and not completed."""
-    run_id = resolve_run(store, ref)
+    run_id = store.resolve_run_id(ref)
     run = store.get_run(run_id)
     if run.protocol_hash != loaded.hash:
         raise InputError(
@@ -409,10 +403,7 @@ def run_summary(store: RunStore, run_id: str) -> dict[str, Any]:
     """What ``run`` prints of a stored run: per group n, failed and the mean ± std of each
     value column (circular for ``_deg``; no outlier removal). ``groups`` is ``None`` when
     the table is too wide or too long for a terminal (``conditions`` gives the counts)."""
-    import math
-
-    from scipy.stats import circmean, circstd
-
+    from seeprobe.stats.circular import circular_mean_deg, circular_std_deg
     from seeprobe.store import samples_table
 
     run = store.get_run(run_id)
@@ -433,11 +424,10 @@ def run_summary(store: RunStore, run_id: str) -> dict[str, Any]:
     multi = table.groupby("condition")["sample"].nunique().max() > 1
 
     def mean_std(values, col: str) -> tuple[float, float]:
-        if not col.endswith("_deg"):
-            return float(values.mean()), float(values.std(ddof=1))
-        v = values.dropna()
-        return (circmean(v, high=180, low=-180) if len(v) else math.nan,
-                circstd(v, high=180, low=-180) if len(v) > 1 else math.nan)
+        if col.endswith("_deg"):  # headings: circular statistics
+            return circular_mean_deg(values), (circular_std_deg(values) if values.count() > 1
+                                               else float("nan"))
+        return float(values.mean()), float(values.std(ddof=1))
 
     doc["groups"] = []
     for (cond, sample), rows in table.groupby(["condition", "sample"], sort=False):
@@ -453,11 +443,8 @@ def export_table(store: RunStore, run_id: str, *, frames: bool = False, truth: b
     the simulated ground truth), a ``pandas.DataFrame``."""
     from seeprobe.store import frames_table, samples_table
 
-    try:
-        return frames_table(store, run_id) if frames else samples_table(store, run_id,
-                                                                          truth=truth)
-    except RunNotFound as exc:
-        raise InputError(str(exc)) from None
+    return frames_table(store, run_id) if frames else samples_table(store, run_id,
+                                                                      truth=truth)
 
 
 def table_records(table) -> list[dict[str, Any]]:
@@ -490,8 +477,6 @@ def export_images(store: RunStore, run_id: str, folder: Path,
         raise InputError(f"--images {folder}: is a file, expected a folder")
     try:
         return _export_images(store, run_id, folder, progress=progress)
-    except ExportImagesError as exc:
-        raise InputError(str(exc)) from None
     except OSError as exc:
         raise RuntimeFault(f"{folder}: cannot be written ({exc.strerror or exc})") from None
 
@@ -499,16 +484,12 @@ def export_images(store: RunStore, run_id: str, folder: Path,
 def copy_runs(source: str | Path, destination: str | Path, run_ids: Sequence[str] = ()):
     """Copy runs (default all) from one store to another (:func:`seeprobe.store.copy.copy_runs`);
     returns ``(CopyResult, destination location)``."""
-    from seeprobe.store.copy import CopyConflict
     from seeprobe.store.copy import copy_runs as _copy
 
     with open_store(source, must_exist=True) as src, open_store(destination) as dst:
         if src.location == dst.location:
             raise InputError(f"{src.location}: source and destination are the same store")
-        try:
-            return _copy(src, dst, tuple(run_ids)), dst.location
-        except (RunNotFound, CopyConflict) as exc:
-            raise InputError(str(exc)) from None
+        return _copy(src, dst, tuple(run_ids)), dst.location
 
 
 # -- executors for per-image work ---------------------------------------------------------
@@ -527,15 +508,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None,
     bad values are bad input."""
     import os
 
-    from seeprobe.execute import SCHEDULER_ENV, ExecutorError, make_executor
+    from seeprobe.execute import SCHEDULER_ENV, make_executor
 
     if (workers is None and n_images is not None and n_images < POOL_MIN_IMAGES
             and not (scheduler or os.environ.get(SCHEDULER_ENV))):
         workers = 1
-    try:
-        return make_executor(workers, scheduler)
-    except ExecutorError as exc:
-        raise InputError(str(exc)) from None
+    return make_executor(workers, scheduler)
 
 
 @contextlib.contextmanager
@@ -571,16 +549,6 @@ def _map_images(fn, jobs: list[tuple], names: list, *, context, workers, schedul
         return executor.map(fn, jobs, context=context, progress=report)
 
 
-def _quiet_opencv() -> None:
-    # OpenCV logs decoder failures itself; the results carry the reason already.
-    import cv2
-
-    try:
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    except AttributeError:  # pragma: no cover - builds without the logging module
-        pass
-
-
 def _images(paths: Sequence[str | Path]) -> list[Path]:
     from seeprobe.conventions.files import require_file
 
@@ -614,11 +582,12 @@ def load_camera(path: str | Path):
 # -- calibrate-camera, track, pose --------------------------------------------------------
 def _detect_view(context: tuple, image: str):
     """One image's board view or rejection (an executor job; ``context`` = board, detector)."""
+    from seeprobe.devices.cameras import quiet_opencv  # decoders log failures we report
     from seeprobe.vision.calibration import detect_board
 
-    _quiet_opencv()
     board, detector = context
-    return detect_board(image, board, detector=detector)
+    with quiet_opencv():
+        return detect_board(image, board, detector=detector)
 
 
 def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str = "opencv",
@@ -634,7 +603,6 @@ def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str 
     from seeprobe.vision.calibration import DETECTORS, Rejection, calibrate_views
     from seeprobe.vision.camera_model import save_camera
 
-    _quiet_opencv()
     spec = _board(board, "--board")
     if detector not in DETECTORS:
         raise InputError(f"--detector: expected one of {', '.join(DETECTORS)}, got {detector!r}")
@@ -668,8 +636,10 @@ def calibrate_camera(images: Sequence[str | Path], board: str, *, detector: str 
 
 def _track_image(tracker, image: str):
     """One image's track result (an executor job; ``tracker`` is the context)."""
-    _quiet_opencv()
-    return tracker.track(image)
+    from seeprobe.devices.cameras import quiet_opencv
+
+    with quiet_opencv():
+        return tracker.track(image)
 
 
 def track(images: Sequence[str | Path], map_path: str | Path,
@@ -684,7 +654,6 @@ def track(images: Sequence[str | Path], map_path: str | Path,
     from seeprobe.execute import Context
     from seeprobe.vision.aruco_map import MapTracker, TrackResult, load_map
 
-    _quiet_opencv()
     require_file(Path(map_path), "map file")
     try:
         amap = load_map(map_path)
@@ -892,9 +861,7 @@ def reproduce(study: str, data: Path | None = None, *, overrides: Sequence[str] 
     total)`` after each of its samples; ``warn`` for ignored options."""
     from seeprobe.conventions.files import check_writable
     from seeprobe.reproduce import reproduce as _reproduce
-    from seeprobe.reproduce.nxt_data import NxtDataError
     from seeprobe.reproduce.pdf import write_reproduction_pdf
-    from seeprobe.reproduce.spec import SpecError
 
     warn = warn or (lambda _m: None)
     data_dir = reproduction_data_dir(study, data)
@@ -921,8 +888,6 @@ def reproduce(study: str, data: Path | None = None, *, overrides: Sequence[str] 
     try:
         with observe_runs(RunObserver(started=started, step=on_step or (lambda d, t: None))):
             result = _reproduce(study, data_dir, figures=output is not None, **options)
-    except (NxtDataError, SpecError) as exc:
-        raise InputError(str(exc)) from None
     except RuntimeError as exc:  # a simulated run that did not complete
         raise RuntimeFault(str(exc)) from None
     if output is not None:

@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions.errors import InputError
+
 __all__ = [
     "Context",
     "Executor",
@@ -57,7 +59,7 @@ SCHEDULER_ENV = "SEEPROBE_SCHEDULER"
 _TOKENS = itertools.count()
 
 
-class ExecutorError(ValueError):
+class ExecutorError(InputError, ValueError):
     """The executor cannot be set up (bad worker count, Dask missing, scheduler unreachable);
     the message is one line for the command line (exit 2)."""
 
@@ -162,6 +164,11 @@ def run_job(index: int, fn: Callable[..., Any], args: tuple, ctx: Context | None
     return JobResult(index, value=value)
 
 
+def warm_job(ctx: Context | None) -> None:
+    """A warm-up job (:meth:`Executor.warm`): build the context where it lands."""
+    _context_value(ctx)
+
+
 def job_seeds(seed: np.random.SeedSequence | Sequence[np.random.SeedSequence] | int | None,
               n: int) -> list[np.random.SeedSequence | None]:
     """One seed sequence per job: the ``i``-th child of a root (an int or a SeedSequence,
@@ -249,6 +256,11 @@ class Executor(ABC):
 
     def describe(self) -> dict[str, Any]:
         return {"backend": self.backend, "workers": self.workers}
+
+    def warm(self, context: Context | None = None) -> None:  # noqa: B027 - in-process: nothing
+        """Get the workers ready for jobs with ``context`` (started, the context built) in
+        the background, so their start-up overlaps what this process does before the first
+        job; returns at once."""
 
     def close(self, cancel: bool = False) -> None:  # noqa: B027 - in-process: nothing to release
         """Release the workers (``cancel``: drop what is pending, do not wait)."""

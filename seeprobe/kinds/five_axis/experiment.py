@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import pose_values
+from seeprobe.conventions import InputError, pose_values
 from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.five_axis import (
     AXES,
@@ -46,9 +46,9 @@ from seeprobe.devices.five_axis_sensor import (
     IdealPoseSensor,
     ImagePoseSensor,
 )
+from seeprobe.kinds.five_axis.inputs import board_of, camera_of, fixed_names, read_motors_csv
 from seeprobe.kinematics import (
     MOTOR_COLUMNS,
-    NAMES,
     IdentificationError,
     PlanningError,
     check_pose_set,
@@ -129,8 +129,7 @@ class Rig:
 
 def load_rig(p: Any, base_dir: Path) -> Rig:
     """The protocol's rig; ``ProtocolError`` for a driver this kind cannot use or a bad file."""
-    from seeprobe.vision.boards import CheckerboardSpec, parse_board
-    from seeprobe.vision.camera_model import CameraModel, camera_from_doc, load_camera
+    from seeprobe.vision.camera_model import CameraModel, load_camera
 
     if p.device.driver == "manual":
         raise ProtocolError(["device.driver: manual is not supported by the five-axis kinds "
@@ -145,21 +144,16 @@ def load_rig(p: Any, base_dir: Path) -> Rig:
     except PlatformFileError as exc:
         raise ProtocolError([f"platform: {exc}"]) from None
     try:
-        board = parse_board(platform.target)
-    except ValueError as exc:
-        raise ProtocolError([f"platform: target: {exc}"]) from None
-    if not isinstance(board, CheckerboardSpec):
-        raise ProtocolError(["platform: target: the five-axis kinds use a checkerboard"])
-    try:
+        board = board_of(platform)
         if p.camera.calibration:
             camera = load_camera(base_dir / p.camera.calibration)
-        elif isinstance(platform.camera, Path):
-            camera = load_camera(platform.camera)
-        elif isinstance(platform.camera, dict):
-            camera = camera_from_doc(platform.camera, f"{platform.path}: camera")
+        elif platform.camera is not None:
+            camera = camera_of(platform)
         else:
             camera = CameraModel.from_focal(p.camera.focal_px, tuple(p.camera.image_size),
                                             p.camera.dist_coeffs)
+    except InputError as exc:
+        raise ProtocolError([f"platform: {exc}"]) from None
     except (ValueError, KeyError) as exc:
         raise ProtocolError([f"camera: {exc}"]) from None
     if camera.image_size is None:
@@ -267,7 +261,8 @@ class _FiveAxisExperiment(Experiment):
                     repeatability_deg=d.repeatability_deg, backlash_um=d.backlash_um,
                     backlash_deg=d.backlash_deg)
 
-    def open(self, steps: Sequence[Step]) -> dict[str, Any]:
+    def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
+             ) -> dict[str, Any]:
         p = self.protocol
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
@@ -292,7 +287,7 @@ class _FiveAxisExperiment(Experiment):
                 raise DeviceFault(str(exc)) from None
         self._events: list[tuple[str, str]] = []
         if not self.simulated:
-            self._connect_hardware()
+            self._connect_hardware(prior_events)
         else:
             self.controller.connect()
         u = self.world.unmodelled
@@ -341,14 +336,14 @@ class _FiveAxisExperiment(Experiment):
                                                "scale is rendered, its bow only in corners mode)"]
         return info
 
-    def _connect_hardware(self) -> None:
+    def _connect_hardware(self, prior_events: Sequence[Mapping[str, str]]) -> None:
         """Connect (and home), refusing -- as bad input, before anything is recorded -- a
         controller that lacks an axis the protocol moves, and a resume after an alarm that
         may have lost the position, unless the protocol homes or the operator confirms."""
         from seeprobe.devices.grbl import EVENT_POSITION_CONFIRMED, PositionUnknown
 
         d = self.protocol.device
-        lost = _position_lost(self.prior_events)
+        lost = _position_lost(prior_events)
         if lost and not d.homing and not d.confirm_position:
             raise ValueError(
                 f"device.homing: the run stopped after '{lost}', so the machine position may be "
@@ -508,10 +503,8 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         p = self.protocol
         ident = p.identification
         g = rig.geometry
-        free_names = [f.rsplit("_", 1)[0] if f.rsplit("_", 1)[0] in NAMES else f
-                      for f in ident.fix]
         try:
-            free = free_mask(fixed=tuple(free_names))
+            free = free_mask(fixed=fixed_names(ident.fix))
         except KeyError as exc:
             raise ProtocolError([f"identification.fix: {exc.args[0]}"]) from None
         lim = g.limits
@@ -525,7 +518,7 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         rng = np.random.default_rng(np.random.SeedSequence([p.seed, 0x1DE]))
         try:
             if ident.poses_file:
-                Q = _read_motor_csv(self.base_dir / ident.poses_file)
+                Q = read_motors_csv(self.base_dir / ident.poses_file, need_image=False)[1]
                 check_pose_set(Q, g, free)
             else:
                 Q = plan_identification(
@@ -540,6 +533,8 @@ class FiveAxisCalibration(_FiveAxisExperiment):
             ).Q if p.validation.poses > 0 else np.zeros((0, 5))
         except (PlanningError, IdentificationError) as exc:
             raise ProtocolError([f"identification.poses: {exc}"]) from None
+        except InputError as exc:
+            raise ProtocolError([f"identification.poses_file: {exc}"]) from None
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
         circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
@@ -666,7 +661,7 @@ class SingleAxisDistance(_FiveAxisExperiment):
         return steps
 
 
-def _position_lost(events: list[dict[str, str]]) -> str | None:
+def _position_lost(events: Sequence[Mapping[str, str]]) -> str | None:
     """The last position-losing event of a run not followed by homing or a confirmation
     (its message without the port), else ``None``."""
     from seeprobe.devices.grbl import EVENT_HOMED, EVENT_POSITION_CONFIRMED, EVENT_POSITION_LOST
@@ -694,16 +689,3 @@ def _true_camera(camera: Any, file_minus_true: Mapping[str, float]) -> Any:
     for i, k in enumerate(("k1", "k2", "p1", "p2", "k3")):
         d[i] -= e.get(k, 0.0)
     return CameraModel(K, d, camera.image_size)
-
-
-def _read_motor_csv(path: Path) -> np.ndarray:
-    """Motor values from a CSV with columns x_mm, y_mm, z_mm, a_deg, c_deg."""
-    import pandas as pd
-
-    if not path.is_file():
-        raise ValueError(f"{path}: no such motor file")
-    frame = pd.read_csv(path)
-    missing = [c for c in MOTOR_COLUMNS if c not in frame.columns]
-    if missing:
-        raise ValueError(f"{path}: missing columns {', '.join(missing)}")
-    return frame[list(MOTOR_COLUMNS)].to_numpy(float)
