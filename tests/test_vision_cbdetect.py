@@ -15,6 +15,7 @@ from seeprobe.vision.cbdetect import (
     detect_checkerboard,
     estimate_noise_sigma,
     grow_boards,
+    line_reach_px,
     refine_corners_subpixel,
 )
 from seeprobe.vision.synthetic import PlanarLayer, RenderEffects, checkerboard_texture, render
@@ -181,3 +182,42 @@ def test_webcam_views_match_opencv(webcam_dir):
         D = np.linalg.norm(det.corners_px.reshape(-1, 1, 2) - ref.reshape(1, -1, 2), axis=2)
         assert np.median(D.min(1)) < 0.2, path.name
         assert D.min(1).max() < 1.0, path.name
+
+
+def _cut_board_image(square_px=20, cols=7, rows=5, cut=0.5, noise=0.0, seed=0):
+    """Axis-aligned board (cols x rows inner corners) whose outer columns keep ``cut`` of a
+    square, drawn at 4x and averaged down (area sampling), on a white margin."""
+    s = 4
+    q = square_px * s
+    x0, y0 = 3 * q, 2 * q
+    h, w = (rows + 5) * q, (cols + 7) * q
+    yy, xx = np.mgrid[0:h, 0:w]
+    i, j = (xx - x0) // q, (yy - y0) // q
+    img = np.where((i + j) % 2 == 0, 0.0, 1.0)
+    inside = (xx >= x0 + (1 - cut) * q) & (xx < x0 + (cols + 1) * q - (1 - cut) * q) \
+        & (yy >= y0) & (yy < y0 + (rows + 1) * q)
+    img = np.where(inside, img, 1.0).astype(np.float32)
+    img = cv2.resize(img, (w // s, h // s), interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    img += np.random.default_rng(seed).normal(0, noise, img.shape).astype(np.float32)
+    P = np.stack(np.meshgrid((x0 / s + square_px * np.arange(1, cols + 1)) - 0.5,
+                             (y0 / s + square_px * np.arange(1, rows + 1)) - 0.5), -1)
+    return img, P.astype(np.float64)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.1])
+def test_line_reach_finds_where_cut_outer_squares_end(noise):
+    """The outer columns keep half a square (10 px): the lines leaving the board along the rows
+    run 10 px, every other line a whole square (20 px) -- also from corners 1.5 px off, as the
+    final refinement's first pass can leave them under noise."""
+    img, P = _cut_board_image(noise=noise)
+    blurred = cv2.GaussianBlur(img, (0, 0), 1.5)
+    for start in (P, P + np.random.default_rng(1).uniform(-1.5, 1.5, P.shape)):
+        reach = line_reach_px(blurred, start).reshape(P.shape[0], P.shape[1], 2)
+        along_rows = reach[..., 0]
+        # measured from the start given: 1.5 px off along the line, plus the 0.5 px sampling
+        assert np.all(np.abs(along_rows[:, [0, -1]] - 10.0) <= 2.0 + 0.5 * (start is not P)), \
+            along_rows[:, [0, -1]]
+        # a whole square: the neighbours' distance (20 px, +-3 between starts 1.5 px off)
+        assert np.all(along_rows[:, 1:-1] > 16.5)
+        assert np.all(reach[..., 1] > 16.5)  # the outer rows have whole squares

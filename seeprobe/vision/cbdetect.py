@@ -80,11 +80,15 @@ def to_gray01(image: np.ndarray) -> np.ndarray:
             img = cv2.cvtColor(img, code)
     if img.ndim != 2:
         raise ValueError(f"image must be 2-D grey or 3-channel colour, got shape {img.shape}")
-    img = img.astype(np.float32, copy=False)
     sub = img[:: max(1, img.shape[0] // 256), :: max(1, img.shape[1] // 256)]
-    lo, hi = np.percentile(sub, [0.5, 99.5])
+    lo, hi = np.percentile(sub.astype(np.float32), [0.5, 99.5])
     if not np.isfinite(lo) or hi - lo <= 1e-12:
         return np.zeros(img.shape, np.float32)
+    if img.dtype == np.uint8:  # one table look-up instead of four passes over the image
+        lut = np.clip((np.arange(256, dtype=np.float32) - np.float32(lo)) / np.float32(hi - lo),
+                      0.0, 1.0).astype(np.float32)
+        return lut[img]
+    img = img.astype(np.float32, copy=False)
     return np.clip((img - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
 
 
@@ -96,6 +100,10 @@ def estimate_noise_sigma(gray01: np.ndarray) -> float:
     """
     mask = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
     resp = cv2.filter2D(gray01, cv2.CV_32F, mask)[1:-1, 1:-1]
+    # the median of a quarter of the responses (every other row and column) is as good an
+    # estimate on a megapixel image, at a quarter of the cost
+    if resp.size > 1 << 20:
+        resp = resp[::2, ::2]
     # |N(0, 36 sigma^2)| has median 0.6745 * 6 sigma.
     return float(np.median(np.abs(resp)) / (0.6745 * 6.0))
 
