@@ -292,3 +292,18 @@ def test_line_corner_covariance_matches_monte_carlo_line_fits():
     seen = np.cov(sample, rowvar=False)
     np.testing.assert_allclose(np.diag(seen) / np.diag(stated), 1.0, atol=0.12)
     assert np.linalg.norm(seen - stated) < 0.1 * np.linalg.norm(stated)
+
+
+def test_step_results_are_nan_filled_when_degenerate_and_json_at_the_edge(scene):
+    import json
+
+    from seeprobe.vision import aruco_map as am
+
+    amap = scene[0]
+    obj = np.vstack([amap.corner_object_points(i) for i in amap.corner_markers])
+    sheet = am.sheet_pose(obj, np.zeros((len(obj), 2)))  # every corner on one pixel
+    assert not sheet.ok and np.isnan(sheet.t_mm).all() and np.isnan(sheet.rms)
+    doc = json.loads(json.dumps(sheet.to_dict(), allow_nan=False))
+    assert doc["rms"] is None and doc["t_mm"] == [None, None, None]
+    plane = am.robot_on_plane(sheet, np.zeros((8, 2)), 95.0, amap.robot)
+    assert not plane.ok and np.isnan(plane.pose).all()

@@ -54,7 +54,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +62,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import load_yaml_text, wrap_deg
+from seeprobe.conventions import jsonable, load_yaml_text, wrap_deg
 from seeprobe.conventions.files import read_text
 from seeprobe.vision.boards import aruco_dictionary
 from seeprobe.vision.camera_model import CameraModel, intrinsics_jacobian_columns
@@ -620,8 +620,16 @@ def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np
 # -- the steps of one image: pure functions, typed results ------------------------------
 
 
+class _StepResult:
+    """``to_dict()`` of the step results: their fields as JSON (arrays to lists, NaN to
+    null)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({f.name: getattr(self, f.name) for f in fields(self)})
+
+
 @dataclass(frozen=True, eq=False)
-class MarkerDetections:
+class MarkerDetections(_StepResult):
     """The map's markers found in one image.
 
     Attributes
@@ -638,7 +646,7 @@ class MarkerDetections:
 
 
 @dataclass(frozen=True, eq=False)
-class SheetPose:
+class SheetPose(_StepResult):
     """``T_cam_map`` of the sheet from its corner markers, in the normalised camera.
 
     NaN-filled when the PnP failed (:attr:`ok` is False).
@@ -671,7 +679,7 @@ class SheetPose:
 
 
 @dataclass(frozen=True, eq=False)
-class PlanePose:
+class PlanePose(_StepResult):
     """The robot's pose from its markers' corners on their plane (map frame).
 
     NaN-filled when a corner's ray misses the plane (:attr:`ok` is False).
@@ -693,7 +701,7 @@ class PlanePose:
 
 
 @dataclass(frozen=True, eq=False)
-class PoseSensitivity:
+class PoseSensitivity(_StepResult):
     """First-order sensitivities of the robot pose ``(x_mm, y_mm, theta_deg)``.
 
     NaN-filled when a perturbed ray misses the plane or the PnP normal equations are
@@ -728,7 +736,7 @@ class PoseSensitivity:
 
 
 @dataclass(frozen=True)
-class SystematicPart:
+class SystematicPart(_StepResult):
     """Systematic standard uncertainties ``(x_mm, y_mm, theta_deg)`` and their sources."""
 
     u: tuple[float, float, float]
