@@ -12,8 +12,8 @@ from rich.table import Table
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import UserError, emit_json, make_progress, say, stderr_console, warn
-from seeprobe.cli.options import JsonOpt, SetOpt
+from seeprobe.cli.common import emit_json, make_progress, say, warn
+from seeprobe.cli.options import JsonOpt, SchedulerOpt, SetOpt, WorkersOpt
 
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
                  "inconsistent": "red"}
@@ -70,6 +70,8 @@ def reproduce_cmd(
     set_: SetOpt = None,
     verbose: Annotated[bool, typer.Option(
         "--verbose", "-v", help="print every audited row, not only the summary")] = False,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Re-derive a seed's published numbers and audit each: reproduced, differs, not
@@ -84,14 +86,9 @@ def reproduce_cmd(
         if tasks:
             bar.update(tasks[-1], completed=done, total=total)
 
-    try:
-        with bar:
-            done = api.reproduce(study, data, overrides=set_ or (), output=output, on_run=on_run,
-                                 on_step=on_step, warn=warn, say=say)
-    except api.ProtocolError as exc:
-        for line in exc.problems[:-1]:
-            stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
-        raise UserError(exc.problems[-1] if exc.problems else str(exc)) from None
+    with bar, api.use_executor(workers, scheduler):  # the simulated runs' frames
+        done = api.reproduce(study, data, overrides=set_ or (), output=output, on_run=on_run,
+                             on_step=on_step, warn=warn, say=say)
     if output is not None:
         say(f"wrote {output}")
     if json_:
