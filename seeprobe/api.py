@@ -279,7 +279,7 @@ def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
     if not run:
         return None
     prov = run["provenance"]
-    camera = (prov.devices or {}).get("camera") or {}
+    camera = (prov.devices.camera if prov.devices else None) or {}
     map_path, protocol_path = camera.get("map"), prov.protocol_path
     if not map_path:
         return None

@@ -19,9 +19,9 @@ What is here
   the five-axis platform's ``FiveAxisProtocolBase`` (platform, camera, optics, device errors,
   ``measurement: camera | corners | ideal``);
 - experiments: ``Experiment`` (a pure plan, devices opened once, measure of one step),
-  ``Step`` (with its ``moves``), ``SampleRecord``, ``FiveAxisExperiment`` (the simulated
-  platform, its controller and the three sensors: a subclass writes the pure
-  ``plan_steps(rig)``), ``Rig`` (platform, board, camera file, focus), the plan stubs
+  ``Step`` (with its ``moves``), ``SampleRecord``, ``Devices`` (what ``open`` returns),
+  ``FiveAxisExperiment`` (the simulated platform, its controller and the three sensors: a
+  subclass writes the pure ``plan_steps(rig)``), ``Rig`` (platform, board, camera file, focus), the plan stubs
   ``pose_step``, ``approach``, ``only_moved``, ``mean_pose``, ``plan_focus_poses`` (motor
   values holding a target point at the camera's focus while A and C vary);
 - device interfaces: ``MotionController``, ``FrameSource``, ``DeviceFault``,
@@ -58,6 +58,7 @@ _EXPORTS = {
     "Experiment": "seeprobe.run.experiment:Experiment",
     "Step": "seeprobe.protocol:Step",
     "SampleRecord": "seeprobe.store:SampleRecord",
+    "Devices": "seeprobe.conventions:Devices",
     "FiveAxisExperiment": "seeprobe.kinds.five_axis.experiment:_FiveAxisExperiment",
     "Rig": "seeprobe.kinds.five_axis.experiment:Rig",
     "pose_step": "seeprobe.kinds.five_axis.experiment:pose_step",

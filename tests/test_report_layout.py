@@ -14,7 +14,7 @@ import pytest
 from pypdf import PdfReader
 
 from seeprobe.cli import main
-from seeprobe.conventions import Provenance
+from seeprobe.conventions import Devices, Provenance
 from seeprobe.report import build_report, build_reproduction_report
 from seeprobe.report.conditions import data_origin
 from seeprobe.report.document import FONT, fit_cell, register_fonts
@@ -123,15 +123,16 @@ def test_appendix_lists_every_value_column_in_parts(tmp_path):
 
 
 def test_data_origin_of_real_hardware_and_of_the_nxt_data():
-    devices = {"device": {"driver": "grbl", "port": "/dev/ttyUSB0", "firmware": "Grbl 1.1h"},
-               "camera": {"driver": "opencv", "source": 0}}
+    camera = {"driver": "opencv", "source": 0}
+    devices = Devices(device={"driver": "grbl", "port": "/dev/ttyUSB0", "firmware": "Grbl 1.1h"},
+                      camera=camera)
     run = {"provenance": Provenance(measurement="camera", devices=devices)}
     text, simulated = data_origin(run, {})
     assert simulated is False and "real device: grbl" in text and "Grbl 1.1h" in text
     assert "camera opencv (source 0)" in text
     assert data_origin(None, {"source": {"nxt_data": "/d"}})[1] is False
     # a real controller measured by the synthetic camera: the measurements are simulated
-    devices["camera"]["driver"] = "synthetic"
+    camera["driver"] = "synthetic"
     text, simulated = data_origin(run, {})
     assert simulated is True and "real device: grbl" in text and "synthetic camera" in text
 

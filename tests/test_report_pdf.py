@@ -16,7 +16,7 @@ from pypdf import PdfReader
 from seeprobe.api import analyze as analysis_document
 from seeprobe.api import write_report
 from seeprobe.cli import main
-from seeprobe.conventions import Provenance
+from seeprobe.conventions import Devices, Provenance
 from seeprobe.kinds.five_axis.analysis import paper_validation
 from seeprobe.report import (
     build_report,
@@ -254,7 +254,7 @@ def test_five_axis_calibration_and_distance_check_sections(tmp_path):
     out = tmp_path / "five.pdf"
     run = {"run_id": "fa-1", "kind": "five-axis-calibration", "title": "Five-axis test",
            "protocol_hash": "abc123", "seed": 3, "provenance": Provenance(
-               devices={"camera": {"calibration_rms_px": 0.0831}})}
+               devices=Devices(camera={"calibration_rms_px": 0.0831}))}
     info = write_report(out, analysis={"calibration": calibration, "distance_check": d_e},
                         table=None, run=run)
     text, _ = pdf_text(out)

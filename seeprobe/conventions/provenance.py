@@ -67,6 +67,58 @@ class InputFile:
 
 
 @dataclass(frozen=True)
+class Devices:
+    """What a session's devices reported when the experiment opened them.
+
+    The descriptions themselves (``device``, ``camera``, ``sensor``, ...) are each driver's
+    own ``describe()``: their keys depend on the driver. ``device`` and ``sensor`` are always
+    recorded, the others when the kind has them.
+
+    Parameters
+    ----------
+    device : the motion device or robot (driver, model, settings read back).
+    camera : the camera section or driver read-back (planar kinds).
+    sensor : the measuring sensor's configuration (``None``: frames from a real camera).
+    manual : the operator session of a manual run.
+    platform, platform_doc : the five-axis platform file and its content as used.
+    focus_point_mm, board : the five-axis focus point and checkerboard spec.
+    simulation : the simulated rig's hidden truth (true errors, camera error).
+    other : keys this version does not know, kept as read.
+
+    Examples
+    --------
+    >>> d = Devices(device={"driver": "simulated"}, board="checkerboard:9x6:5")
+    >>> d.to_dict()
+    {'device': {'driver': 'simulated'}, 'sensor': None, 'board': 'checkerboard:9x6:5'}
+    >>> Devices.from_dict(d.to_dict()) == d
+    True
+    """
+
+    device: Mapping[str, Any] | None = None
+    camera: Mapping[str, Any] | None = None
+    sensor: Mapping[str, Any] | None = None
+    manual: Mapping[str, Any] | None = None
+    platform: str | None = None
+    platform_doc: Mapping[str, Any] | None = None
+    focus_point_mm: list[float] | None = None
+    board: str | None = None
+    simulation: Mapping[str, Any] | None = None
+    other: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name != "other"}
+        return {**{k: v for k, v in out.items() if v is not None or k in ("device", "sensor")},
+                **self.other}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any] | None) -> Devices:
+        names = {f.name for f in dataclasses.fields(cls)} - {"other"}
+        doc = dict(doc or {})
+        return cls(**{k: doc.pop(k) for k in list(doc) if k in names}, other=doc)
+
+
+@dataclass(frozen=True)
 class Provenance:
     """Where a run comes from.
 
@@ -80,18 +132,18 @@ class Provenance:
     measurement : ``ideal`` | ``corners`` | ``camera``.
     outlier_policy, alpha : the protocol's analysis settings.
     inputs : the input files as read when the run started, by what the file is.
-    devices : what the experiment's devices reported when opened (driver, model,
-        settings read back, the simulation's hidden truth), or ``None`` before.
-    resumes : one ``{"at", "devices"}`` per resumed session.
+    devices : what the devices reported when the run opened them, or ``None`` before.
+    resumes : one ``{"at", "devices"}`` per resumed session (``devices`` as that session's
+        :class:`Devices` document).
     analysis : the last analysis's outlier policy and excluded samples, or ``None``.
     other : keys this version does not know, kept as read.
 
     Examples
     --------
-    >>> p = Provenance.from_dict({"seed": 3, "measurement": "ideal", "devices": {"x": 1}})
-    >>> p.seed, p.devices["x"], Provenance.from_dict(p.to_dict()) == p
-    (3, 1, True)
-    >>> "resumes" in p.to_dict(), "resumes" in p.resumed("t", {}).to_dict()
+    >>> p = Provenance.from_dict({"seed": 3, "devices": {"device": {"driver": "grbl"}}})
+    >>> p.seed, p.devices.device["driver"], Provenance.from_dict(p.to_dict()) == p
+    (3, 'grbl', True)
+    >>> "resumes" in p.to_dict(), "resumes" in p.resumed("t", Devices()).to_dict()
     (False, True)
     """
 
@@ -106,15 +158,15 @@ class Provenance:
     outlier_policy: str | None = None
     alpha: float | None = None
     inputs: Mapping[str, InputFile] = field(default_factory=dict)
-    devices: Mapping[str, Any] | None = None
+    devices: Devices | None = None
     resumes: tuple[Mapping[str, Any], ...] = ()
     analysis: Mapping[str, Any] | None = None
     other: Mapping[str, Any] = field(default_factory=dict)
 
-    def resumed(self, at: str, devices: Mapping[str, Any]) -> Provenance:
+    def resumed(self, at: str, devices: Devices) -> Provenance:
         """This provenance with one more resumed session (``at``: ISO time)."""
-        return dataclasses.replace(self, resumes=(*self.resumes, {"at": at,
-                                                                  "devices": dict(devices)}))
+        return dataclasses.replace(self, resumes=(*self.resumes, {
+            "at": at, "devices": devices.to_dict()}))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document (``devices``, ``resumes``, ``analysis`` only once set)."""
@@ -125,6 +177,8 @@ class Provenance:
                 continue
             if f.name == "inputs":
                 value = {what: facts.to_dict() for what, facts in value.items()}
+            elif f.name == "devices":
+                value = value.to_dict()
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return {**out, **self.other}
 
@@ -139,6 +193,8 @@ class Provenance:
                 known[name] = tuple(known[name] or ())
         if known.get("versions") is None:
             known.pop("versions", None)
+        if known.get("devices") is not None:
+            known["devices"] = Devices.from_dict(known["devices"])
         known["inputs"] = {what: InputFile.from_dict(facts)
                            for what, facts in (known.get("inputs") or {}).items()}
         return cls(**known, other=doc)

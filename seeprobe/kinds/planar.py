@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from seeprobe.conventions import DeviceFault
+from seeprobe.conventions import DeviceFault, Devices
 from seeprobe.devices.manual import ManualSession, check_manual_config
 from seeprobe.devices.planar import make_sensor
 from seeprobe.protocol import ProtocolError, Step
@@ -41,7 +41,7 @@ class PlanarExperiment(Experiment):
                 raise ProtocolError(problems)
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
-             ) -> dict[str, Any]:
+             ) -> Devices:
         p = self.protocol
         # A simulated pose needs a simulated sensor; a manual trial with a real camera has none
         # (its frames come from the camera), one with the synthetic camera is a rehearsal.
@@ -55,12 +55,9 @@ class PlanarExperiment(Experiment):
                                             steps)
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
-        return {
-            "device": p.device.model_dump(),
-            "camera": p.camera.model_dump(),
-            "sensor": self.sensor.describe() if self.sensor else None,
-            **({"manual": self.manual.describe()} if self.manual else {}),
-        }
+        return Devices(device=p.device.model_dump(), camera=p.camera.model_dump(),
+                       sensor=self.sensor.describe() if self.sensor else None,
+                       manual=self.manual.describe() if self.manual else None)
 
     def close(self) -> None:
         if self.manual is not None:

@@ -9,10 +9,9 @@ measurement conditions: camera calibration, target or map, environment, operator
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from typing import Any
 
-from seeprobe.conventions import Provenance
+from seeprobe.conventions import Devices, Provenance
 from seeprobe.conventions.provenance import InputFile
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
@@ -41,8 +40,8 @@ def run_provenance(run: dict | None) -> Provenance:
     return (run or {}).get("provenance") or Provenance()
 
 
-def _devices(run: dict | None) -> Mapping[str, Any]:
-    return run_provenance(run).devices or {}
+def _devices(run: dict | None) -> Devices:
+    return run_provenance(run).devices or Devices()
 
 
 def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...] = ()
@@ -64,9 +63,9 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
                 "stored hardware run"), None
     prov = run_provenance(run)
     devices = _devices(run)
-    device = devices.get("device") or {}
-    camera = devices.get("camera") or {}
-    sensor = devices.get("sensor") or {}
+    device = devices.device or {}
+    camera = devices.camera or {}
+    sensor = devices.sensor or {}
     driver = str(device.get("driver") or "simulated")
     camera_driver = str(camera.get("driver") or "synthetic")
     mode = str(prov.measurement or sensor.get("sensor") or "")
@@ -127,8 +126,8 @@ def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
     prov = run_provenance(run)
     declared = (run or {}).get("protocol_doc") or {}
     devices = _devices(run)
-    camera = devices.get("camera") or {}
-    sensor = devices.get("sensor") or {}
+    camera = devices.camera or {}
+    sensor = devices.sensor or {}
     inputs = prov.inputs
     mode = prov.measurement
     if mode:

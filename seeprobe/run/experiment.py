@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
+from seeprobe.conventions import Devices
 from seeprobe.protocol import Step, expand
 from seeprobe.store import SampleRecord
 
@@ -43,13 +44,13 @@ class Experiment(ABC):
         return expand(self.protocol)
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
-             ) -> dict[str, Any]:
+             ) -> Devices:
         """Build and connect the devices for the plan ``steps`` (once a session); return
-        what the run's provenance records of them (device and camera configuration).
+        what the run's provenance records of them.
 
         ``prior_events`` is the stored run's event log when resuming (``{"time", "kind",
         "message"}``), so that what the earlier sessions make unsafe can be refused."""
-        return {}
+        return Devices()
 
     @abstractmethod
     def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:

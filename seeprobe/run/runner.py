@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from seeprobe.conventions import DeviceFault, InputError, Provenance
+from seeprobe.conventions import DeviceFault, Devices, InputError, Provenance
 from seeprobe.conventions.provenance import TOLERANCE_WORDS, InputFile
 from seeprobe.protocol import LoadedProtocol, ProtocolError, Step, step_seed
 from seeprobe.protocol.loader import locate_problems
@@ -246,7 +246,7 @@ class Runner:
         device_info = self._open(self.store.events(run_id))
         return self._execute(run_id, resumed=True, device_info=device_info)
 
-    def _open(self, prior_events: Sequence[Mapping[str, str]] = ()) -> dict[str, Any]:
+    def _open(self, prior_events: Sequence[Mapping[str, str]] = ()) -> Devices:
         """Connect the devices before anything is recorded.
 
         A device setting the experiment rejects (``ValueError``) is bad input: a
@@ -268,7 +268,7 @@ class Runner:
         except Exception:  # noqa: BLE001 - the original error is what the user must see
             pass
 
-    def _execute(self, run_id: str, *, resumed: bool, device_info: dict[str, Any]) -> RunOutcome:
+    def _execute(self, run_id: str, *, resumed: bool, device_info: Devices) -> RunOutcome:
         done = self.store.stored_keys(run_id)
         todo = [s for s in self.steps if s.key not in done]
         total = len(self.steps)

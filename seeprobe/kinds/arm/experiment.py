@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions import Devices
 from seeprobe.devices.arm import SimulatedArm
 from seeprobe.devices.manual import arm_prompt
 from seeprobe.kinds.planar import PlanarExperiment
@@ -28,7 +28,7 @@ class ArmExperiment(PlanarExperiment):
         return [replace(s, params={"mass_g": mass_g[s.condition]}) for s in expand(p)]
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
-             ) -> dict[str, Any]:
+             ) -> Devices:
         fields = set(SimulatedArm.__dataclass_fields__) - {"base_xy_mm"}
         self.arm = SimulatedArm(**self.protocol.device.model_dump(include=fields))
         return super().open(steps, prior_events)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions import Devices
 from seeprobe.devices.diffdrive import SimulatedDiffDrive, program_end_pose
 from seeprobe.devices.manual import diffdrive_prompt
 from seeprobe.kinds.planar import PlanarExperiment
@@ -38,7 +38,7 @@ class DiffDriveExperiment(PlanarExperiment):
         return steps
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
-             ) -> dict[str, Any]:
+             ) -> Devices:
         self.robot = SimulatedDiffDrive(
             **self.protocol.device.model_dump(include=set(SimulatedDiffDrive.__dataclass_fields__))
         )

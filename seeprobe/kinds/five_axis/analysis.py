@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from seeprobe.conventions import InputError, pose_from_values
+from seeprobe.conventions import Devices, InputError, pose_from_values
 from seeprobe.conventions.studies import published_values
 from seeprobe.kinds.analysis import AnalysisSettings, protocol_section, run_header
 from seeprobe.kinds.five_axis.inputs import (
@@ -90,11 +90,11 @@ def analyze_repeats_run(store, run, settings: AnalysisSettings) -> dict:
 
 
 def _run_platform(run) -> Platform:
-    devices = run.provenance.devices or {}
-    raw = devices.get("platform_doc")
+    devices = run.provenance.devices or Devices()
+    raw = devices.platform_doc
     if raw is not None:
         return parse_platform(yaml.safe_dump(raw), source=f"run {run.run_id} platform")
-    path = devices.get("platform")
+    path = devices.platform
     if not path:
         raise InputError(f"run {run.run_id}: no platform recorded (the run never opened its "
                         "devices)")
@@ -103,7 +103,7 @@ def _run_platform(run) -> Platform:
 
 def _approach_lag(run) -> np.ndarray | None:
     """Half the backlash per axis (mm, deg) of a simulated device approached from below."""
-    dev = (run.provenance.devices or {}).get("device") or {}
+    dev = (run.provenance.devices or Devices()).device or {}
     if dev.get("driver") != "simulated":
         return None
     approach = protocol_section(run.protocol_yaml, "device")
@@ -115,7 +115,7 @@ def _approach_lag(run) -> np.ndarray | None:
 
 
 def _truth(run) -> np.ndarray | None:
-    sim = (run.provenance.devices or {}).get("simulation")
+    sim = (run.provenance.devices or Devices()).simulation
     if not sim or "true_errors" not in sim:
         return None
     return phi_from_report(sim["true_errors"])
@@ -160,7 +160,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     out = cal.to_dict()
     out["method"] = "two-step"
     out["warnings"] = pose_set_warnings(cal.result)
-    sim = (run.provenance.devices or {}).get("simulation") or {}
+    sim = (run.provenance.devices or Devices()).simulation or {}
     if truth is not None:
         out["coverage"] = coverage(cal.parameters)
         out["truth_note"] = notes[0] if notes else "the hidden Φ of the simulated platform"

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import InputError, pose_values
+from seeprobe.conventions import Devices, InputError, pose_values
 from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.five_axis import (
     AXES,
@@ -262,7 +262,7 @@ class _FiveAxisExperiment(Experiment):
                     backlash_deg=d.backlash_deg)
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
-             ) -> dict[str, Any]:
+             ) -> Devices:
         p = self.protocol
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
@@ -319,22 +319,18 @@ class _FiveAxisExperiment(Experiment):
 
             self._executor, self._owns_executor = _step_executor(p.optics.workers)
             self._sensor_context = Context.of(self.sensor)
-        info = {
-            "device": self.controller.describe(),
-            "sensor": self.sensor.describe(),
-            "platform": str(rig.platform.path),
-            "platform_doc": self._platform_doc(),
-            "focus_point_mm": rig.focus.tolist(),
-            "board": rig.board.spec(),
-        }
+        simulation = None
         if self.simulated or p.camera.driver == "synthetic":
-            info["simulation"] = {**self.world.describe(),
-                                  "camera_error": {"file_minus_true": self.camera_error,
-                                                   "true_camera": self.true_camera.to_dict()}}
+            simulation = {**self.world.describe(),
+                          "camera_error": {"file_minus_true": self.camera_error,
+                                           "true_camera": self.true_camera.to_dict()}}
             if p.measurement == "camera" and u is not None and u.target_flatness_um:
-                info["simulation"]["notes"] = ["image mode renders the target flat (its print "
-                                               "scale is rendered, its bow only in corners mode)"]
-        return info
+                simulation["notes"] = ["image mode renders the target flat (its print scale "
+                                       "is rendered, its bow only in corners mode)"]
+        return Devices(device=self.controller.describe(), sensor=self.sensor.describe(),
+                       platform=str(rig.platform.path), platform_doc=self._platform_doc(),
+                       focus_point_mm=rig.focus.tolist(), board=rig.board.spec(),
+                       simulation=simulation)
 
     def _connect_hardware(self, prior_events: Sequence[Mapping[str, str]]) -> None:
         """Connect (and home), refusing -- as bad input, before anything is recorded -- a
