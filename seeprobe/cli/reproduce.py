@@ -13,7 +13,7 @@ from rich.table import Table
 from seeprobe import api
 from seeprobe.cli.app import app
 from seeprobe.cli.common import emit_json, make_progress, say, warn
-from seeprobe.cli.options import JsonOpt, SetOpt
+from seeprobe.cli.options import JsonOpt, SchedulerOpt, SetOpt, WorkersOpt
 
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
                  "inconsistent": "red"}
@@ -70,6 +70,8 @@ def reproduce_cmd(
     set_: SetOpt = None,
     verbose: Annotated[bool, typer.Option(
         "--verbose", "-v", help="print every audited row, not only the summary")] = False,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Re-derive a seed's published numbers and audit each: reproduced, differs, not
@@ -84,7 +86,7 @@ def reproduce_cmd(
         if tasks:
             bar.update(tasks[-1], completed=done, total=total)
 
-    with bar:
+    with bar, api.use_executor(workers, scheduler):  # the simulated runs' frames
         done = api.reproduce(study, data, overrides=set_ or (), output=output, on_run=on_run,
                              on_step=on_step, warn=warn, say=say)
     if output is not None:
