@@ -47,6 +47,12 @@ def test_help_imports_no_heavy_module():
         assert f" {name} " in proc.stdout
 
 
+def test_help_keeps_bracketed_words(capsys):
+    # rich reads "[dask]" as a markup tag and drops it unless escaped
+    code, out, _ = cli(capsys, "calibrate-camera", "--help")
+    assert code == 0 and "seeprobe[dask]" in out
+
+
 def test_lazy_listing_is_the_loaded_listing():
     from seeprobe.cli.app import _load_commands, build_command, command_index
 

@@ -66,5 +66,5 @@ SchedulerOpt = Annotated[
     str | None,
     typer.Option("--scheduler", metavar="URL",
                  help="run the per-image work on a Dask cluster, tcp://HOST:8786 (default "
-                      "$SEEPROBE_SCHEDULER; needs seeprobe[dask])"),
+                      "$SEEPROBE_SCHEDULER; needs seeprobe\\[dask])"),
 ]

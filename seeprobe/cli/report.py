@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 from seeprobe import api
 from seeprobe.cli.app import app
@@ -39,7 +40,7 @@ def report_cmd(
 ) -> None:
     """The statistical PDF report of a run or a measurement table."""
     def progress(message: str) -> None:
-        stderr_console.print(f"[dim]report:[/dim] {message}", highlight=False)
+        stderr_console.print(f"[dim]report:[/dim] {escape(message)}", highlight=False)
 
     info = api.report(source, output, store_path=store, metrics=metric, outliers=outliers,
                       alpha=alpha, pairs=pairs, title=title, progress=progress)
