@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 from serial.tools.list_ports_common import ListPortInfo
 
-from seeprobe.devices import ports as devices_ports
 from seeprobe.cli.app import main
+from seeprobe.devices import ports as devices_ports
 
 sys.path.insert(0, str(Path(__file__).parent))
 from grbl_emulator import GrblEmulator  # noqa: E402
