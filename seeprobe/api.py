@@ -37,7 +37,7 @@ from seeprobe.protocol import load_protocol as _load_protocol
 from seeprobe.protocol import load_protocol_text as _load_protocol_text
 from seeprobe.protocol.loader import locate_problems
 from seeprobe.run import ResumeMismatch, Runner
-from seeprobe.run.runner import RunObserver, observe_runs, package_versions
+from seeprobe.run.runner import RunObserver, check_same_protocol, observe_runs, package_versions
 from seeprobe.store import (
     RunStore,
     StoreError,
@@ -364,11 +364,7 @@ def check_resume(store: RunStore, ref: str, loaded: LoadedProtocol) -> str:
     effective protocol, and not completed."""
     run_id = store.resolve_run_id(ref)
     run = store.get_run(run_id)
-    if run.protocol_hash != loaded.hash:
-        raise InputError(
-            f"run {run_id} was made with another effective protocol (hash "
-            f"{run.protocol_hash[:12]} != {loaded.hash[:12]}): resume with the same "
-            "protocol file and --set overrides")
+    check_same_protocol(run, loaded)
     if run.status == "completed":
         raise InputError(f"run {run_id} is already completed ({run.samples} samples)")
     return run_id

@@ -128,6 +128,17 @@ class ResumeMismatch(InputError):
     """``--resume`` with a protocol whose effective content differs from the stored run's."""
 
 
+def check_same_protocol(run: Any, loaded: LoadedProtocol) -> None:
+    """Raise :class:`ResumeMismatch` unless the stored ``run`` was made with ``loaded``'s
+    effective protocol (the same file and ``--set`` overrides)."""
+    if run.protocol_hash != loaded.hash:
+        raise ResumeMismatch(
+            f"run {run.run_id} was made with another effective protocol (hash "
+            f"{run.protocol_hash[:12]} != {loaded.hash[:12]}): resume with the same "
+            "protocol file and --set overrides"
+        )
+
+
 @dataclass(frozen=True)
 class RunOutcome:
     """What a run (or a resumed run) ended with."""
@@ -236,13 +247,7 @@ class Runner:
 
     def resume(self, run_id: str) -> RunOutcome:
         """Continue a stored run at its first missing sample; the protocol must match."""
-        run = self.store.get_run(run_id)
-        if run.protocol_hash != self.loaded.hash:
-            raise ResumeMismatch(
-                f"run {run_id} was made with another effective protocol (hash "
-                f"{run.protocol_hash[:12]} != {self.loaded.hash[:12]}): resume with the same "
-                "protocol file and --set overrides"
-            )
+        check_same_protocol(self.store.get_run(run_id), self.loaded)
         device_info = self._open(self.store.events(run_id))
         return self._execute(run_id, resumed=True, device_info=device_info)
 
