@@ -30,6 +30,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from machine import autogroup_nice  # benchmarks/ is on sys.path when a benchmark runs as a script
 
 from seeprobe import api
 from seeprobe.devices.five_axis import PlatformWorld
@@ -80,12 +81,6 @@ def measure(folder: Path, executor) -> tuple[float, list]:
     return time.perf_counter() - t0, [f.get("t_x_mm") for f in frames]
 
 
-def _autogroup_nice() -> int | None:
-    try:
-        return int(Path("/proc/self/autogroup").read_text().split()[-1])
-    except (OSError, ValueError):
-        return None
-
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -121,7 +116,7 @@ def main() -> None:
         "benchmark": "calibrate-platform: local pool vs 2-worker Dask LocalCluster",
         "images": args.images, "image_size_px": [1280, 1024], "rounds": args.rounds,
         "load_average_1min": load, "cpu_count": os.cpu_count(),
-        "autogroup_nice": _autogroup_nice(),
+        "autogroup_nice": autogroup_nice(),
         "dask_local_cluster_config": LOCAL_CLUSTER_CONFIG,
         "wall_s": {k: [round(t, 2) for t in v] for k, v in times.items()},
         "median_wall_s": {k: round(v, 2) for k, v in med.items()},

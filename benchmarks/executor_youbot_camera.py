@@ -32,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import autogroup_nice  # benchmarks/ is on sys.path when a benchmark runs as a script
+
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
 SEEPROBE = [sys.executable, "-m", "seeprobe"]
@@ -49,12 +51,6 @@ def export(store: Path, *extra: str) -> str:
     return subprocess.run([*SEEPROBE, "export", "latest", "--store", str(store), *extra],
                           check=True, capture_output=True, text=True).stdout
 
-
-def autogroup_nice() -> int | None:
-    try:
-        return int(Path("/proc/self/autogroup").read_text().split()[-1])
-    except (OSError, ValueError):
-        return None
 
 
 def main() -> None:
