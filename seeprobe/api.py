@@ -166,6 +166,19 @@ def read_source_table(path: Path):
     return read_table(path)
 
 
+def _analyze_source_table(path: Path, table, *, metrics: Sequence[str] | None,
+                          outliers: str | None, alpha: float | None,
+                          pairs: str | None) -> dict[str, Any]:
+    """The analysis document of a table file or raw data folder already read as ``table``."""
+    settings = resolve_settings({}, metrics, outliers, alpha, pairs)
+    doc = analyze_table(table, settings, str(path))
+    doc["source"] = ({"table": str(path)} if path.is_file() else
+                     {"nxt_data": str(path),
+                      "units": "pixels, y up (seeprobe.reproduce.nxt_data)"})
+    doc["protocol_kind"] = None
+    return doc
+
+
 def analyze(source: str, store_path: str | Path | None = None, *,
             metrics: Sequence[str] | None = None, outliers: str | None = None,
             alpha: float | None = None, pairs: str | None = None) -> dict[str, Any]:
@@ -173,14 +186,8 @@ def analyze(source: str, store_path: str | Path | None = None, *,
     raw NXT marker files, else a run id in the store."""
     path = Path(source)
     if path.is_file() or path.is_dir():
-        table = read_source_table(path)
-        settings = resolve_settings({}, metrics, outliers, alpha, pairs)
-        doc = analyze_table(table, settings, str(path))
-        doc["source"] = ({"table": str(path)} if path.is_file() else
-                         {"nxt_data": str(path),
-                          "units": "pixels, y up (seeprobe.reproduce.nxt_data)"})
-        doc["protocol_kind"] = None
-        return doc
+        return _analyze_source_table(path, read_source_table(path), metrics=metrics,
+                                     outliers=outliers, alpha=alpha, pairs=pairs)
     if path.suffix.lower() in TABLE_SUFFIXES or "/" in source:
         raise InputError(f"{path}: no such table file")
     with open_store(store_path, must_exist=True) as store:
@@ -339,12 +346,14 @@ def report(source: str, output: Path | None = None, *, store_path: str | Path | 
     say("analysing")
     # first: the clear error of a missing table file; then a run id, which may hold a dot
     # (the protocol file "nxt.v2.yaml" makes runs "nxt.v2-...")
-    analysis = analyze(source, store_path, metrics=metrics, outliers=outliers, alpha=alpha,
-                       pairs=pairs)
     path = Path(source)
-    if path.is_file() or path.is_dir():
+    if path.is_file() or path.is_dir():  # read once: the analysis and the report share it
         table, run, frames = read_source_table(path), None, None
+        analysis = _analyze_source_table(path, table, metrics=metrics, outliers=outliers,
+                                         alpha=alpha, pairs=pairs)
     else:
+        analysis = analyze(source, store_path, metrics=metrics, outliers=outliers,
+                           alpha=alpha, pairs=pairs)
         run, table, frames = _run_inputs(analysis["source"]["run_id"], store_path)
     try:
         info = write_report(output, analysis=analysis, table=table, run=run, frames=frames,
