@@ -20,6 +20,13 @@ TOLERANCE_WORDS = ("tolerance", "std", "uncertainty")
 _FILE_FIELDS = ("field", "path", "error", "sha256", "bytes", "modified", "header")
 
 
+def _known_and_other(cls: type, doc: Mapping[str, Any] | None) -> tuple[dict, dict]:
+    """A document split into ``cls``'s fields (but ``other``) and the keys it does not know."""
+    names = {f.name for f in dataclasses.fields(cls)} - {"other"}
+    doc = dict(doc or {})
+    return {k: doc.pop(k) for k in list(doc) if k in names}, doc
+
+
 @dataclass(frozen=True)
 class InputFile:
     """One input file of a run (camera calibration, map, platform) as read when it started.
@@ -113,9 +120,8 @@ class Devices:
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any] | None) -> Devices:
-        names = {f.name for f in dataclasses.fields(cls)} - {"other"}
-        doc = dict(doc or {})
-        return cls(**{k: doc.pop(k) for k in list(doc) if k in names}, other=doc)
+        known, other = _known_and_other(cls, doc)
+        return cls(**known, other=other)
 
 
 @dataclass(frozen=True)
@@ -185,9 +191,7 @@ class Provenance:
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any] | None) -> Provenance:
         """The provenance of a stored JSON document (missing keys take their defaults)."""
-        doc = dict(doc or {})
-        names = {f.name for f in dataclasses.fields(cls)} - {"other"}
-        known = {k: doc.pop(k) for k in list(doc) if k in names}
+        known, other = _known_and_other(cls, doc)
         for name in ("overrides", "resumes"):
             if name in known:
                 known[name] = tuple(known[name] or ())
@@ -197,4 +201,4 @@ class Provenance:
             known["devices"] = Devices.from_dict(known["devices"])
         known["inputs"] = {what: InputFile.from_dict(facts)
                            for what, facts in (known.get("inputs") or {}).items()}
-        return cls(**known, other=doc)
+        return cls(**known, other=other)

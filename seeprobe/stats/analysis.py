@@ -472,10 +472,11 @@ def _location_spread(name: str, U: np.ndarray, variables: list[str], rot, local,
     (circular for angles; a rotation vector about its mean rotation)."""
     n_used = len(U)
     mean, std, normal = {}, {}, {}
+    mean_rotvec = R_mean.as_rotvec(degrees=True) if local is not None else None
     for j, v in enumerate(variables):
         col = U[:, j] if local is None or v not in rot else local[:, rot.index(v)]
         if local is not None and v in rot:
-            mean[v] = _f(R_mean.as_rotvec(degrees=True)[rot.index(v)])
+            mean[v] = _f(mean_rotvec[rot.index(v)])
             std[v] = _f(np.std(col, ddof=1)) if n_used >= 2 else None
         elif _is_angle(v):
             mean[v] = _f(circular_mean_deg(col))
@@ -559,13 +560,12 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
     U = X[keep]
     used = pd.DataFrame(U, columns=variables)
     n_used = int(keep.sum())
-    local = None
+    R_mean = local = None
     if rot and n_used:
         raw = ok[list(rot)].to_numpy(dtype=float)[keep]
         used[list(rot)] = raw  # comparisons take deviations about their common mean
         R_mean, local = _local_rotations(raw)
-    mean, std, normal = _location_spread(name, U, variables, rot, local,
-                                         R_mean if local is not None else None, warnings)
+    mean, std, normal = _location_spread(name, U, variables, rot, local, R_mean, warnings)
     if 0 < n_used < 3:
         warnings.append(f"{name}: n_used = {n_used} < 3; normality and tests are null")
     elif n_used == 0:
@@ -590,7 +590,7 @@ def _analyze_group(name, condition, sample, rows, spec, policy, alpha, chosen, w
     pos_vars, ang_vars = pose_columns(variables, kind)
     if "iso9283" in chosen:
         sections["iso9283"] = _iso9283_section(used, pos_vars, ang_vars, nominal, rot, local,
-                                               R_mean if local is not None else None)
+                                               R_mean)
     if "iso5725" in chosen:
         sections["iso5725"] = {v: iso5725(used[v].to_numpy(), nominal[v], 1 - alpha).to_dict()
                                for v in variables}
