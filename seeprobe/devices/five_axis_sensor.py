@@ -67,9 +67,10 @@ def _pose_frame(res, camera: CameraModel, board: CheckerboardSpec, extra: dict |
         return failed_frame(res.error or "no board found")
     T = res.T_cam_target
     rms = float(res.reprojection_rms_px)
-    sigma = max(per_coordinate_sigma(rms, len(board.object_points())), sigma_floor_px)
+    obj = board.object_points()
+    sigma = max(per_coordinate_sigma(rms, len(obj)), sigma_floor_px)
     stated = bool(camera.intrinsics_covariance()[0])  # us_ only where the camera states one
-    return _frame(T, pose_covariance(camera, board.object_points(), T, sigma), rms, extra,
+    return _frame(T, pose_covariance(camera, obj, T, sigma), rms, extra,
                   cov_systematic=res.covariance_systematic if stated else None)
 
 

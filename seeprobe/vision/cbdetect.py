@@ -1078,6 +1078,14 @@ def edge_run_px(img: np.ndarray, corners: np.ndarray, outward: np.ndarray, acros
     return np.where(np.abs(ref) > 0, run, sp)
 
 
+def _neighbour_reach(P: np.ndarray) -> np.ndarray:
+    """Nearer neighbour's distance (R, C, 2) of every node of a grid (R, C, 2) along its two
+    edge lines (column 0: along the rows, 1: along the columns); a line with one node takes
+    the other line's."""
+    along = np.stack([grid_neighbour_distance(P, 1), grid_neighbour_distance(P, 0)], -1)
+    return np.where(np.isfinite(along), along, along[..., ::-1])
+
+
 def line_reach_px(img: np.ndarray, P: np.ndarray) -> np.ndarray:
     """How far (px) each corner of a grid (R, C, 2) sees its two edge lines run clear (R*C, 2).
 
@@ -1087,8 +1095,7 @@ def line_reach_px(img: np.ndarray, P: np.ndarray) -> np.ndarray:
     the board (:func:`edge_run_px`).
     """
     e_col, e_row, _ = _grid_directions(P)
-    along = np.stack([grid_neighbour_distance(P, 1), grid_neighbour_distance(P, 0)], -1)
-    along = np.where(np.isfinite(along), along, along[..., ::-1])
+    along = _neighbour_reach(P)
     for line, axis, other in ((0, 1, e_row), (1, 0, e_col)):
         if P.shape[axis] < 2:
             continue
@@ -1131,8 +1138,7 @@ def _refine_grid(full: np.ndarray, P: np.ndarray, noise: float) -> tuple[np.ndar
         return refine_corners_subpixel(gx, gy, start, hw, band_px=band,
                                        directions=(directions[0][idx], directions[1][idx]))
 
-    along = np.stack([grid_neighbour_distance(P, 1).ravel(), grid_neighbour_distance(P, 0).ravel()], 1)
-    along = np.where(np.isfinite(along), along, along[:, ::-1])
+    along = _neighbour_reach(P).reshape(-1, 2)
     corners, ok = refine(P.reshape(-1, 2), along)
     # how far the border corners' edges run is measured from the refined corners (a start a
     # few px off, as the completion path can give, would measure the wrong edge) and only
