@@ -179,6 +179,13 @@ def _analyze_source_table(path: Path, table, *, metrics: Sequence[str] | None,
     return doc
 
 
+def _not_a_missing_table(source: str) -> None:
+    """Raise the clear error of a table file that does not exist, before ``source`` is taken
+    for a run id (a run id may hold a dot: "nxt.v2.yaml" makes runs "nxt.v2-...")."""
+    if Path(source).suffix.lower() in TABLE_SUFFIXES or "/" in source:
+        raise InputError(f"{Path(source)}: no such table file")
+
+
 def analyze(source: str, store_path: str | Path | None = None, *,
             metrics: Sequence[str] | None = None, outliers: str | None = None,
             alpha: float | None = None, pairs: str | None = None) -> dict[str, Any]:
@@ -188,8 +195,7 @@ def analyze(source: str, store_path: str | Path | None = None, *,
     if path.is_file() or path.is_dir():
         return _analyze_source_table(path, read_source_table(path), metrics=metrics,
                                      outliers=outliers, alpha=alpha, pairs=pairs)
-    if path.suffix.lower() in TABLE_SUFFIXES or "/" in source:
-        raise InputError(f"{path}: no such table file")
+    _not_a_missing_table(source)
     with open_store(store_path, must_exist=True) as store:
         return analyze_run(store, source, metrics=metrics, outliers=outliers, alpha=alpha,
                            pairs=pairs)
@@ -335,6 +341,7 @@ def report(source: str, output: Path | None = None, *, store_path: str | Path | 
     from seeprobe.conventions.files import check_writable
 
     if not Path(source).exists():  # "latest" or a prefix: the whole id names the PDF too
+        _not_a_missing_table(source)
         with open_store(store_path, must_exist=True) as store:
             source = store.resolve_run_id(source)
     if output is None:

@@ -74,8 +74,10 @@ def test_analyze_bad_csv(tmp_path, capsys, content, message):
 
 
 def test_missing_table_file_and_unknown_run(tmp_path, capsys):
-    code, doc = run_json(capsys, "analyze", str(tmp_path / "nope.csv"), "--json")
-    assert code == 2 and "no such table file" in doc["error"]
+    for command in ("analyze", "report"):  # the table's error, not the store's
+        code, doc = run_json(capsys, command, str(tmp_path / "nope.csv"), "--store",
+                             str(tmp_path / "none.sqlite"), "--json")
+        assert code == 2 and "nope.csv: no such table file" in doc["error"], command
     store = tmp_path / "runs.sqlite"
     Store(store).close()
     code, doc = run_json(capsys, "analyze", "r-unknown", "--store", str(store), "--json")
