@@ -242,3 +242,45 @@ def test_ctrl_c_inside_a_store_transaction_exits_130_keeps_samples_resumes(
         assert resumed.status == "completed" and resumed.samples == 18
         pd.testing.assert_frame_equal(values(samples_table(store, resumed.run_id)),
                                       values(samples_table(store, clean.run_id)))
+
+
+@pytest.mark.parametrize("where", ["closing the devices", "marking the run"])
+def test_a_second_ctrl_c_while_the_run_ends_still_marks_it_interrupted(
+        tmp_path, capsys, monkeypatch, where):
+    """The operator presses Ctrl-C again while the runner closes the devices (a rig
+    decelerating) or marks the run: the run is still marked interrupted, not left running."""
+    from seeprobe.cli import main
+    from seeprobe.store.db import RunStore
+
+    db = tmp_path / "runs.sqlite"
+    measure, close, set_status = DiffDriveExperiment.measure, DiffDriveExperiment.close, RunStore.set_status
+    calls = {"measure": 0, "marked": 0}
+
+    def first_ctrl_c(self, step, seq):
+        calls["measure"] += 1
+        if calls["measure"] == 4:
+            raise KeyboardInterrupt
+        return measure(self, step, seq)
+
+    def second_in_close(self):
+        close(self)
+        raise KeyboardInterrupt
+
+    def second_in_marking(self, run_id, status, message=""):
+        calls["marked"] += status == "interrupted"
+        if calls["marked"] == 1:
+            raise KeyboardInterrupt
+        set_status(self, run_id, status, message)
+
+    monkeypatch.setattr(DiffDriveExperiment, "measure", first_ctrl_c)
+    if where == "closing the devices":
+        monkeypatch.setattr(DiffDriveExperiment, "close", second_in_close)
+    else:
+        monkeypatch.setattr(RunStore, "set_status", second_in_marking)
+    assert main(["run", str(NXT), "--store", str(db), "--set", IDEAL, "--set", "repeats=3"]) == 130
+    assert "--resume" in capsys.readouterr().err
+    monkeypatch.undo()
+    with Store(db) as store:
+        (run,) = store.list_runs()
+        assert run.status == "interrupted" and run.samples == 3
+        assert store.events(run.run_id)[-1]["kind"] == "interrupted"

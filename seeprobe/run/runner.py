@@ -288,11 +288,7 @@ class Runner:
             self._finish(run_id, "failed", f"internal error: {type(exc).__name__}: {exc}")
             raise
         finally:
-            try:
-                self.experiment.close()
-            except Exception as exc:  # noqa: BLE001 - closing must not hide the run's end
-                message = message or f"closing the devices failed: {exc}"
-            self._log_device_events(run_id)
+            message = self._close(run_id, message)
         run = self._finish(run_id, status, message)
         return RunOutcome(run_id, self.loaded.kind, status,
                           samples=run.samples if run else len(done) + recorded,
@@ -307,12 +303,30 @@ class Runner:
         except StoreError:
             pass  # the run's end is reported by _finish; a lost note must not hide it
 
-    def _finish(self, run_id: str, status: str, message: str):
+    def _close(self, run_id: str, message: str) -> str:
+        """Release the devices and log what they reported; the run's message (a failed close
+        when it has none). A Ctrl-C here (pressed again while the rig stops) ends the
+        closing, not the run: :meth:`_finish` still marks it."""
+        try:
+            try:
+                self.experiment.close()
+            except Exception as exc:  # noqa: BLE001 - closing must not hide the run's end
+                message = message or f"closing the devices failed: {exc}"
+            self._log_device_events(run_id)
+        except KeyboardInterrupt:
+            message = message or "closing the devices was interrupted (Ctrl-C)"
+        return message
+
+    def _finish(self, run_id: str, status: str, message: str, retry: bool = True):
         try:
             self.store.set_status(run_id, status, message)
             return self.store.get_run(run_id)
         except (StoreError, RunNotFound):
             return None
+        except KeyboardInterrupt:  # pressed again while the run is marked: once more (the
+            if not retry:  # store rolled the interrupted write back); a third press gives up
+                raise
+            return self._finish(run_id, status, message, retry=False)
 
 
 def _now() -> str:
