@@ -35,7 +35,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions.pose import pose_values
-from seeprobe.kinematics.se3 import POSE_STEPS, perturbed_poses
 from seeprobe.vision.boards import CheckerboardSpec
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.target_pose import estimate_target_pose, pose_from_corners
@@ -50,12 +49,13 @@ def _project(camera: CameraModel, obj: np.ndarray, T: np.ndarray) -> np.ndarray:
 def pose_covariance(
     camera: CameraModel, obj: np.ndarray, T: np.ndarray, sigma_px: float
 ) -> np.ndarray:
-    """Covariance of ``[t (mm), δ (rad)]`` of a PnP pose: ``σ²·(AᵀA)⁻¹``, A = ∂px/∂[t, δ]."""
-    A = np.zeros((obj.shape[0] * 2, 6))
-    for k in range(6):
-        Tp, Tm = perturbed_poses(T, k)
-        A[:, k] = (_project(camera, obj, Tp) - _project(camera, obj, Tm)).ravel() / (
-            2 * POSE_STEPS[k])
+    """Covariance of ``[t (mm), δ (rad)]`` of a PnP pose: ``σ²·(AᵀA)⁻¹``, A = ∂px/∂[t, δ].
+
+    A is ``cv2.projectPoints``' own Jacobian for the points turned by R and projected with
+    rvec 0, where its Rodrigues derivative is that of ``R = exp([δ]×)·R``."""
+    _, J = cv2.projectPoints(obj @ T[:3, :3].T, np.zeros(3), T[:3, 3], camera.camera_matrix,
+                             camera.dist_coeffs)
+    A = np.hstack([J[:, 3:6], J[:, :3]])
     return sigma_px**2 * np.linalg.inv(A.T @ A)
 
 
@@ -92,21 +92,18 @@ def _frame(T: np.ndarray, cov: np.ndarray, rms_px: float, extra: dict | None = N
            cov_systematic: np.ndarray | None = None) -> dict:
     values = pose_values(T)
     u = np.sqrt(np.diag(cov))
-    for k, col in enumerate(("u_t_x_mm", "u_t_y_mm", "u_t_z_mm")):
-        values[col] = float(u[k])
-    for k, col in enumerate(("u_rx_deg", "u_ry_deg", "u_rz_deg")):
-        values[col] = float(np.degrees(u[3 + k]))
+    values.update(_std_columns("u_", u[:3], u[3:]))
     if cov_systematic is not None:  # on [rotvec, t] (target_pose's order)
         us = np.sqrt(np.maximum(np.diag(cov_systematic), 0.0))
-        for k, col in enumerate(("us_t_x_mm", "us_t_y_mm", "us_t_z_mm")):
-            values[col] = float(us[3 + k])
-        for k, col in enumerate(("us_rx_deg", "us_ry_deg", "us_rz_deg")):
-            values[col] = float(np.degrees(us[k]))
+        values.update(_std_columns("us_", us[3:], us[:3]))
     values["reprojection_rms_px"] = rms_px
-    out = {"status": "ok", "reason": None, **values, "cov": cov.tolist()}
-    if extra:
-        out.update(extra)
-    return out
+    return {"status": "ok", "reason": None, **values, "cov": cov.tolist(), **(extra or {})}
+
+
+def _std_columns(prefix: str, t_mm: np.ndarray, r_rad: np.ndarray) -> dict[str, float]:
+    """``{prefix}t_x_mm`` .. and ``{prefix}rx_deg`` .. of standard uncertainties."""
+    return {**{f"{prefix}t_{a}_mm": float(v) for a, v in zip("xyz", t_mm, strict=True)},
+            **{f"{prefix}r{a}_deg": float(np.degrees(v)) for a, v in zip("xyz", r_rad, strict=True)}}
 
 
 def failed_frame(reason: str) -> dict[str, Any]:
