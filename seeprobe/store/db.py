@@ -122,6 +122,14 @@ def _dumps(obj: Any) -> str:
     return json.dumps(jsonable(obj), allow_nan=False, separators=(",", ":"))
 
 
+def _dumps_or_none(obj: Any) -> str | None:
+    return None if obj is None else _dumps(obj)
+
+
+def _loads(text: str | None) -> Any:
+    return None if text is None else json.loads(text)
+
+
 #: A running run counts as stale after at least this long without a sample.
 STALE_FLOOR_S = 60.0
 #: ... and at least this long when an operator performs the trials (driver: manual).
@@ -380,10 +388,8 @@ class RunStore(ABC):
         """Store one sample and its frames in a single transaction (all or nothing)."""
         sample_row = (run_id, record.condition, record.condition_index, record.trial, record.sample,
                       record.sample_index, record.status, record.reason, _dumps(record.values),
-                      _dumps(record.nominal),
-                      None if record.truth is None else _dumps(record.truth),
-                      None if record.extra is None else _dumps(record.extra),
-                      record.recorded or now_iso())
+                      _dumps(record.nominal), _dumps_or_none(record.truth),
+                      _dumps_or_none(record.extra), record.recorded or now_iso())
         frame_rows = [
             (run_id, record.condition, record.trial, record.sample, i + 1, f.get("status", "ok"),
              f.get("reason"), _dumps({k: v for k, v in f.items() if k not in ("status", "reason")}))
@@ -414,19 +420,10 @@ class RunStore(ABC):
         )
         for r in rows:
             yield SampleRecord(
-                condition=r["condition"],
-                condition_index=r["condition_index"],
-                trial=r["trial"],
-                sample=r["sample"],
-                sample_index=r["sample_index"],
-                status=r["status"],
-                reason=r["reason"],
-                values=json.loads(r["values_json"]),
-                nominal=json.loads(r["nominal_json"]),
-                truth=None if r["truth_json"] is None else json.loads(r["truth_json"]),
-                extra=None if r["extra_json"] is None else json.loads(r["extra_json"]),
-                recorded=r["recorded"],
-            )
+                **{c: r[c] for c in ("condition", "condition_index", "trial", "sample",
+                                     "sample_index", "status", "reason", "recorded")},
+                values=json.loads(r["values_json"]), nominal=json.loads(r["nominal_json"]),
+                truth=_loads(r["truth_json"]), extra=_loads(r["extra_json"]))
 
     def iter_frames(self, run_id: str) -> Iterator[dict[str, Any]]:
         """Frames in plan order as flat dicts (key, frame number, status, values)."""
@@ -523,13 +520,10 @@ _RUN_COLUMNS = (
 
 def _run_record(row: Mapping[str, Any]) -> RunRecord:
     activity = [t for t in (row["last_sample"], row["last_event"]) if t]
-    return RunRecord(run_id=row["run_id"], protocol_name=row["protocol_name"], title=row["title"],
-                     kind=row["kind"], status=row["status"], protocol_yaml=row["protocol_yaml"],
-                     protocol_hash=row["protocol_hash"], seed=row["seed"],
-                     planned_samples=row["planned_samples"],
+    return RunRecord(**{c: row[c] for c in RUN_COLUMNS if c != "provenance"},
                      provenance=Provenance.from_dict(json.loads(row["provenance"])),
-                     started=row["started"], ended=row["ended"], samples=row["n_samples"],
-                     failed=row["n_failed"], first_sample=row["first_sample"],
+                     samples=row["n_samples"], failed=row["n_failed"],
+                     first_sample=row["first_sample"],
                      last_activity=max(activity) if activity else row["started"])
 
 

@@ -5,10 +5,9 @@ Run ids resolve (``latest``, unique prefixes) in :meth:`seeprobe.store.db.RunSto
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Any
 
-from seeprobe.store.db import RunRecord
+from seeprobe.store.db import RunRecord, _seconds_between
 
 
 def is_listed(run: RunRecord) -> bool:
@@ -37,7 +36,7 @@ def duration_s(run: RunRecord) -> float | None:
     if not run.ended:
         return None
     try:
-        return (datetime.fromisoformat(run.ended) - datetime.fromisoformat(run.started)).total_seconds()
+        return _seconds_between(run.started, run.ended)
     except ValueError:
         return None
 

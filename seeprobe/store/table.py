@@ -10,11 +10,7 @@ KEY_COLUMNS = ["condition", "trial", "sample", "status", "reason"]
 
 
 def _ordered_union(dicts: list[dict]) -> list[str]:
-    seen: dict[str, None] = {}
-    for d in dicts:
-        for k in d:
-            seen.setdefault(k, None)
-    return list(seen)
+    return list(dict.fromkeys(k for d in dicts for k in d))
 
 
 def samples_table(store: Store, run_id: str, *, truth: bool = False) -> pd.DataFrame:
@@ -29,20 +25,12 @@ def samples_table(store: Store, run_id: str, *, truth: bool = False) -> pd.DataF
     value_cols = _ordered_union([r.values for r in records])
     nominal_cols = _ordered_union([r.nominal for r in records])
     truth_cols = _ordered_union([r.truth or {} for r in records]) if truth else []
-    rows = []
-    for r in records:
-        row = {"condition": r.condition, "trial": r.trial, "sample": r.sample, "status": r.status,
-               "reason": r.reason or ""}
-        row.update({c: r.values.get(c) for c in value_cols})
-        row.update({f"nominal_{c}": r.nominal.get(c) for c in nominal_cols})
-        row.update({f"true_{c}": (r.truth or {}).get(c) for c in truth_cols})
-        rows.append(row)
-    columns = (
-        KEY_COLUMNS
-        + value_cols
-        + [f"nominal_{c}" for c in nominal_cols]
-        + [f"true_{c}" for c in truth_cols]
-    )
+    rows = [{"condition": r.condition, "trial": r.trial, "sample": r.sample, "status": r.status,
+             "reason": r.reason or "", **r.values,
+             **{f"nominal_{c}": v for c, v in r.nominal.items()},
+             **{f"true_{c}": v for c, v in (r.truth or {}).items()}} for r in records]
+    columns = (KEY_COLUMNS + value_cols + [f"nominal_{c}" for c in nominal_cols]
+               + [f"true_{c}" for c in truth_cols])
     frame = pd.DataFrame(rows, columns=columns)
     for c in columns[len(KEY_COLUMNS):]:
         frame[c] = pd.to_numeric(frame[c], errors="coerce")
