@@ -75,8 +75,6 @@ def test_seeds_are_per_job_not_per_worker_or_batch():
     root.spawn(4)  # earlier spawns of the root do not shift the jobs' seeds
     assert [s.generate_state(2).tolist() for s in job_seeds(root, 3)] == state
     assert [s.generate_state(2).tolist() for s in np.random.SeedSequence(5).spawn(3)] == state
-    with pytest.raises(ValueError, match="2 seed sequences for 3 jobs"):
-        job_seeds(list(a[:2]), 3)
 
 
 def test_failures_are_results_and_progress_sees_each(dask_executor):

@@ -6,7 +6,7 @@ model, a board, a sensor that renders) is a :class:`Context`: a picklable *recip
 once per worker process and kept there — it replaces the hand-written pool initialisers
 with module globals, and it reaches machines a ``fork`` never does. A job that draws random
 numbers gets its own :class:`numpy.random.SeedSequence` (``seed=``: the ``i``-th child of
-one root, or one sequence per job), never one per worker, so results do not depend on the
+one root), never one per worker, so results do not depend on the
 backend or on the number of workers.
 
 Results come back in input order as :class:`JobResult`; an exception in a job is that job's
@@ -29,7 +29,7 @@ import itertools
 import os
 import threading
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,10 +155,20 @@ def warm_job(ctx: Context | None) -> None:
     _context_value(ctx)
 
 
-def job_seeds(seed: np.random.SeedSequence | Sequence[np.random.SeedSequence] | int | None,
-              n: int) -> list[np.random.SeedSequence | None]:
+def one_thread_opencv() -> None:
+    """A worker's set-up: two OpenCV thread pools per core only slow the renders down."""
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:
+        pass
+
+
+def job_seeds(seed: np.random.SeedSequence | int | None, n: int
+              ) -> list[np.random.SeedSequence | None]:
     """One seed sequence per job: the ``i``-th child of a root (an int or a SeedSequence,
-    spawned afresh so the children do not depend on earlier spawns), or the given list.
+    spawned afresh so the children do not depend on earlier spawns).
 
     Examples
     --------
@@ -170,14 +180,9 @@ def job_seeds(seed: np.random.SeedSequence | Sequence[np.random.SeedSequence] | 
         return [None] * n
     if isinstance(seed, (int, np.integer)):
         seed = np.random.SeedSequence(int(seed))
-    if isinstance(seed, np.random.SeedSequence):
-        key = tuple(seed.spawn_key)
-        return [np.random.SeedSequence(seed.entropy, spawn_key=(*key, i),
-                                       pool_size=seed.pool_size) for i in range(n)]
-    seeds = list(seed)
-    if len(seeds) != n:
-        raise ValueError(f"seed: {len(seeds)} seed sequences for {n} jobs")
-    return seeds
+    key = tuple(seed.spawn_key)
+    return [np.random.SeedSequence(seed.entropy, spawn_key=(*key, i), pool_size=seed.pool_size)
+            for i in range(n)]
 
 
 class Handle:
@@ -214,7 +219,7 @@ class Executor(ABC):
 
     def map(self, fn: Callable[..., Any], jobs: Iterable[tuple], *,
             context: Context | None = None,
-            seed: np.random.SeedSequence | Sequence[np.random.SeedSequence] | int | None = None,
+            seed: np.random.SeedSequence | int | None = None,
             progress: Callable[[JobResult], None] | None = None) -> list[JobResult]:
         """Run ``fn`` on every tuple of ``jobs``; results in input order.
 

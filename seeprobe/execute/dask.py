@@ -11,7 +11,16 @@ import logging
 from collections.abc import Iterable
 from typing import Any
 
-from seeprobe.execute import Executor, ExecutorError, Handle, JobResult, _error_text, run_job, warm_job
+from seeprobe.execute import (
+    Executor,
+    ExecutorError,
+    Handle,
+    JobResult,
+    _error_text,
+    one_thread_opencv,
+    run_job,
+    warm_job,
+)
 
 #: Dask settings of a ``local:N`` cluster (see :class:`DaskExecutor`).
 LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
@@ -27,15 +36,6 @@ def _distributed():
     except ImportError:
         raise ExecutorError(EXTRA_HINT) from None
     return distributed
-
-
-def _one_thread_opencv() -> None:
-    try:
-        import cv2
-
-        cv2.setNumThreads(1)
-    except ImportError:
-        pass
 
 
 class DaskExecutor(Executor):
@@ -78,7 +78,7 @@ class DaskExecutor(Executor):
                     self._cluster.close()
                 raise ExecutorError(f"--scheduler: {scheduler}: cannot connect "
                                     f"({_error_text(exc)})") from None
-            client.run(_one_thread_opencv)
+            client.run(one_thread_opencv)
         self.client = client
         self._futures: dict[str, Any] = {}
 

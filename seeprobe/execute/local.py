@@ -9,7 +9,7 @@ import threading
 from collections.abc import Iterable
 from typing import Any
 
-from seeprobe.execute import Context, Executor, Handle, JobResult, run_job, warm_job
+from seeprobe.execute import Context, Executor, Handle, JobResult, one_thread_opencv, run_job, warm_job
 
 #: Imported once by the fork server, before it forks the workers, with the modules of the
 #: first jobs' function and context recipe (:func:`_job_modules`): each worker then starts
@@ -30,12 +30,7 @@ def _init_worker() -> None:
     # Ctrl-C reaches the whole process group: the parent cancels and shuts the pool down,
     # the workers must not print a traceback each
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:  # two OpenCV thread pools per core only slow the renders down
-        import cv2
-
-        cv2.setNumThreads(1)
-    except ImportError:
-        pass
+    one_thread_opencv()
 
 
 class LocalExecutor(Executor):
