@@ -92,8 +92,6 @@ def test_from_config_reads_the_device_section_and_needs_a_port():
     assert isinstance(c, MotionController)
     with pytest.raises(ValueError, match="device.port"):
         GrblController.from_config({"driver": "grbl", "port": None})
-    with pytest.raises(ValueError, match="^device.streaming: must be"):
-        GrblController.from_config({"port": "x", "streaming": "bulk"})
 
 
 # ---------------------------------------------------------------- connecting

@@ -202,17 +202,11 @@ def move_target(line: str) -> dict[str, float]:
 
 
 @dataclass
-class _Pending:
-    line: str
-    n_bytes: int
-
-
-@dataclass
 class _Exchange:
     """Book-keeping of one streaming exchange."""
 
     to_send: deque[str]
-    pending: deque[_Pending] = field(default_factory=deque)
+    pending: deque[str] = field(default_factory=deque)  #: sent, not answered yet
     replies: list[str] = field(default_factory=list)
     commanded: dict[str, float] = field(default_factory=dict)  #: where the sent lines lead
     idle_since: float | None = None  #: Idle, buffers empty, lines unanswered since
@@ -262,11 +256,6 @@ class GrblController:
                  boot_wait_s: float = 2.5, poll_interval_s: float = 0.02,
                  rx_buffer_bytes: int | None = None, homing_timeout_s: float = 120.0,
                  confirm_position: bool = False) -> None:
-        if streaming not in ("send-response", "character-counting"):
-            raise ValueError(f"device.streaming: must be 'send-response' or 'character-counting', "
-                             f"not {streaming!r}")
-        if feed_mm_min <= 0:
-            raise ValueError(f"device.feed_mm_min: must be > 0, not {feed_mm_min}")
         self.port = str(port)
         self.baud = int(baud)
         self.timeout_s = float(timeout_s)
@@ -318,7 +307,7 @@ class GrblController:
         Raises
         ------
         ValueError
-            If ``port`` is missing or a value is out of range (bad input, exit 2).
+            If ``port`` is missing (bad input, exit 2; the protocol schema checks the values).
         """
         section = dict(device_section)
         port = section.get("port")
@@ -365,13 +354,18 @@ class GrblController:
             self.close()  # a refused or failed connect releases the port
             raise
 
-    def _handshake(self) -> None:
+    def _banner(self) -> str | None:
+        """The start-up banner after the reset on open, else after a soft reset (Ctrl-X)."""
         self._rxbuf.clear()
         banner = self._await_banner(self.boot_wait_s)
         if banner is None:  # no reset on open (native USB, telnet): reset it ourselves
             self.last_command = "Ctrl-X (soft reset)"
             self._write(SOFT_RESET)
             banner = self._await_banner(self.timeout_s)
+        return banner
+
+    def _handshake(self) -> None:
+        banner = self._banner()
         if banner is None:
             raise DeviceFault(
                 f"GRBL on {self.port}: no start-up banner within {self.timeout_s:g} s after opening "
@@ -406,19 +400,19 @@ class GrblController:
         if self.homing:
             self.home()
             return
-        what = self.codes.alarm_message(code) if code is not None else "its alarm lock"
+        what = self.codes.alarm_message(code).split(": ")[0] if code is not None else "its alarm lock"
         if code is not None and not self.codes.keeps_position(code):
             if not self.confirm_position:
                 raise PositionUnknown(
-                    f"GRBL on {self.port}: the controller is in {what.split(': ')[0]}, after which "
+                    f"GRBL on {self.port}: the controller is in {what}, after which "
                     "the machine position may be lost; home it (device.homing: true, needs $22=1) "
                     "or check the position and confirm it (device.confirm_position: true)"
                 )
             self._event(EVENT_POSITION_CONFIRMED,
-                        f"{what.split(': ')[0]}: unlocked with $X on the operator's confirmation "
+                        f"{what}: unlocked with $X on the operator's confirmation "
                         "of the machine position (device.confirm_position)")
         else:
-            self._event(EVENT_DEVICE, f"unlocked {what.split(': ')[0]} with $X (position kept)")
+            self._event(EVENT_DEVICE, f"unlocked {what} with $X (position kept)")
         self._stream(["$X"])
         self.unlocked_alarm = True
 
@@ -638,7 +632,7 @@ class GrblController:
             return
         if status.t_s - ex.idle_since <= self.timeout_s:
             return
-        oldest = ex.pending[0].line
+        oldest = ex.pending[0]
         position = self._position_of(status)
         n = len(ex.pending)
         if ex.commanded and not self._off_target(position, ex.commanded):
@@ -735,7 +729,7 @@ class GrblController:
             return True
         if self.streaming == "send-response":
             return False
-        in_buffer = sum(p.n_bytes for p in ex.pending)
+        in_buffer = sum(len(p) + 1 for p in ex.pending)  # each line and its newline
         return in_buffer + n_bytes <= self.rx_buffer_bytes - 1
 
     def _stream(self, lines: Sequence[str], *, poll: bool = False, motion: bool = False,
@@ -757,7 +751,7 @@ class GrblController:
                 while ex.to_send and self._may_send(ex, len(ex.to_send[0]) + 1):
                     line = ex.to_send.popleft()
                     self._write(line.encode("ascii") + b"\n")
-                    ex.pending.append(_Pending(line, len(line) + 1))
+                    ex.pending.append(line)
                     ex.commanded.update(move_target(line) if line.startswith("G1 ") else {})
                     if line != SYNC_LINE:  # the move under way is what a fault report names
                         self.last_command = line
@@ -778,7 +772,7 @@ class GrblController:
                     ex.pending.popleft() if ex.pending else None
                     ex.idle_since = None
                 elif match := _ERROR.match(reply):
-                    failed = ex.pending.popleft().line if ex.pending else self.last_command
+                    failed = ex.pending.popleft() if ex.pending else self.last_command
                     queued = bool(ex.pending or ex.to_send)
                     self.last_command = failed
                     if queued or motion:
@@ -926,11 +920,7 @@ def probe_banner(port: str, *, baud: int = 115200, wait_s: float = 2.5) -> str |
     c = GrblController(port, baud=baud, timeout_s=wait_s, boot_wait_s=wait_s)
     try:
         c._serial = serial.serial_for_url(port, baudrate=baud, timeout=0.005, write_timeout=wait_s)
-        banner = c._await_banner(wait_s)
-        if banner is None:
-            c._write(SOFT_RESET)
-            banner = c._await_banner(wait_s)
-        return banner
+        return c._banner()
     except (serial.SerialException, OSError, ValueError, DeviceFault):
         return None
     finally:
@@ -947,9 +937,7 @@ def _where(position: Mapping[str, float]) -> str:
 
 
 def _report_kind(settings: Mapping[int, float]) -> str:
-    mask = settings.get(setting_number("status_report"))
-    if mask is None:
-        return "MPos"
+    mask = settings.get(setting_number("status_report"), 1)  # Grbl's default reports MPos
     return "MPos" if int(mask) & 1 else "WPos"
 
 
