@@ -117,11 +117,7 @@ class OpenCVCamera:
         if exposure is not None:
             # Manual exposure is backend-specific: V4L2 takes its menu value 1
             # (V4L2_EXPOSURE_MANUAL), DirectShow/MSMF the legacy 0.25.
-            try:
-                backend = self._cap.getBackendName()
-            except Exception:  # noqa: BLE001 - fakes and old builds lack it
-                backend = ""
-            manual = 1.0 if backend == "V4L2" else 0.25
+            manual = 1.0 if self._backend() == "V4L2" else 0.25
             if not self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, manual):
                 self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 0.25 if manual == 1.0 else 1.0)
             self._cap.set(cv2.CAP_PROP_EXPOSURE, float(exposure))
@@ -162,12 +158,14 @@ class OpenCVCamera:
     def close(self) -> None:
         self._cap.release()
 
-    def describe(self) -> dict[str, Any]:
+    def _backend(self) -> str | None:
         try:
-            backend = self._cap.getBackendName()
+            return self._cap.getBackendName()
         except Exception:  # noqa: BLE001 - fakes and old builds lack it
-            backend = None
-        return {"driver": self.driver, "source": self.source, "backend": backend,
+            return None
+
+    def describe(self) -> dict[str, Any]:
+        return {"driver": self.driver, "source": self.source, "backend": self._backend(),
                 "requested": dict(self.requested), "read_back": self.read_back(),
                 "flush_frames": self.flush_frames, "frames_captured": self.frames_captured,
                 "warnings": list(self.warnings)}
@@ -313,7 +311,7 @@ def make_frame_source(
                 source = str(Path(base_dir) / path)
         return OpenCVCamera(
             source,
-            image_size=section.get("image_size") if "image_size" in section else None,
+            image_size=section.get("image_size"),
             exposure=section.get("exposure"),
             autofocus=bool(section.get("autofocus", False)),
         )

@@ -18,11 +18,12 @@ then renders the scene at the positions the controller reports.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from seeprobe.conventions.jsonclean import jsonable
 from seeprobe.devices.base import DeviceFault
 from seeprobe.kinematics import NAMES, PARAMETERS, PlatformGeometry, forward, free_mask
 
@@ -145,13 +146,7 @@ class UnmodelledErrors:
         return pts
 
     def describe(self) -> dict[str, Any]:
-        return {"scale_ppm": self.scale_ppm.tolist(), "periodic_um": self.periodic_um,
-                "period_mm": self.period_mm, "phase_rad": self.phase_rad.tolist(),
-                "straightness_um": self.straightness_um.tolist(),
-                "angular_urad": self.angular_urad.tolist(),
-                "half_travel_mm": self.half_travel_mm, "drift_um": self.drift_um.tolist(),
-                "target_scale_ppm": self.target_scale_ppm,
-                "target_flatness_um": self.target_flatness_um}
+        return jsonable(asdict(self))
 
 
 #: intrinsics a camera calibration error can affect, in CAMERA.yaml's ``std`` order
@@ -331,12 +326,8 @@ class SimulatedFiveAxis:
 
     def describe(self) -> dict[str, Any]:
         return {"driver": "simulated", "model": "five-axis XYZ camera / AC table",
-                "limits": {k: list(v) for k, v in self.limits.items()},
-                "encoder_noise_um": self.encoder_noise_um,
-                "encoder_noise_deg": self.encoder_noise_deg,
-                "repeatability_um": self.repeatability_um,
-                "repeatability_deg": self.repeatability_deg, "backlash_um": self.backlash_um,
-                "backlash_deg": self.backlash_deg}
+                **{f.name: jsonable(getattr(self, f.name)) for f in fields(self)
+                   if f.name not in ("rng", "axes")}}
 
     # -- simulation only ------------------------------------------------------------------
     def reseed(self, rng: np.random.Generator) -> None:

@@ -99,17 +99,13 @@ class ManualPlanarRig:
         Raises
         ------
         ValueError
-            Bad input: no operator, no map, a source that is not there.
+            Bad input: a map, camera or source that cannot be read (the section passed
+            :func:`check_manual_config`; :class:`ManualSession` checks the operator).
         """
         from seeprobe.vision.aruco_map import MapTracker, load_map
         from seeprobe.vision.camera_model import load_camera
 
-        if operator is None:
-            raise ValueError("device.driver manual: needs an operator (seeprobe run asks on the "
-                             "terminal; --yes reads the answers from standard input)")
         section = dict(camera_section)
-        if not section.get("map"):
-            raise ValueError("camera.map: required to measure manual trials (MAP.yaml)")
         base = Path(base_dir)
         aruco_map = load_map(base / str(section["map"]))
         calibration = section.get("calibration")

@@ -57,10 +57,8 @@ def _camera_model(camera: dict[str, Any], base_dir: Path) -> CameraModel:
     if camera.get("calibration"):
         path = Path(base_dir) / camera["calibration"]
         model = load_camera(path)  # ValueError names file and field
-        if model.image_size is None:
-            model = CameraModel(model.camera_matrix, model.dist_coeffs, size, model.rms_px,
-                                model.std)
-        return model
+        # a file without a size: the protocol's (its stated uncertainty, covariance too, kept)
+        return model if model.image_size is not None else replace(model, image_size=size)
     return CameraModel.from_focal(float(camera.get("focal_px", 1500.0)), size,
                                   dist_coeffs=camera.get("dist_coeffs") or (0, 0, 0, 0, 0))
 
