@@ -22,7 +22,6 @@ from seeprobe.protocol.yamlsrc import (
     PathKey,
     ProtocolError,
     YamlSource,
-    dotted,
     parse_yaml_text,
     read_protocol_file,
 )
@@ -219,7 +218,7 @@ def _format_errors(
     for err in exc.errors():
         path = _data_path(err["loc"], data)
         message = _MESSAGES.get(err["type"], err["msg"].removeprefix("Value error, "))
-        if err["type"] not in _MESSAGES and "input" in err and err["type"] not in ("missing",):
+        if err["type"] not in _MESSAGES and "input" in err:
             shown = err["input"]
             if not isinstance(shown, (dict, list)):
                 message = f"{message} (got {shown!r})"
@@ -237,10 +236,8 @@ def _data_path(loc: tuple, data: Any) -> PathKey:
     path: list[str | int] = []
     node = data
     for part in loc:
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-            path.append(part)
-        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+        if (isinstance(node, dict) and part in node
+                or isinstance(node, list) and isinstance(part, int) and part < len(node)):
             node = node[part]
             path.append(part)
         elif isinstance(node, dict) and isinstance(part, str) and not path[-1:] == [part]:
@@ -289,5 +286,5 @@ def locate_problems(loaded: LoadedProtocol, problems: list[str]) -> list[str]:
     return out
 
 
-__all__ = ["LoadedProtocol", "ProtocolError", "apply_overrides", "dotted", "load_protocol",
+__all__ = ["LoadedProtocol", "ProtocolError", "apply_overrides", "load_protocol",
            "locate_problems"]

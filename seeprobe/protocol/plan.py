@@ -46,19 +46,9 @@ def step_seed(seed: int, step: Step) -> np.random.SeedSequence:
 def expand(model: BaseModel) -> list[Step]:
     """Condition → trial → sample steps of a protocol with ``conditions`` and ``samples``."""
     samples = list(getattr(model, "samples", None) or ["measure"])
-    steps = []
-    for ci, cond in enumerate(model.conditions):  # type: ignore[attr-defined]
-        for trial in range(1, model.repeats_of(cond) + 1):  # type: ignore[attr-defined]
-            for si, sample in enumerate(samples):
-                steps.append(
-                    Step(
-                        condition=cond.name,
-                        condition_index=ci,
-                        trial=trial,
-                        sample=sample,
-                        sample_index=si,
-                        frames=model.frames,  # type: ignore[attr-defined]
-                        nominal=dict(cond.nominal),
-                    )
-                )
-    return steps
+    return [Step(condition=cond.name, condition_index=ci, trial=trial, sample=sample,
+                 sample_index=si, frames=model.frames,  # type: ignore[attr-defined]
+                 nominal=dict(cond.nominal))
+            for ci, cond in enumerate(model.conditions)  # type: ignore[attr-defined]
+            for trial in range(1, model.repeats_of(cond) + 1)  # type: ignore[attr-defined]
+            for si, sample in enumerate(samples)]

@@ -194,12 +194,3 @@ class ProtocolBase(StrictModel):
 
     def repeats_of(self, condition: ConditionBase) -> int:
         return condition.repeats if condition.repeats is not None else self.repeats
-
-    @staticmethod
-    def _unique_names(conditions: list[ConditionBase]) -> list[ConditionBase]:
-        seen: set[str] = set()
-        for cond in conditions:
-            if cond.name in seen:
-                raise ValueError(f"duplicate condition name {cond.name!r}")
-            seen.add(cond.name)
-        return conditions

@@ -139,5 +139,3 @@ def read_protocol_file(path: Path) -> str:
         raise ProtocolError([f"{name}:1: (top level): the file is empty"])
     return text
 
-
-dotted = _dotted

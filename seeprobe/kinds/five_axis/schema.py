@@ -172,7 +172,6 @@ class FiveAxisRepeatsProtocol(_FiveAxisBase):
     @field_validator("conditions")
     @classmethod
     def _poses(cls, value: list[PoseCondition]) -> list[PoseCondition]:
-        cls._unique_names(value)
         need = {"x_mm", "y_mm", "z_mm", "a_deg", "c_deg"}
         for cond in value:
             missing = need - set(cond.nominal)
