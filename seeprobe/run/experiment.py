@@ -8,7 +8,6 @@ cameras; it plans, opens, loops, stores and resumes.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from seeprobe.conventions import Devices
+from seeprobe.conventions.angles import circular_mean_deg
 from seeprobe.protocol import Step, expand
 from seeprobe.store import SampleRecord
 
@@ -100,8 +100,7 @@ def frame_mean(frames: Sequence[dict[str, Any]]) -> dict[str, float]:
             # systematic, common to the frames (DESIGN.md): averaging does not reduce it
             out[key] = float(np.sqrt(np.mean(vals**2)))
         elif key.endswith("_deg") and not key.startswith("u_"):
-            rad = np.radians(vals)
-            out[key] = math.degrees(math.atan2(np.sin(rad).mean(), np.cos(rad).mean()))
+            out[key] = circular_mean_deg(vals)
         elif key.startswith("u_"):
             # the instrument's uncertainty of a mean of n frames of independent noise
             out[key] = float(np.sqrt(np.mean(vals**2) / vals.size))
