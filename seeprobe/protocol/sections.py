@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 import re
+from functools import partial
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
 from seeprobe.conventions.analysis import ALL_METRICS, DEFAULT_POLICY, PolicyError, parse_outlier_policy
 
@@ -43,8 +53,8 @@ class StrictModel(BaseModel):
 class DeviceBase(StrictModel):
     """How the protocol's motion is produced: a simulated model, GRBL over serial, an operator."""
 
-    driver: str = Field("simulated", description="simulated, grbl, manual, or a plugin's "
-                        "driver (seeprobe kinds)")
+    driver: Annotated[str, AfterValidator(partial(_known_driver, "device"))] = Field(
+        "simulated", description="simulated, grbl, manual, or a plugin's driver (seeprobe kinds)")
     port: str | None = Field(None, description="serial port of a grbl controller")
     baud: Annotated[StrictInt, Field(gt=0)] = 115200
     timeout_s: PositiveFloat = 10.0
@@ -55,17 +65,13 @@ class DeviceBase(StrictModel):
     feed_mm_min: PositiveFloat = 600.0
     streaming: Literal["send-response", "character-counting"] = "send-response"
 
-    @field_validator("driver")
-    @classmethod
-    def _known_device(cls, value: str) -> str:
-        return _known_driver("device", value)
-
 
 class CameraSection(StrictModel):
     """Where the frames come from and the camera model that measures them."""
 
-    driver: str = Field("synthetic", description="synthetic, opencv, folder, video, or a "
-                        "plugin's driver (seeprobe kinds)")
+    driver: Annotated[str, AfterValidator(partial(_known_driver, "camera"))] = Field(
+        "synthetic", description="synthetic, opencv, folder, video, or a plugin's driver "
+        "(seeprobe kinds)")
     calibration: str | None = Field(None, description="CAMERA.yaml, relative to the protocol")
     image_size: tuple[Annotated[StrictInt, Field(gt=0)], Annotated[StrictInt, Field(gt=0)]] = (
         1920,
@@ -77,11 +83,6 @@ class CameraSection(StrictModel):
     noise_sigma: NonNegativeFloat = 2.0
     blur_sigma_px: NonNegativeFloat = 0.0
     map: str | None = Field(None, description="MAP.yaml, relative to the protocol")
-
-    @field_validator("driver")
-    @classmethod
-    def _known_camera(cls, value: str) -> str:
-        return _known_driver("camera", value)
     source: str | int | None = Field(None, description="capture index/path/URL, image folder, video")
     exposure: float | None = None
     autofocus: StrictBool = False
