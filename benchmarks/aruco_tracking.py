@@ -191,8 +191,7 @@ def speed(paths, tracker, plain_det, camera, amap, rounds, other=None):
         (corners, ids, _), t = _timed(tracker.detector.detectMarkers, gray)
         parts["detectMarkers"].append(t)
         quads = np.array([c.reshape(4, 2) for c in corners], float)
-        (refined, sig, npts), t = _timed(refine_markers, gray, quads, amap.marker_bits, camera,
-                                         2, True)
+        (refined, sig, npts), t = _timed(refine_markers, gray, quads, amap.marker_bits, camera)
         parts["refine_edges"].append(t)
         flat = ids.ravel().tolist()
         found = {int(i): refined[k] for k, i in enumerate(flat)}
@@ -229,7 +228,7 @@ def main() -> None:
     h = amap.robot.marker_height_mm
 
     ours = MapTracker(amap, camera)
-    homog = MapTracker(amap, None, uncertainty=False)
+    homog = MapTracker(amap, None)
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     cv_det = cv2.aruco.ArucoDetector(aruco_dictionary(amap.dictionary), params)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from seeprobe.vision.aruco_map import MapTracker, load_map, refine_marker_corners
+from seeprobe.vision.aruco_map import MapTracker, load_map, refine_markers
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.synthetic import (
     PlanarLayer,
@@ -84,7 +84,7 @@ def test_edge_refinement_beats_detector_corners(scene):
     for mid in amap.corner_markers:
         truth = cam.project(amap.corner_object_points(mid), T)
         raw.append(found[mid] - truth)
-        refined.append(refine_marker_corners(img, found[mid], amap.marker_bits, cam) - truth)
+        refined.append(refine_markers(img, [found[mid]], amap.marker_bits, cam)[0][0] - truth)
     rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
     assert rms(refined) < 0.05 < rms(raw)
 
@@ -263,8 +263,8 @@ def test_the_examples_in_the_docstrings_hold():
 
 def test_line_corner_covariance_matches_monte_carlo_line_fits():
     """Corners of a marker from four fitted edge lines: the correlated covariance that
-    line_corner_covariance states is the scatter of 4000 simulated fits."""
-    from seeprobe.vision.aruco_map import _lines_tls, line_corner_covariance
+    line_corner_covariances states is the scatter of 4000 simulated fits."""
+    from seeprobe.vision.aruco_map import _lines_tls, line_corner_covariances
 
     rng = np.random.default_rng(5)
     quad = np.array([[-30.0, 32.0], [31.0, 30.0], [29.0, -31.0], [-32.0, -29.0]])
@@ -289,7 +289,7 @@ def test_line_corner_covariance_matches_monte_carlo_line_fits():
                                                    axis=1)[..., None])[..., 0])
     sample = np.concatenate(corners, axis=1)  # (draws, 8)
     np.testing.assert_allclose(sample.mean(axis=0), quad.ravel(), atol=0.02)
-    stated = line_corner_covariance(quad, scatter, n, margin)
+    stated = line_corner_covariances(quad[None], np.array([scatter]), n[None], margin)[0]
     seen = np.cov(sample, rowvar=False)
     np.testing.assert_allclose(np.diag(seen) / np.diag(stated), 1.0, atol=0.12)
     assert np.linalg.norm(seen - stated) < 0.1 * np.linalg.norm(stated)

@@ -53,9 +53,8 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -90,9 +89,7 @@ __all__ = [
     "residual_noise_factor",
     "systematic_part",
     "homography_pose",
-    "refine_marker_corners",
     "refine_markers",
-    "line_corner_covariance",
     "line_corner_covariances",
     "marker_corners_local",
     "DEFAULT_PRINT_SCALE_STD",
@@ -344,7 +341,6 @@ class TrackResult:
     sheet_rms_px: float | None = None
     markers: dict[str, list[float]] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
-    time_s: float | None = None
     u_random: tuple[float, float, float] | None = None  # x_mm, y_mm, theta_deg
     u_systematic: tuple[float, float, float] | None = None
     systematic_sources: tuple[str, ...] = ()
@@ -367,18 +363,11 @@ class TrackResult:
         return doc
 
 
-def _fail(image: str | None, reason: str, t0: float | None = None) -> TrackResult:
-    return TrackResult(image, False, error=reason,
-                       time_s=None if t0 is None else time.perf_counter() - t0)
+def _fail(image: str | None, reason: str) -> TrackResult:
+    return TrackResult(image, False, error=reason)
 
 
 # -- corner refinement --------------------------------------------------------------------
-
-
-def refine_marker_corners(gray: np.ndarray, corners: np.ndarray, marker_bits: int,
-                          camera: CameraModel | None = None, iterations: int = 2) -> np.ndarray:
-    """Refine one marker's corners (4, 2) px; see :func:`refine_markers`."""
-    return refine_markers(gray, [corners], marker_bits, camera, iterations)[0]
 
 
 def _lines_tls(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -396,8 +385,7 @@ def _lines_tls(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits: int,
-                   camera: CameraModel | None = None, iterations: int = 2,
-                   return_sigma: bool = False):
+                   camera: CameraModel | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Refine markers' corners (M x (4, 2) px) by fitting lines to their four outer edges.
 
     Sub-pixel edge points come from the signed gradient centroid (the area estimate) of
@@ -413,17 +401,15 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
     -------
     corners : ndarray, shape (M, 4, 2)
     scatter_px : ndarray, shape (M,)
-        Only with ``return_sigma``: each marker's edge-point scatter about its fitted lines
-        (px; NaN where the detector's corners were kept).
+        Each marker's edge-point scatter about its fitted lines (px; NaN where the
+        detector's corners were kept).
     n_points : ndarray, shape (M, 4)
-        Only with ``return_sigma``: edge points used per side.
+        Edge points used per side.
     """
     c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     M = len(c0)
     if M == 0:
-        return (c0, np.zeros(0), np.zeros((0, 4))) if return_sigma else c0
-    scatter_px = np.full(M, np.nan)
-    n_points = np.zeros((M, 4))
+        return c0, np.zeros(0), np.zeros((0, 4))
     side_px = np.linalg.norm(c0[:, _NEXT] - c0, axis=2)  # (M, 4)
     usable = side_px.min(axis=1) >= 8
     bit_px = side_px.mean(axis=1) / marker_bits
@@ -432,8 +418,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
     step = 0.25
     centre = c0.mean(axis=1)  # (M, 2)
     work = c0.copy()
-    for it in range(iterations):
-        final = it == iterations - 1
+    for final in (False, True):
         stride = 1.0 if final else 3.0  # early passes only re-centre the windows
         reach = float(half.max()) + 1.0
         offsets = np.arange(-reach, reach + 1e-9, step)  # (O,)
@@ -494,7 +479,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         if undistort:
             edge = camera.undistort_points(edge.reshape(-1, 2)).reshape(edge.shape)
         n, cst = _lines_tls(edge, good.astype(np.float64))  # (M, 4, 2), (M, 4)
-        if final and return_sigma:
+        if final:
             res = (edge * n[:, :, None, :]).sum(axis=-1) - cst[..., None]  # (M, 4, T)
             n_good = np.maximum(good.sum(axis=2), 3)  # (M, 4)
             s2 = ((res * good) ** 2).sum(axis=(1, 2)) / np.maximum((n_good - 2).sum(axis=1), 1)
@@ -512,10 +497,7 @@ def refine_markers(gray: np.ndarray, corners: Sequence[np.ndarray], marker_bits:
         moved = np.abs(new - c0).max(axis=(1, 2))
         usable &= np.all(np.isfinite(new), axis=(1, 2)) & (moved <= np.maximum(3.0, 2 * half))
         work = np.where(usable[:, None, None], new, c0)
-    out = np.where(usable[:, None, None], work, c0)
-    if return_sigma:
-        return out, np.where(usable, scatter_px, np.nan), n_points
-    return out
+    return np.where(usable[:, None, None], work, c0), np.where(usable, scatter_px, np.nan), n_points
 
 
 def _sample_profiles(gray: np.ndarray, base: np.ndarray, nrm: np.ndarray,
@@ -583,23 +565,16 @@ def _masked_median(values: np.ndarray, mask: np.ndarray, empty: float) -> np.nda
     return np.where(n > 0, 0.5 * (lo + hi), empty)
 
 
-def line_corner_covariance(quad: np.ndarray, scatter: float, n_points: np.ndarray,
-                           margin: float) -> np.ndarray:
-    """Covariance (8, 8) of a marker's corners (TL, TR, BR, BL; x, y) from its edge fits.
+def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np.ndarray,
+                            margin: float) -> np.ndarray:
+    """Covariances (K, 8, 8) of K markers' corners (TL, TR, BR, BL; x, y) from their edge
+    fits: quads (K, 4, 2), edge-point scatter (K,), points per side (K, 4).
 
     Each side's line, fitted to ``n`` points of scatter ``s`` spread over ``span = L - 2
     margin``, has an offset noise ``s / sqrt(n)`` and a tilt noise ``s sqrt(12 / n) / span``;
     a corner moves with the ends of its two lines, so the corners of one marker are
     correlated (a whole side shifts), which independent corner noise would miss.
     """
-    return line_corner_covariances(np.reshape(quad, (1, 4, 2)), np.array([scatter]),
-                                   np.reshape(n_points, (1, 4)), margin)[0]
-
-
-def line_corner_covariances(quads: np.ndarray, scatter: np.ndarray, n_points: np.ndarray,
-                            margin: float) -> np.ndarray:
-    """:func:`line_corner_covariance` of K markers at once: quads (K, 4, 2), scatter (K,),
-    points per side (K, 4); returns (K, 8, 8)."""
     q = np.asarray(quads, float).reshape(-1, 4, 2)
     K = len(q)
     nxt = q[:, _NEXT]
@@ -771,7 +746,7 @@ def detect_map_markers(detector: cv2.aruco.ArucoDetector, gray: np.ndarray,
     quads = np.array([corners[k].reshape(4, 2) for k in keep], dtype=np.float64)
     noise: dict[int, tuple[float, np.ndarray]] = {}
     if refine_edges:
-        quads, sig, npts = refine_markers(gray, quads, marker_bits, camera, return_sigma=True)
+        quads, sig, npts = refine_markers(gray, quads, marker_bits, camera)
         noise = {int(flat[k]): (float(v), n) for k, v, n in zip(keep, sig, npts, strict=True)
                  if np.isfinite(v)}
     return MarkerDetections({int(flat[k]): q for k, q in zip(keep, quads, strict=True)}, noise)
@@ -1008,7 +983,7 @@ def corner_covariances(sheet_n: np.ndarray, robot_n: np.ndarray, sheet_ids: Sequ
     random part.
 
     Every marker's correlated corner covariance from its edge fits
-    (:func:`line_corner_covariance`) when ``edge_noise`` covers all markers, scaled up
+    (:func:`line_corner_covariances`) when ``edge_noise`` covers all markers, scaled up
     (never down) when the sheet's PnP residuals show more noise than it and the declared
     systematic sources of the sheet corners (``declared_sheet``,
     :func:`declared_corner_covariance`) explain (a model error, a warped sheet:
@@ -1087,8 +1062,6 @@ class MapTracker:
     refine : {"edges", "subpix", "none"}
         Corner refinement: line fits along the marker edges (default), OpenCV's
         ``CORNER_REFINE_SUBPIX``, or none.
-    uncertainty : bool
-        Compute ``u_x_mm, u_y_mm, u_theta_deg``.
     corner_bias_px : float
         Standard uncertainty of a corner's localisation bias (px per coordinate, independent
         between corners): what the edge-point scatter does not show and repeats at a pose
@@ -1096,8 +1069,7 @@ class MapTracker:
     """
 
     def __init__(self, aruco_map: ArucoMap, camera: CameraModel | None = None,
-                 refine: str = "edges", uncertainty: bool = True,
-                 corner_bias_px: float = DEFAULT_CORNER_BIAS_PX) -> None:
+                 refine: str = "edges", corner_bias_px: float = DEFAULT_CORNER_BIAS_PX) -> None:
         if aruco_map.robot is None:
             raise ValueError(f"{aruco_map.path or 'map'}: robot: missing (nothing to track)")
         if refine not in ("edges", "subpix", "none"):
@@ -1105,7 +1077,6 @@ class MapTracker:
         self.map = aruco_map
         self.camera = camera
         self.refine = refine
-        self.uncertainty = uncertainty
         self.corner_bias_px = float(corner_bias_px)
         params = cv2.aruco.DetectorParameters()
         if refine == "subpix":
@@ -1126,12 +1097,11 @@ class MapTracker:
 
     def track(self, image: str | Path | np.ndarray, name: str | None = None) -> TrackResult:
         """Track one image (a path or a grey/BGR array); failures are results, not errors."""
-        t0 = time.perf_counter()
         if isinstance(image, (str, Path)):
             name = str(image) if name is None else name
             gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
             if gray is None:
-                return _fail(name, "cannot be read as an image", t0)
+                return _fail(name, "cannot be read as an image")
         else:
             gray = np.asarray(image)
             if gray.ndim == 3:
@@ -1139,15 +1109,14 @@ class MapTracker:
             if gray.dtype != np.uint8:
                 gray = np.clip(gray, 0, 255).astype(np.uint8)
         if gray.size == 0 or float(cv2.meanStdDev(gray[::4, ::4])[1][0, 0]) < 1.0:
-            return _fail(name, "blank image (no contrast)", t0)
+            return _fail(name, "blank image (no contrast)")
         if self.camera is not None and self.camera.image_size is not None:
             h, w = gray.shape[:2]
             if (w, h) != tuple(self.camera.image_size):
                 return _fail(name, f"image is {w}x{h} but the camera calibration is for "
-                                   f"{self.camera.image_size[0]}x{self.camera.image_size[1]}", t0)
+                                   f"{self.camera.image_size[0]}x{self.camera.image_size[1]}")
         found = self.detect(gray)
-        result = self.pose_from_corners(found.corners_px, name, found.edge_noise)
-        return replace(result, time_s=time.perf_counter() - t0)
+        return self.pose_from_corners(found.corners_px, name, found.edge_noise)
 
     def pose_from_corners(self, corners: Mapping[int, np.ndarray], name: str | None = None,
                           edge_noise: Mapping[int, tuple[float, np.ndarray]] | None = None
@@ -1156,7 +1125,7 @@ class MapTracker:
 
         ``edge_noise`` {id: (edge-point scatter px, points per side)} from the edge fits
         gives every marker's correlated corner covariance for the uncertainties
-        (:func:`line_corner_covariance`); without it the corners are taken as independent,
+        (:func:`line_corner_covariances`); without it the corners are taken as independent,
         with the noise the sheet's PnP (or homography) residuals show.
         """
         robot = self.map.robot
@@ -1185,24 +1154,20 @@ class MapTracker:
         if plane is None or not plane.ok:
             return _fail(name, "sheet pose (PnP on the corner markers) failed")
         u_rand = u_sys = None
-        sources: tuple[str, ...] = ()
-        if self.uncertainty:
-            sens = pose_sensitivity(sheet, robot_n, robot.marker_height_mm, robot)
-            if sens.ok:
-                declared = declared_corner_covariance(cam, both_n, self.corner_bias_px)
-                ns = sheet_n.size
-                C_s, C_r = corner_covariances(sheet_n, robot_n, sheet_ids, robot.ids,
-                                              edge_noise, sheet, declared[:ns, :ns], focal_px)
-                if np.any(C_s) or np.any(C_r):
-                    u_rand = tuple(float(v) for v in sens.std(C_s, C_r))
-                sys_part = systematic_part(sens, cam, declared, self.map.print_scale_std,
-                                           robot.marker_height_std_mm, self.corner_bias_px)
-                u_sys, sources = sys_part.u, sys_part.sources
         u: tuple[float | None, ...] = (None, None, None)
-        if u_rand is not None and u_sys is not None:
-            u = tuple(float(np.hypot(a, b)) for a, b in zip(u_rand, u_sys, strict=True))
-        elif u_rand is not None:
-            u = u_rand
+        sources: tuple[str, ...] = ()
+        sens = pose_sensitivity(sheet, robot_n, robot.marker_height_mm, robot)
+        if sens.ok:
+            declared = declared_corner_covariance(cam, both_n, self.corner_bias_px)
+            ns = sheet_n.size
+            C_s, C_r = corner_covariances(sheet_n, robot_n, sheet_ids, robot.ids, edge_noise,
+                                          sheet, declared[:ns, :ns], focal_px)
+            sys_part = systematic_part(sens, cam, declared, self.map.print_scale_std,
+                                       robot.marker_height_std_mm, self.corner_bias_px)
+            u_sys, sources = sys_part.u, sys_part.sources
+            if np.any(C_s) or np.any(C_r):
+                u_rand = tuple(float(v) for v in sens.std(C_s, C_r))
+                u = tuple(float(np.hypot(a, b)) for a, b in zip(u_rand, u_sys, strict=True))
         pose = plane.pose
         markers = {str(i): [float(v) for v in plane.centres_mm[k]]
                    for k, i in enumerate(robot.ids)}
