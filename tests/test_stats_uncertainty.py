@@ -101,7 +101,7 @@ def test_pose_u_covers_the_error_of_a_camera_off_by_its_stated_std():
 
     from seeprobe.vision.boards import parse_board
     from seeprobe.vision.camera_model import STD_KEYS, CameraModel
-    from seeprobe.vision.target_pose import solve_pnp, systematic_pose_covariance
+    from seeprobe.vision.target_pose import pose_from_corners
 
     board = parse_board("checkerboard:9x6:25")
     std = {"fx": 3.8, "fy": 3.8, "cx": 2.5, "cy": 2.5, "k1": 0.008, "k2": 0.02, "p1": 4e-4,
@@ -120,9 +120,8 @@ def test_pose_u_covers_the_error_of_a_camera_off_by_its_stated_std():
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, t - R @ board.centre_mm
         px = true_cam.project(X, T) + rng.normal(0, 0.1, (len(X), 2))
-        R_est, t_est, _, cov = solve_pnp(X, px, cam, R, T[:3, 3])
-        cov = cov + systematic_pose_covariance(X, cam, R_est, t_est)
-        ratio.append(np.abs(t_est - T[:3, 3]) / np.sqrt(np.diag(cov)[3:]))
+        p = pose_from_corners(px, cam, board, prior=(R, T[:3, 3]))
+        ratio.append(np.abs(p.t_mm - T[:3, 3]) / p.u_t_mm)
     ratio = np.concatenate(ratio)
     assert np.mean(ratio <= 2) >= 0.85
     assert 0.5 <= np.median(ratio) <= 0.85

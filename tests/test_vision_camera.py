@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, parse_board
-from seeprobe.vision.camera_model import CameraModel, load_camera, pose_matrix, save_camera
+from seeprobe.vision.camera_model import CameraModel, load_camera, save_camera
 
 
 def test_load_opencv_filestorage(nxt_data_dir):
@@ -53,7 +53,8 @@ def test_missing_camera_file_is_value_error(tmp_path):
 
 def test_project_matches_pinhole_without_distortion():
     cam = CameraModel.from_focal(1000, (641, 481))
-    T = pose_matrix([0, 0, 0], [10, -20, 500])
+    T = np.eye(4)
+    T[:3, 3] = [10, -20, 500]
     px = cam.project(np.array([[0.0, 0, 0], [50, 0, 0]]), T)
     assert np.allclose(px, [[320 + 20, 240 - 40], [320 + 120, 240 - 40]])
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from seeprobe.vision.boards import parse_board
-from seeprobe.vision.camera_model import CameraModel, pose_matrix
+from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.synthetic import (
     PlanarLayer,
     RenderEffects,
@@ -30,6 +30,14 @@ DIST = (-0.12, 0.08, 0.001, -0.0005, -0.02)
 @pytest.fixture(scope="module")
 def camera() -> CameraModel:
     return CameraModel.from_focal(1400, (1280, 800), dist_coeffs=DIST)
+
+
+def pose_matrix(rvec, tvec) -> np.ndarray:
+    """4x4 pose from an OpenCV rotation vector (rad) and a translation (mm)."""
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, np.float64))[0]
+    T[:3, 3] = tvec
+    return T
 
 
 def _subpix(img, corners):

@@ -36,8 +36,7 @@ def rot_err_deg(Ra, Rb):
     return np.degrees(np.linalg.norm(Rotation.from_matrix(Ra.T @ Rb).as_rotvec()))
 
 
-def test_dlt_is_exact_on_noiseless_points_planar_and_not():
-    rng = np.random.default_rng(0)
+def test_dlt_is_exact_on_noiseless_points():
     T = board_pose([0.3, -0.2, 1.0])
     X = BOARD.object_points()
     Xc = X @ T[:3, :3].T + T[:3, 3]
@@ -45,11 +44,8 @@ def test_dlt_is_exact_on_noiseless_points_planar_and_not():
     R, t = dlt_pose(X, x)
     np.testing.assert_allclose(R, T[:3, :3], atol=1e-9)
     np.testing.assert_allclose(t, T[:3, 3], atol=1e-7)
-    X3 = rng.uniform(-20, 20, (30, 3))
-    Xc = X3 @ T[:3, :3].T + T[:3, 3]
-    R, t = dlt_pose(X3, Xc[:, :2] / Xc[:, 2:])
-    np.testing.assert_allclose(R, T[:3, :3], atol=1e-8)
-    np.testing.assert_allclose(t, T[:3, 3], atol=1e-6)
+    with pytest.raises(ValueError, match="z = 0"):
+        dlt_pose(X + [0.0, 0.0, 1.0], x)
 
 
 def test_pose_from_exact_corners_with_distortion():

@@ -42,8 +42,6 @@ __all__ = [
     "CameraModel",
     "load_camera",
     "save_camera",
-    "pose_matrix",
-    "rvec_tvec",
     "STD_KEYS",
     "intrinsics_jacobian_columns",
 ]
@@ -115,23 +113,6 @@ def _newton_undistort(xd: np.ndarray, yd: np.ndarray, d: np.ndarray, iterations:
         x = x - (j11 * ex - j01 * ey) / safe
         y = y - (j00 * ey - j01 * ex) / safe
     return x, y, det
-
-
-def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
-    """4x4 homogeneous pose from an OpenCV rotation vector (rad) and translation (mm)."""
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
-    T[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
-    return T
-
-
-def rvec_tvec(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV rotation vector (rad, shape (3, 1)) and translation (shape (3, 1)) of a 4x4 pose."""
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4):
-        raise ValueError(f"pose must be a 4x4 matrix, got shape {T.shape}")
-    rvec = cv2.Rodrigues(T[:3, :3])[0]
-    return rvec.reshape(3, 1), T[:3, 3].reshape(3, 1).copy()
 
 
 @dataclass(frozen=True, eq=False)
@@ -263,11 +244,10 @@ class CameraModel:
         returned as NaN.
         """
         pts = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
-        rvec, tvec = rvec_tvec(T_cam_obj)
-        px = cv2.projectPoints(pts, rvec, tvec, self.camera_matrix, self.dist_coeffs)[0]
-        px = px.reshape(-1, 2)
-        z = (np.asarray(T_cam_obj)[:3, :3] @ pts.T).T[:, 2] + np.asarray(T_cam_obj)[2, 3]
-        px[z <= 0] = np.nan
+        T = np.asarray(T_cam_obj, dtype=np.float64)
+        px = cv2.projectPoints(pts, cv2.Rodrigues(T[:3, :3])[0], T[:3, 3], self.camera_matrix,
+                               self.dist_coeffs)[0].reshape(-1, 2)
+        px[(T[:3, :3] @ pts.T)[2] + T[2, 3] <= 0] = np.nan
         return px
 
     def undistort_points(self, pixels: np.ndarray) -> np.ndarray:

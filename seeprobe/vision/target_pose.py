@@ -27,8 +27,9 @@ The five-axis paper's measurement (seed 000, §3.2):
    ``J_K`` from ``cv2.projectPoints``), plus the target's print scale (``t`` scales with it);
    common to every image of that camera and target (the ``us_`` of the store).
 
-:func:`solve_pnp` is the one PnP solver of seeprobe (the ArUco map tracker and the
-five-axis sensors call it).
+:func:`refine_pose_lm` is the one PnP solver of seeprobe (the ArUco map tracker and,
+through :func:`pose_from_corners`, the five-axis sensors call it; a camera
+``CameraModel(eye(3), zeros)`` takes normalised image coordinates).
 
 Frames follow DESIGN.md: ``R, t_mm`` map target coordinates (mm, corner (i, j) at
 ``(i pitch, j pitch, 0)``) into the camera frame (OpenCV: x right, y down, z forward).
@@ -55,7 +56,6 @@ __all__ = [
     "estimate_target_pose",
     "pose_from_corners",
     "refine_pose_lm",
-    "solve_pnp",
     "systematic_pose_covariance",
 ]
 
@@ -151,8 +151,7 @@ class TargetPose:
     @property
     def u_rvec_deg(self) -> np.ndarray | None:
         """Combined standard uncertainty of the rotation (rotation-vector components), deg."""
-        u = _u(self.covariance_combined, 0, 3)
-        return None if u is None else np.degrees(u)
+        return _deg(_u(self.covariance_combined, 0, 3))
 
     def to_dict(self) -> dict:
         """The JSON document of ``seeprobe pose`` for one image (without ``"image"``)."""
@@ -216,13 +215,12 @@ def _nearest_rotation(M: np.ndarray) -> np.ndarray:
 
 
 def dlt_pose(object_points: np.ndarray, normalized_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pose from the direct linear transformation of Eq. 6-7.
+    """Pose from the direct linear transformation of Eq. 6-7, in its planar form.
 
     Parameters
     ----------
     object_points : ndarray (N, 3)
-        Target points (mm). Coplanar points with ``z = 0`` use the planar form (N >= 4),
-        others the full 12-parameter form (N >= 6).
+        Target points (mm) with ``z = 0`` (a board), N >= 4.
     normalized_points : ndarray (N, 2)
         Undistorted image points in normalised camera coordinates (``K^-1 [u v 1]``).
 
@@ -233,15 +231,11 @@ def dlt_pose(object_points: np.ndarray, normalized_points: np.ndarray) -> tuple[
         ``T_cam_target`` with the target in front of the camera.
     """
     X = np.asarray(object_points, np.float64)
-    x = np.asarray(normalized_points, np.float64)
-    planar = np.allclose(X[:, 2], 0.0)
-    Tx, xn = _hartley(x)
-    if planar:
-        TX, Xn = _hartley(X[:, :2])
-        M = np.column_stack([Xn, np.ones(len(Xn))])  # (X_b, Y_b, 1): Z_b = 0 drops p3, p7, p11
-    else:
-        TX, Xn = _hartley(X)
-        M = np.column_stack([Xn, np.ones(len(Xn))])
+    if not np.allclose(X[:, 2], 0.0):
+        raise ValueError("DLT: the target points must lie in its plane z = 0")
+    Tx, xn = _hartley(np.asarray(normalized_points, np.float64))
+    TX, Xn = _hartley(X[:, :2])
+    M = np.column_stack([Xn, np.ones(len(Xn))])  # (X_b, Y_b, 1): Z_b = 0 drops p3, p7, p11
     n, k = M.shape
     A = np.zeros((2 * n, 3 * k))
     A[0::2, :k] = M
@@ -249,24 +243,12 @@ def dlt_pose(object_points: np.ndarray, normalized_points: np.ndarray) -> tuple[
     A[1::2, k : 2 * k] = M
     A[1::2, 2 * k :] = -xn[:, 1:] * M
     _, _, Vt = np.linalg.svd(A, full_matrices=False)  # only V is needed; U would be 2N x 2N
-    P = np.linalg.inv(Tx) @ Vt[-1].reshape(3, k) @ TX  # de-normalise
-    if planar:
-        h1, h2, h3 = P[:, 0], P[:, 1], P[:, 2]
-        lam = 2.0 / (np.linalg.norm(h1) + np.linalg.norm(h2))
-        if h3[2] * lam < 0:
-            lam = -lam
-        r1, r2, t = lam * h1, lam * h2, lam * h3
-        R = _nearest_rotation(np.column_stack([r1, r2, np.cross(r1, r2)]))
-    else:
-        B, b = P[:, :3], P[:, 3]
-        lam = np.cbrt(np.linalg.det(B))
-        if lam == 0:
-            raise ValueError("DLT degenerate: points are coplanar but not at z = 0")
-        R = _nearest_rotation(B / lam)
-        t = b / lam
-        if (R @ X.mean(0) + t)[2] < 0:  # the scale sign: target in front of the camera
-            R, t = _nearest_rotation(-B / lam), -t
-    return R, t
+    h1, h2, h3 = (np.linalg.inv(Tx) @ Vt[-1].reshape(3, k) @ TX).T  # de-normalised
+    lam = 2.0 / (np.linalg.norm(h1) + np.linalg.norm(h2))
+    if h3[2] * lam < 0:
+        lam = -lam
+    r1, r2 = lam * h1, lam * h2
+    return _nearest_rotation(np.column_stack([r1, r2, np.cross(r1, r2)])), lam * h3
 
 
 # ----------------------------------------------------------------------------------------
@@ -284,7 +266,6 @@ def refine_pose_lm(
     camera: CameraModel,
     R0: np.ndarray,
     t0: np.ndarray,
-    max_iterations: int = 200,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Minimise the reprojection error (with distortion) by Levenberg-Marquardt.
 
@@ -316,7 +297,7 @@ def refine_pose_lm(
     r = (uv - proj).ravel()
     cost = float(r @ r)
     lam = 1e-3
-    for _ in range(max_iterations):
+    for _ in range(200):
         A, g = J.T @ J, J.T @ r
         A.flat[::7] *= 1.0 + lam  # Marquardt: the diagonal scaled up by 1 + lambda
         # Cholesky of the 6x6 normal matrix (cv2.solve: a tenth of np.linalg.solve's call
@@ -342,28 +323,6 @@ def refine_pose_lm(
             if lam > 1e12:
                 break
     return p[:3].copy(), p[3:].copy(), uv - proj, J
-
-
-def solve_pnp(object_points: np.ndarray, image_points_px: np.ndarray, camera: CameraModel,
-              R0: np.ndarray, t0: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """The PnP solver: least-squares pose from a start, with its random covariance.
-
-    Levenberg-Marquardt on the reprojection error through the camera's distortion
-    (:func:`refine_pose_lm`). A camera ``CameraModel(eye(3), zeros)`` takes normalised
-    image coordinates.
-
-    Returns
-    -------
-    R : ndarray (3, 3)
-    t : ndarray (3,)
-    residuals : ndarray (N, 2)
-        Observed minus projected (image units).
-    covariance : ndarray (6, 6) or None
-        ``s^2 (J^T J)^-1`` on ``[rotvec_rad, t]``, s^2 = SSR / (2N - 6).
-    """
-    rvec, t, res, J = refine_pose_lm(object_points, image_points_px, camera, R0, t0)
-    return cv2.Rodrigues(rvec)[0], t, res, _covariance(res, J)
 
 
 def systematic_pose_covariance(object_points: np.ndarray, camera: CameraModel, R: np.ndarray,
@@ -543,33 +502,22 @@ def pose_from_corners(
     # the 1, 4 or 8 labellings: T' = T S^-1 (exact, same residuals)
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
-    candidates = []
-    for name, perm, S in symmetries:
-        Tg = T @ np.linalg.inv(S)
-        candidates.append((name, perm, Tg))
+    candidates = [(perm, T @ np.linalg.inv(S)) for _, perm, S in symmetries]
+    labelling = "unique" if len(candidates) == 1 else "ambiguous" if prior is None else "prior"
     prior_rot = prior_trans = None
-    if len(candidates) == 1:
-        labelling = "unique"
-        name, perm, Tg = candidates[0]
-        if prior is not None:
-            Rp, tp = _as_prior(prior)
-            prior_rot = np.degrees(_rotation_angle(Rp, Tg[:3, :3]))
-            prior_trans = float(np.linalg.norm(Tg[:3, 3] - tp))
-    elif prior is not None:
+    if prior is not None:
         Rp, tp = _as_prior(prior)
         diag = np.ptp(X_all[:, 0]) + np.ptp(X_all[:, 1])
 
         def dist(c):
-            return _rotation_angle(Rp, c[2][:3, :3]) + np.linalg.norm(c[2][:3, 3] - tp) / diag
+            return _rotation_angle(Rp, c[1][:3, :3]) + np.linalg.norm(c[1][:3, 3] - tp) / diag
 
-        name, perm, Tg = min(candidates, key=dist)
-        labelling = "prior"
-        prior_rot = np.degrees(_rotation_angle(Rp, Tg[:3, :3]))
+        perm, Tg = min(candidates, key=dist)
+        prior_rot = float(np.degrees(_rotation_angle(Rp, Tg[:3, :3])))
         prior_trans = float(np.linalg.norm(Tg[:3, 3] - tp))
     else:
         # canonical: target z away from the camera, then target x closest to image +u
-        labelling = "ambiguous"
-        name, perm, Tg = max(candidates, key=lambda c: (c[2][2, 2] > 0, c[2][0, 0]))
+        perm, Tg = max(candidates, key=lambda c: (c[1][2, 2] > 0, c[1][0, 0]))
     Rg, tg = Tg[:3, :3], Tg[:3, 3]
     if ids is None:
         ordered = np.empty_like(uv)
@@ -593,8 +541,7 @@ def pose_from_corners(
         ok=True, R=Rg, t_mm=tg, rvec_deg=np.degrees(rg), reprojection_rms_px=rms,
         corners_px=ordered, labelling=labelling, error=None, covariance=cov,
         detector=detector, n_corners=n,
-        prior_rotation_deg=None if prior_rot is None else float(prior_rot),
-        prior_translation_mm=prior_trans, covariance_systematic=cov_sys,
+        prior_rotation_deg=prior_rot, prior_translation_mm=prior_trans, covariance_systematic=cov_sys,
         not_included=tuple(missing),
     )
 
