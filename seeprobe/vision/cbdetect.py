@@ -24,7 +24,7 @@ The detector of the five-axis paper (seed 000, §3.1):
 
 Everything is vectorised over pixels (``cv2.filter2D``/``sepFilter2D``, ``cv2.remap`` of
 all windows at once); loops run over kernels, iterations and board rows only. Large images
-are detected on a pyramid level (``downscale``) and refined at full resolution.
+are detected on a pyramid level (:data:`DETECTION_SIDE_PX`) and refined at full resolution.
 
 Pixel centres sit at integer coordinates (OpenCV's convention) throughout.
 """
@@ -63,6 +63,8 @@ FINAL_BLUR_PX = 1.5
 POLARITY_RADIUS_PX = 6
 #: Longest image side (px) the likelihood is computed at; larger images use a pyramid level.
 DETECTION_SIDE_PX = 1024
+#: Contrast (of the grid's median) at which a grown row's corner shows a corner.
+MIN_CONTRAST_RATIO = 0.3
 
 
 # ----------------------------------------------------------------------------------------
@@ -156,17 +158,18 @@ def corner_kernels(radius: int, angle_1: float, angle_2: float) -> list[np.ndarr
     inside = np.hypot(xs, ys) <= r
     sigma = 0.5 * r  # libcbdetect's width: Eq. 2's bell, sharp enough to localise
     gauss = np.exp(-(xs**2 + ys**2) / (2.0 * sigma**2)) / (2.0 * np.pi * sigma**2)
-    sectors = [
-        (s1 <= -0.1) & (s2 <= -0.1),
-        (s1 >= 0.1) & (s2 >= 0.1),
-        (s1 <= -0.1) & (s2 >= 0.1),
-        (s1 >= 0.1) & (s2 <= -0.1),
-    ]
     kernels = []
-    for sector in sectors:
+    for sector in _sectors(s1, s2):
         k = np.where(sector & inside, gauss, 0.0)
         kernels.append((k / k.sum()).astype(np.float32))
     return kernels
+
+
+def _sectors(s1: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The sectors ``a1, a2, b1, b2`` between two lines, from the signed distances s1, s2 to
+    them (``a``: s1 and s2 of one sign; a 0.1 px gap along the lines)."""
+    return ((s1 <= -0.1) & (s2 <= -0.1), (s1 >= 0.1) & (s2 >= 0.1),
+            (s1 <= -0.1) & (s2 >= 0.1), (s1 >= 0.1) & (s2 <= -0.1))
 
 
 def _quadrant_responses(img: np.ndarray, radius: int) -> list[np.ndarray]:
@@ -316,6 +319,18 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
+def _per_line(value: np.ndarray | float, K: int) -> np.ndarray:
+    """A setting of K corners' two edge lines as (K, 2): given as a scalar, (K,) or (K, 2).
+
+    Examples
+    --------
+    >>> _per_line(np.array([1.0, 2.0]), 2).tolist()
+    [[1.0, 1.0], [2.0, 2.0]]
+    """
+    v = np.asarray(value, np.float64)
+    return np.broadcast_to(v.reshape(-1, 1) if v.ndim == 1 else v, (K, 2))
+
+
 # ----------------------------------------------------------------------------------------
 # 3. gradient-orientation check and scoring
 # ----------------------------------------------------------------------------------------
@@ -435,8 +450,7 @@ def _sector_means(img_w, s1, s2, dist, r):
     by the lines with signed distances s1, s2 (``a``: s1 and s2 of one sign)."""
     gauss = np.exp(-(dist**2) / (2.0 * (r / 2.0) ** 2)) * (dist <= r)
     sums = []
-    for sector in ((s1 <= -0.1) & (s2 <= -0.1), (s1 >= 0.1) & (s2 >= 0.1),
-                   (s1 <= -0.1) & (s2 >= 0.1), (s1 >= 0.1) & (s2 <= -0.1)):
+    for sector in _sectors(s1, s2):
         wk = sector * gauss
         sums.append(np.sum(wk * img_w, 1) / np.maximum(wk.sum(1), 1e-12))
     return sums
@@ -531,7 +545,7 @@ def refine_corners_subpixel(
     gy: np.ndarray,
     points: np.ndarray,
     half_window_px: np.ndarray | float,
-    directions: tuple[np.ndarray, np.ndarray] | None = None,
+    directions: tuple[np.ndarray, np.ndarray],
     band_px: np.ndarray | float | None = None,
     iterations: int = 12,
     tol_px: float = 1e-3,
@@ -546,13 +560,13 @@ def refine_corners_subpixel(
         Initial (x, y) estimates.
     half_window_px : float, ndarray (K,) or (K, 2)
         Window half-size; the weights are a Gaussian of sigma ``half_window/2`` truncated to the
-        disc. Keep it below the distance to the neighbouring corners. With ``directions``,
-        (K, 2) gives each edge line its own reach (column j: ``directions[j]``).
-    directions : (ndarray (K, 2), ndarray (K, 2)), optional
-        The two edge directions; when given only gradients within ``band_px`` of the two lines
-        through the current estimate count (the edges of the corner), which cuts the noise of
-        the flat squares. Both the window and the band are point-symmetric about the
-        estimate, so the fixed point is unbiased for point-symmetric blur and additive noise.
+        disc. Keep it below the distance to the neighbouring corners. (K, 2) gives each edge
+        line its own reach (column j: ``directions[j]``).
+    directions : (ndarray (K, 2), ndarray (K, 2))
+        The two edge directions: only gradients within ``band_px`` of the two lines through
+        the current estimate count (the edges of the corner), which cuts the noise of the
+        flat squares. Both the window and the band are point-symmetric about the estimate,
+        so the fixed point is unbiased for point-symmetric blur and additive noise.
     band_px : float, ndarray (K,) or (K, 2), optional
         Half-width of the edge bands (default: a quarter of the window, at least 2 px); (K, 2)
         per edge line, like ``half_window_px``.
@@ -569,42 +583,30 @@ def refine_corners_subpixel(
     K = len(pts0)
     if K == 0:
         return pts0, np.zeros(0, bool)
-    hw_lines = np.asarray(half_window_px, np.float64)
-    hw_lines = np.broadcast_to(hw_lines if hw_lines.ndim == 2 else hw_lines.reshape(-1, 1)
-                               if hw_lines.ndim == 1 else hw_lines, (K, 2)).copy()
+    hw_lines = _per_line(half_window_px, K)
     hw = hw_lines.max(axis=1)
     W = int(np.ceil(hw.max()))
-    if directions is None:
-        offs = np.broadcast_to(_offsets(W)[None], (K, (2 * W + 1) ** 2, 2))
-        dist = np.hypot(offs[..., 0], offs[..., 1])
-        weight = np.exp(-(dist**2) / (2.0 * (hw[:, None] / 2.0) ** 2)) * (dist <= hw[:, None])
-    else:
-        # sample only the two edge bands, in line coordinates (s along, d across): the set
-        # {c + s e + d n} is point-symmetric about c, and 2-3x smaller than the whole disc
-        if band_px is None:
-            band = np.maximum(2.0, 0.25 * hw_lines)
-        else:
-            band = np.asarray(band_px, np.float64)
-            band = np.broadcast_to(band if band.ndim == 2 else band.reshape(-1, 1)
-                                   if band.ndim == 1 else band, (K, 2))
-        B = int(np.ceil(band.max()))
-        sd = np.stack(np.meshgrid(np.arange(-W, W + 1), np.arange(-B, B + 1), indexing="ij"),
-                      -1).reshape(-1, 2).astype(np.float64)
-        parts, weights = [], []
-        r = np.hypot(sd[:, 0], sd[:, 1])[None]
-        for j, e in enumerate(directions):
-            e = _unit(np.asarray(e, np.float64))
-            n = np.stack([-e[:, 1], e[:, 0]], 1)
-            h, b = hw_lines[:, j:j + 1], band[:, j:j + 1]
-            inside = (r <= h) & (np.abs(sd[None, :, 1]) <= b)
-            cols = inside.any(0)  # offsets no corner's window reaches are never sampled
-            sd_j, r_j, inside = sd[cols], r[:, cols], inside[:, cols]
-            parts.append(sd_j[None, :, :1] * e[:, None, :] + sd_j[None, :, 1:] * n[:, None, :])
-            w = np.zeros(inside.shape)  # the Gaussian where the window and band reach, else 0
-            w[inside] = np.exp((-(r_j**2) / (2.0 * (h / 2.0) ** 2))[inside])
-            weights.append(w)
-        offs = np.concatenate(parts, 1)
-        weight = np.concatenate(weights, 1)
+    # sample only the two edge bands, in line coordinates (s along, d across): the set
+    # {c + s e + d n} is point-symmetric about c, and 2-3x smaller than the whole disc
+    band = np.maximum(2.0, 0.25 * hw_lines) if band_px is None else _per_line(band_px, K)
+    B = int(np.ceil(band.max()))
+    sd = np.stack(np.meshgrid(np.arange(-W, W + 1), np.arange(-B, B + 1), indexing="ij"),
+                  -1).reshape(-1, 2).astype(np.float64)
+    parts, weights = [], []
+    r = np.hypot(sd[:, 0], sd[:, 1])[None]
+    for j, e in enumerate(directions):
+        e = _unit(np.asarray(e, np.float64))
+        n = np.stack([-e[:, 1], e[:, 0]], 1)
+        h, b = hw_lines[:, j:j + 1], band[:, j:j + 1]
+        inside = (r <= h) & (np.abs(sd[None, :, 1]) <= b)
+        cols = inside.any(0)  # offsets no corner's window reaches are never sampled
+        sd_j, r_j, inside = sd[cols], r[:, cols], inside[:, cols]
+        parts.append(sd_j[None, :, :1] * e[:, None, :] + sd_j[None, :, 1:] * n[:, None, :])
+        w = np.zeros(inside.shape)  # the Gaussian where the window and band reach, else 0
+        w[inside] = np.exp((-(r_j**2) / (2.0 * (h / 2.0) ** 2))[inside])
+        weights.append(w)
+    offs = np.concatenate(parts, 1)
+    weight = np.concatenate(weights, 1)
     keep = weight.max(0) > 0
     if not keep.all():
         offs, weight = offs[:, keep], weight[:, keep]
@@ -636,13 +638,9 @@ def refine_corners_subpixel(
 # ----------------------------------------------------------------------------------------
 # 5. board growing by structure energy
 # ----------------------------------------------------------------------------------------
-def _energy(grid: np.ndarray, p: np.ndarray) -> float:
-    """Structure energy of a grid of corner indices (libcbdetect's chessboardEnergy)."""
-    return _energy_pts(p[grid])
-
-
-def _energy_pts(P: np.ndarray) -> float:
-    """Structure energy ``-N + N max_triples |a + c - 2b| / |a - c|`` of a grid (R, C, 2)."""
+def _energy(P: np.ndarray) -> float:
+    """Structure energy ``-N + N max_triples |a + c - 2b| / |a - c|`` of a grid (R, C, 2)
+    (libcbdetect's chessboardEnergy)."""
     n = P.shape[0] * P.shape[1]
     e = 0.0
     for Q in (P, P.transpose(1, 0, 2)):
@@ -688,18 +686,18 @@ def _init_board(p, v1, v2, seed) -> np.ndarray | None:
     return grid
 
 
-def _predict(p1, p2, p3, reach: float = 0.75):
+def _predict(p1, p2, p3):
     """Next corner beyond p3 from the spacing and bending of p1, p2, p3 (libcbdetect).
 
-    ``reach`` 0.75 is libcbdetect's (a short guess, then the nearest candidate is taken);
-    1 predicts the corner itself.
+    It reaches 0.75 of the way, as libcbdetect's does (a short guess, then the nearest
+    candidate is taken); 1 would predict the corner itself.
     """
     v1, v2 = p2 - p1, p3 - p2
     a1, a2 = np.arctan2(v1[:, 1], v1[:, 0]), np.arctan2(v2[:, 1], v2[:, 0])
     a3 = 2 * a2 - a1
     s1, s2 = np.linalg.norm(v1, axis=1), np.linalg.norm(v2, axis=1)
     s3 = 2 * s2 - s1
-    return p3 + reach * np.stack([s3 * np.cos(a3), s3 * np.sin(a3)], 1)
+    return p3 + 0.75 * np.stack([s3 * np.cos(a3), s3 * np.sin(a3)], 1)
 
 
 def _grow_right(grid, p, used):
@@ -814,9 +812,8 @@ def grow_boards(
         if in_board[seed]:
             continue
         grid = _init_board(p, v1, v2, seed)
-        if grid is None or _energy(grid, p) > 0 or not alternates(grid):
+        if grid is None or (energy := _energy(p[grid])) > 0 or not alternates(grid):
             continue
-        energy = _energy(grid, p)
         while True:
             used = np.zeros(K, bool)
             used[grid.ravel()] = True
@@ -825,7 +822,7 @@ def grow_boards(
                 prop = _grow(grid, p, used, side)
                 if prop is None:
                     continue
-                e = _energy(prop, p)
+                e = _energy(p[prop])
                 if e < best[0] and alternates(prop, side):  # the cheaper test first
                     best = (e, prop)
             if best[1] is None:
@@ -868,10 +865,6 @@ class CheckerboardDetection:
         Corner candidates that passed the score check.
     boards_found : list of tuple
         Sizes (R, C) of all grids grown.
-    noise_sigma : float
-        Estimated image noise (on the [0, 1] scale).
-    scale : float
-        Scale of the detection level (1 = full resolution).
     """
 
     ok: bool
@@ -879,8 +872,6 @@ class CheckerboardDetection:
     error: str | None
     n_candidates: int = 0
     boards_found: list = field(default_factory=list)
-    noise_sigma: float = 0.0
-    scale: float = 1.0
 
 
 def _unique_points(points: np.ndarray, min_dist: float) -> np.ndarray:
@@ -900,22 +891,8 @@ def _unique_points(points: np.ndarray, min_dist: float) -> np.ndarray:
     return np.asarray(kept, np.int64)
 
 
-def _detection_scale(shape, downscale):
-    if downscale is not None:
-        return float(downscale)
-    side = max(shape)
-    return 1.0 if side <= DETECTION_SIDE_PX else DETECTION_SIDE_PX / side
-
-
-def detect_checkerboard(
-    image: np.ndarray,
-    pattern_size: tuple[int, int] | None = None,
-    *,
-    radii: tuple[int, ...] = DEFAULT_RADII,
-    downscale: float | None = None,
-    score_threshold: float = 0.01,
-    likelihood_threshold: float = 0.025,
-) -> CheckerboardDetection:
+def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int] | None = None
+                        ) -> CheckerboardDetection:
     """Find a checkerboard and its sub-pixel inner corners.
 
     Parameters
@@ -924,12 +901,10 @@ def detect_checkerboard(
         Grey or BGR image, any dtype.
     pattern_size : (cols, rows), optional
         Inner corners of the board sought. Without it the largest grid is returned.
-    radii : tuple of int
-        Prototype radii on the detection level (px).
-    downscale : float, optional
-        Scale of the detection level (default: longest side at most 1024 px).
-    score_threshold, likelihood_threshold : float
-        libcbdetect's thresholds on the [0, 1] image (0.01 and 0.025).
+
+    The prototypes have the radii :data:`DEFAULT_RADII` on a detection level whose longest
+    side is at most :data:`DETECTION_SIDE_PX`; the thresholds are libcbdetect's on the
+    [0, 1] image (likelihood 0.025, score 0.01).
 
     Returns
     -------
@@ -941,13 +916,13 @@ def detect_checkerboard(
         return CheckerboardDetection(False, None, f"image too small ({full.shape[1]}x{full.shape[0]} px)")
     if float(full.std()) < 1e-3:
         return CheckerboardDetection(False, None, "blank image (no contrast)")
-    scale = _detection_scale(full.shape, downscale)
+    scale = min(1.0, DETECTION_SIDE_PX / max(full.shape))
     small = full if scale == 1.0 else cv2.resize(full, None, fx=scale, fy=scale,
                                                  interpolation=cv2.INTER_AREA)
     noise = estimate_noise_sigma(small)
     small_s = _blur(small, _smoothing_sigma(noise))
-    L = corner_likelihood(small_s, radii)
-    cand = non_maximum_suppression(L, n=3, tau=likelihood_threshold, margin=max(radii) + 1)
+    L = corner_likelihood(small_s)
+    cand = non_maximum_suppression(L, margin=max(DEFAULT_RADII) + 1)
     # the board's corners are among the strongest peaks: refining all clutter costs time only
     n_keep = max(400, 6 * pattern_size[0] * pattern_size[1]) if pattern_size else 1000
     if len(cand) > n_keep:
@@ -955,8 +930,7 @@ def detect_checkerboard(
         cand = cand[np.argsort(-strength)[:n_keep]]
     noise_full = estimate_noise_sigma(full)
     if len(cand) == 0:
-        return CheckerboardDetection(False, None, "no board: no corner-like points",
-                                     noise_sigma=noise_full, scale=scale)
+        return CheckerboardDetection(False, None, "no board: no corner-like points")
     gx, gy = _gradients(small_s)
     # a likelihood peak can sit a few px off the corner: three rounds, each on the candidates
     # that every round so far kept (a dropped one stays dropped; each is refined on its own)
@@ -964,8 +938,8 @@ def detect_checkerboard(
     for _ in range(3):
         pts, v1, v2, ok = _refine_candidates(gx, gy, pts)
         pts, v1, v2 = pts[ok], v1[ok], v2[ok]
-    score = score_corners(small_s, gx, gy, pts, v1, v2, radii)
-    keep = np.nonzero(score > score_threshold)[0]
+    score = score_corners(small_s, gx, gy, pts, v1, v2)
+    keep = np.nonzero(score > 0.01)[0]
     # strongest first (seeds, and the survivor when refinement merged two candidates)
     keep = keep[np.argsort(-score[keep])]
     keep = keep[_unique_points(pts[keep], min_dist=2.0)]
@@ -976,7 +950,7 @@ def detect_checkerboard(
     sizes = [tuple(int(s) for s in b.shape) for b in boards]
     if not boards:
         return CheckerboardDetection(False, None, f"no board: {n_cand} corners but no grid",
-                                     n_cand, sizes, noise_full, scale)
+                                     n_cand, sizes)
     grid = None
     if pattern_size is None:
         grid = boards[0]
@@ -1000,7 +974,7 @@ def detect_checkerboard(
                 False, None,
                 f"{what}: found a {biggest.shape[1]}x{biggest.shape[0]} grid{grew}, "
                 f"expected {cols}x{rows} inner corners",
-                n_cand, sizes, noise_full, scale)
+                n_cand, sizes)
     else:
         grid_pts = pts[grid]
     # to full resolution, then Eq. 3-5 with a window fitted to the local grid spacing
@@ -1009,8 +983,8 @@ def detect_checkerboard(
     if not np.all(ok):
         return CheckerboardDetection(
             False, None, f"sub-pixel refinement failed at {int((~ok).sum())} corners",
-            n_cand, sizes, noise_full, scale)
-    return CheckerboardDetection(True, corners, None, n_cand, sizes, noise_full, scale)
+            n_cand, sizes)
+    return CheckerboardDetection(True, corners, None, n_cand, sizes)
 
 
 def _fits(shape: tuple[int, int], pattern: tuple[int, int]) -> bool:
@@ -1018,7 +992,7 @@ def _fits(shape: tuple[int, int], pattern: tuple[int, int]) -> bool:
     return (r <= rows and c <= cols) or (r <= cols and c <= rows)
 
 
-def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
+def _complete_board(boards, pts, pattern_size, gx, gy, img):
     """Grow a partial grid to the expected size by searching at predicted corners.
 
     The grower stops at the first hole: under heavy noise a few corners (2-7 of 49 on the
@@ -1035,7 +1009,7 @@ def _complete_board(boards, pts, pattern_size, gx, gy, img, min_contrast_ratio=0
     fitting = sorted((b for b in boards if _fits(b.shape, pattern_size)), key=lambda b: -b.size)
     reached = None
     for b in fitting[:3]:
-        P = _complete_grid(pts[b], pts, pattern_size, gx, gy, img, min_contrast_ratio)
+        P = _complete_grid(pts[b], pts, pattern_size, gx, gy, img)
         if P.shape[:2] == pattern_size[::-1]:
             return P, P
         if reached is None or P.size > reached.size:
@@ -1065,11 +1039,11 @@ def _extrapolate_line(Q: np.ndarray, n_fit: int = 4) -> np.ndarray:
     return 2 * Q[:, -1] - Q[:, -2]
 
 
-def _new_line_on_board(contrast, polarity, polarity_last, snapped, ref, min_contrast_ratio):
+def _new_line_on_board(contrast, polarity, polarity_last, snapped, ref):
     """Whether a grown row belongs to the board, and which of its corners show a corner.
 
     A corner is **supported** when it is a candidate or shows a corner's contrast (at least
-    ``min_contrast_ratio`` of the grid's median ``ref``) *and* its polarity is the opposite
+    :data:`MIN_CONTRAST_RATIO` of the grid's median ``ref``) *and* its polarity is the opposite
     of its neighbour's in the last row (checkerboard corners alternate; a T-junction at the
     board's border or a corner two rows on does not). The row is the board's when at least
     60 % of its corners are supported and its median contrast is at least half the grid's:
@@ -1079,19 +1053,19 @@ def _new_line_on_board(contrast, polarity, polarity_last, snapped, ref, min_cont
     Examples
     --------
     >>> c = np.array([0.9, 0.0, 0.7, 0.8, 0.0]); pol = np.array([1.0, -1, 1, -1, 1])
-    >>> _new_line_on_board(c, pol, -pol, np.zeros(5, bool), 1.0, 0.3)[0]
+    >>> _new_line_on_board(c, pol, -pol, np.zeros(5, bool), 1.0)[0]
     True
-    >>> _new_line_on_board(c, pol, pol, np.zeros(5, bool), 1.0, 0.3)[0]  # no flip: 2 on
+    >>> _new_line_on_board(c, pol, pol, np.zeros(5, bool), 1.0)[0]  # no flip: 2 on
     False
     """
     flipped = np.sign(polarity) == -np.sign(polarity_last)
-    supported = flipped & (snapped | (contrast >= min_contrast_ratio * ref))
+    supported = flipped & (snapped | (contrast >= MIN_CONTRAST_RATIO * ref))
     on_board = bool(supported.sum() >= max(2, int(np.ceil(0.6 * len(contrast))))
                     and np.median(contrast) >= 0.5 * ref)
     return on_board, supported
 
 
-def _complete_grid(P, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
+def _complete_grid(P, pts, pattern_size, gx, gy, img):
     """One partial grid P (R, C, 2) grown row/column at a time towards ``pattern_size``
     (cols, rows): the grid (rows, cols, 2) when complete, else where growing stopped."""
     cols, rows = pattern_size
@@ -1109,7 +1083,7 @@ def _complete_grid(P, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
         # candidates not in the grid yet
         d_grid = np.linalg.norm(pts[:, None] - P.reshape(1, -1, 2), axis=2).min(1)
         free = pts[d_grid > 1.0]
-        best = (_energy_pts(P), None)
+        best = (_energy(P), None)
         for side in range(4):
             new_shape = (R, C + 1) if side in (0, 2) else (R + 1, C)
             if not _fits(new_shape, pattern_size):
@@ -1143,7 +1117,7 @@ def _complete_grid(P, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
             contrast = contrast_scores(img, found, ua, uc, r_c)
             on_board, supported = _new_line_on_board(
                 contrast, corner_polarity(img, found, ua, uc, r_c),
-                corner_polarity(img, Q[:, -1], ua, uc, r_c), snapped, ref, min_contrast_ratio)
+                corner_polarity(img, Q[:, -1], ua, uc, r_c), snapped, ref)
             if not on_board:
                 continue
             # a corner drowned in noise stays at its prediction (the full-resolution Eq. 5
@@ -1153,7 +1127,7 @@ def _complete_grid(P, pts, pattern_size, gx, gy, img, min_contrast_ratio=0.3):
             # within two rows
             found[~supported] = pred[~supported]
             grown = _side_unview(np.concatenate([Q, found[:, None, :]], 1), side)
-            e = _energy_pts(grown)
+            e = _energy(grown)
             if e < best[0]:
                 best = (e, grown)
         if best[1] is None:
@@ -1174,11 +1148,8 @@ def _side_unview(Q, side):
 
 def _grid_directions(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Row/column directions and nearest-neighbour spacing at every node of a grid (R, C, 2)."""
-    def diff_along(axis):
-        d = np.gradient(P, axis=axis)
-        return d
-    e_col = diff_along(1)  # along a row (increasing column index)
-    e_row = diff_along(0)
+    e_col = np.gradient(P, axis=1)  # along a row (increasing column index)
+    e_row = np.gradient(P, axis=0)
     spacing = np.minimum(np.linalg.norm(e_col, axis=-1), np.linalg.norm(e_row, axis=-1))
     return e_col, e_row, spacing
 
