@@ -26,7 +26,7 @@ from seeprobe.report.formatting import (
     is_finite_number,
     printed_unit,
 )
-from seeprobe.report.pose import add_pose_sections, value_columns
+from seeprobe.report.pose import add_budget_table, add_pose_sections, value_columns
 from seeprobe.report.provenance import add_provenance_appendix, provenance_rows
 
 Progress = Callable[[str], None]
@@ -79,7 +79,6 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
 
     Sections whose data is absent from ``analysis``/``table`` are left out.
     """
-    say = progress or (lambda _msg: None)
     table_layout = str(analysis.get("kind") or "groups")
     kind_title = kind_title or _TABLE_TITLES.get(table_layout, "Measurement report")
     if table is not None:
@@ -97,7 +96,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
     generated = _generated()
     origin, simulated = data_origin(run, analysis,
                                     tuple(table.columns) if table is not None else ())
-    say("title block, conclusion and measurement conditions")
+    doc.progress("title block, conclusion and measurement conditions")
     doc.title_block(doc_title, subtitle)
     doc.table(["Identification", ""], identification_rows(run, origin, source, generated),
               "What this report is about", col_widths=[0.24, 0.76], first_col_bold=True)
@@ -106,14 +105,14 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
     if warnings:
         doc.heading("Warnings of the analysis", level=2)
         doc.bullets([str(w) for w in warnings], "warning")
-    add_measurement_conditions(doc, run, analysis, origin)
+    add_measurement_conditions(doc, run, origin)
 
-    _add_result_sections(doc, analysis, table, frames, kind_sections, say, map_sheet_mm)
+    _add_result_sections(doc, analysis, table, frames, kind_sections, map_sheet_mm)
     _add_sign_off(doc)
     add_provenance_appendix(doc, run=run, settings=settings, generated=generated)
     if table is not None and len(table):
         _add_table_appendix(doc, table, _outlier_keys(analysis))
-    return doc.save(path, progress=say)
+    return doc.save(path)
 
 
 def _warnings(analysis: dict, run: dict | None) -> list[str]:
@@ -147,15 +146,15 @@ def _settings(analysis: dict, table: pd.DataFrame | None, run: dict | None,
 
 def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFrame | None,
                          frames: pd.DataFrame | None, kind_sections: KindSections | None,
-                         say: Progress, map_sheet_mm) -> None:
+                         map_sheet_mm) -> None:
     """The pose sections of a measurement table, the kind's own, ISO 230-2."""
     if analysis.get("conditions") and table is not None and len(table):
-        add_pose_sections(doc, analysis=analysis, table=table, frames=frames, progress=say,
+        add_pose_sections(doc, analysis=analysis, table=table, frames=frames,
                           map_sheet_mm=map_sheet_mm)
     if kind_sections is not None:
-        kind_sections(doc, analysis, table, say)
+        kind_sections(doc, analysis, table, doc.progress)
     if isinstance(analysis.get("iso230_2"), dict) and analysis["iso230_2"]:
-        say("ISO 230-2 section")
+        doc.progress("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
     if not analysis.get("conditions"):
         add_no_budget_note(doc, analysis)
@@ -189,7 +188,7 @@ def _when(stamp: Any) -> str:
 def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
     """Five-axis and ISO 230-2 analyses: a GUM budget is laid out where the analysis has
     one; otherwise the report says that it states none (rather than leaving it out)."""
-    found = [(path, node) for path, node in _budget_nodes(analysis)]
+    found = _budget_nodes(analysis)
     doc.heading("Uncertainty budget", level=2)
     if not found:
         doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
@@ -197,14 +196,9 @@ def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
                       "deviations, distance errors) are reported with the spread they carry, "
                       "not with an expanded uncertainty.", "note")
         return
-    from seeprobe.report.pose import budget_rows
-
     for path, node in found:
-        rows, notes = budget_rows({"uncertainty": {path[-1]: node}}, [path[-1]])
-        doc.table(["Variable (unit)", "Component", "Type", "u (unit)", "Sensitivity c",
-                   "|c|·u (unit)", "ν", "Averages over samples"], rows,
-                  f"Uncertainty budget of {'.'.join(path)} (GUM)", first_col_bold=True,
-                  notes=notes)
+        add_budget_table(doc, f"Uncertainty budget of {'.'.join(path)} (GUM)",
+                         {"uncertainty": {path[-1]: node}}, [path[-1]])
 
 
 def _budget_nodes(node: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], dict]]:
@@ -386,7 +380,6 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
     data_origin : what the re-derived values come from (real published data, a simulated
         rig), stated on page 1.
     """
-    say = progress or (lambda _msg: None)
     doc_title = title or f"Reproduction of the study {study}"
     doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}",
                          progress=progress)
@@ -400,7 +393,7 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
     if prov:
         doc.table(["Provenance field", "Value"], prov, "Provenance of the reproduction",
                   col_widths=[0.33, 0.67], first_col_bold=True)
-    say("comparison tables")
+    doc.progress("comparison tables")
     all_sections = [("Published against re-derived values", rows), *sections]
     for heading, body in all_sections:
         if not body:
@@ -415,7 +408,7 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
             doc.figure(fig, caption)
     for n in notes:
         doc.paragraph(n, "note")
-    return doc.save(path, progress=say)
+    return doc.save(path)
 
 
 _CITED = re.compile(r"^(Table|Tab\.|Figure|Fig\.|Eq\.|Equation)\s*(\d+)", re.IGNORECASE)

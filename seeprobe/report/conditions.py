@@ -120,7 +120,7 @@ def _file_rows(what: str, facts: InputFile | None) -> list[list[str]]:
     return rows
 
 
-def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
+def condition_rows(run: dict | None) -> list[list[str]]:
     """The measurement conditions as ``[condition, value]`` rows."""
     rows: list[list[str]] = []
     prov = run_provenance(run)
@@ -196,11 +196,10 @@ def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
     return rows
 
 
-def add_measurement_conditions(doc: ReportDocument, run: dict | None, analysis: dict,
-                               origin: str) -> None:
+def add_measurement_conditions(doc: ReportDocument, run: dict | None, origin: str) -> None:
     """The measurement-conditions section: data origin, camera and its calibration,
     target or map with their tolerances, environment and operator."""
-    rows = [["Data", origin], *condition_rows(run, analysis)]
+    rows = [["Data", origin], *condition_rows(run)]
     if not run:
         rows.append(["Conditions", "a table file records none: camera, calibration, "
                      "environment and operator are unknown to this report"])

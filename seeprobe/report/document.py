@@ -49,7 +49,6 @@ from seeprobe.report.formatting import safe_text  # noqa: E402
 FONT = "DejaVuSans"
 FONT_BOLD = "DejaVuSans-Bold"
 FONT_ITALIC = "DejaVuSans-Oblique"
-FONT_MONO = "DejaVuSansMono"
 
 PAGE_WIDTH, PAGE_HEIGHT = A4
 MARGIN = 18 * mm
@@ -69,7 +68,6 @@ def register_fonts() -> None:
         (FONT_BOLD, "DejaVuSans-Bold.ttf"),
         (FONT_ITALIC, "DejaVuSans-Oblique.ttf"),
         ("DejaVuSans-BoldOblique", "DejaVuSans-BoldOblique.ttf"),
-        (FONT_MONO, "DejaVuSansMono.ttf"),
     ):
         pdfmetrics.registerFont(TTFont(name, str(font_dir / file)))
     pdfmetrics.registerFontFamily(
@@ -101,7 +99,6 @@ def _styles() -> StyleSheet1:
                              textColor=colors.HexColor("#333333")))
     sheet.add(ParagraphStyle("warning", parent=base, fontSize=8.5, leading=11,
                              textColor=colors.HexColor("#8a4b00"), leftIndent=8))
-    sheet.add(ParagraphStyle("mono", parent=base, fontName=FONT_MONO, fontSize=7.5, leading=9.5))
     return sheet
 
 
@@ -142,15 +139,13 @@ class _FigureSlot(Flowable):
 
 class _FigureBlock(Flowable):
     """A figure with its caption (and the heading or intro kept with it): drawn at its
-    natural size where it fits, shrunk down to ``min_scale`` to fill the rest of a page
-    rather than leave it half empty, else moved whole to the next page."""
+    natural size where it fits, shrunk down to 60 % to fill the rest of a page rather
+    than leave it half empty, else moved whole to the next page."""
 
-    def __init__(self, before: list[Flowable], slot: _FigureSlot, caption: Paragraph,
-                 min_scale: float = 0.6):
+    def __init__(self, before: list[Flowable], slot: _FigureSlot, caption: Paragraph):
         super().__init__()
         self.before, self.slot, self.caption = before, slot, caption
         self.natural = (slot.width, slot.height)
-        self.min_scale = min_scale
         self._parts: list[tuple[Flowable, float, float]] = []
 
     def _layout(self, avail_width: float, scale: float) -> float:
@@ -170,7 +165,7 @@ class _FigureBlock(Flowable):
         if self.height > avail_height:
             fixed = self.height - self.natural[1]
             scale = (avail_height - fixed) / self.natural[1]
-            if scale >= self.min_scale:
+            if scale >= 0.6:
                 self.height = self._layout(avail_width, scale * 0.995)
         return self.width, self.height
 
@@ -252,13 +247,14 @@ class ReportDocument:
     title : the document title (title block and page header).
     reference : short identifier for the page header (a run id, a study name).
     generator : text of the page footer's left side (tool and version).
-    progress : called with a short message as each figure is drawn (long reports).
+    progress : called with a short message as each figure is drawn and at each stage of
+        :meth:`save` (long reports).
     """
 
     def __init__(self, title: str, *, reference: str = "", generator: str = "",
                  progress: Any = None):
         register_fonts()
-        self.progress = progress
+        self.progress = progress or (lambda _msg: None)
         self.title = title
         self.reference = reference
         self.generator = generator or "seeprobe"
@@ -324,9 +320,8 @@ class ReportDocument:
         Returns the figure number.
         """
         number = len(self.figure_captions) + 1
-        if self.progress:
-            short = caption if len(caption) <= 60 else caption[:59] + "…"
-            self.progress(f"figure {number}: {short}")
+        short = caption if len(caption) <= 60 else caption[:59] + "…"
+        self.progress(f"figure {number}: {short}")
         w_in, h_in = fig.get_size_inches()
         width = min((width_mm * mm) if width_mm else w_in * 72, TEXT_WIDTH)
         height = width * h_in / w_in
@@ -362,11 +357,11 @@ class ReportDocument:
         text = f"Table {number}: {title}"
         self.table_titles.append(text)
         cell, head = self.styles["cell"], self.styles["cell_head"]
-        widths = _auto_widths(header, rows, bold_first=first_col_bold)
+        mins, naturals = _column_needs(header, rows, first_col_bold)
+        widths = _auto_widths(mins, naturals)
         if col_widths:  # the requested layout, unless it would break a word
             total = sum(col_widths)
             wanted = [TEXT_WIDTH * w / total for w in col_widths]
-            mins, _ = _column_needs(header, rows, bold_first=first_col_bold)
             if all(w >= m for w, m in zip(wanted, mins, strict=True)):
                 widths = wanted
 
@@ -421,15 +416,14 @@ class ReportDocument:
         return self._sized_styles[key]
 
     # -- output -------------------------------------------------------------------------
-    def save(self, path: str | Path, *, progress: Any = None) -> ReportInfo:
+    def save(self, path: str | Path) -> ReportInfo:
         """Write the PDF atomically: a temporary file in the target folder, then rename.
 
         A failure at any point leaves no file at ``path`` (nor a stale temporary file).
         """
         path = Path(path)
         self.flush()
-        if progress:
-            progress("laying out pages")
+        self.progress("laying out pages")
         layout = io.BytesIO()
         self._placements.clear()
         doc = BaseDocTemplate(layout, pagesize=A4, leftMargin=MARGIN, rightMargin=MARGIN,
@@ -440,8 +434,7 @@ class ReportDocument:
         doc.addPageTemplates([PageTemplate(id="page", frames=[frame])])
         canvasmaker = _numbered_canvas(self.title, self.reference, self.generator)
         doc.build(list(self.story), canvasmaker=canvasmaker)
-        if progress:
-            progress(f"merging {len(self._placements)} vector figures")
+        self.progress(f"merging {len(self._placements)} vector figures")
         reader = PdfReader(io.BytesIO(layout.getvalue()))
         writer = PdfWriter(clone_from=reader)
         for page_no, x0, y0, width, height, pdf_bytes in self._placements:
@@ -459,8 +452,7 @@ class ReportDocument:
         if self.section_titles:
             writer.page_mode = "/UseOutlines"  # open with the section bookmarks shown
         pages = len(writer.pages)
-        if progress:
-            progress(f"writing {pages} pages")
+        self.progress(f"writing {pages} pages")
         write_atomically(path, writer)
         return ReportInfo(path=str(path), pages=pages, figures=tuple(self.figure_captions),
                           tables=tuple(self.table_titles), sections=tuple(self.section_titles))
@@ -540,9 +532,10 @@ def _split_words(text: str) -> list[str]:
     return [w for w in re.split(r"[ \t\n]+", text) if w] or [""]
 
 
-def _column_needs(header: list[str], rows: list[list[Any]], font_size: float = 7.6,
-                  bold_first: bool = False) -> tuple[list[float], list[float]]:
-    """Per column: the width of its longest word and of its longest cell (points, padded)."""
+def _column_needs(header: list[str], rows: list[list[Any]], bold_first: bool
+                  ) -> tuple[list[float], list[float]]:
+    """Per column: the width of its longest word and of its longest cell at the cell font
+    size (points, padded)."""
     pad = 6.5  # left + right cell padding and a little air
     mins, naturals = [], []
     for j, head in enumerate(header):
@@ -552,7 +545,7 @@ def _column_needs(header: list[str], rows: list[list[Any]], font_size: float = 7
         cell_font = FONT_BOLD if (bold_first and j == 0) else FONT
 
         def width(text: str, font: str = cell_font) -> float:
-            return pdfmetrics.stringWidth(text, font, font_size)
+            return pdfmetrics.stringWidth(text, font, 7.6)
 
         words = [w for t in cells for w in _split_words(t)]
         min_w = max(max(width(w) for w in words),
@@ -563,12 +556,11 @@ def _column_needs(header: list[str], rows: list[list[Any]], font_size: float = 7
     return mins, naturals
 
 
-def _auto_widths(header: list[str], rows: list[list[Any]], bold_first: bool = False
-                 ) -> list[float]:
+def _auto_widths(mins: list[float], naturals: list[float]) -> list[float]:
     """Column widths as a browser lays out a table: every column at least as wide as its
     longest word (numbers never break), the rest of the text width shared in proportion to
-    how much more each column would need to fit its longest cell on one line."""
-    mins, naturals = _column_needs(header, rows, bold_first=bold_first)
+    how much more each column would need to fit its longest cell on one line (``mins``
+    and ``naturals`` from :func:`_column_needs`)."""
     total_nat, total_min = sum(naturals), sum(mins)
     if total_nat <= TEXT_WIDTH:
         return [w * TEXT_WIDTH / total_nat for w in naturals]

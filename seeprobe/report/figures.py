@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import matplotlib
 
@@ -45,7 +45,6 @@ class PoseGroup:
     nominal_theta_deg: float | None = None
     units: tuple[str, str] = ("mm", "mm")
     labels: tuple[str, str] = ("x", "y")
-    extra: dict = field(default_factory=dict)
 
     @property
     def used(self) -> np.ndarray:

@@ -41,42 +41,16 @@ def parameter_unit(param: dict) -> tuple[str, str]:
     return name, "1"  # dimensionless (distortion coefficients)
 
 
-def _values(node: Any) -> list[float] | None:
-    """Per-pose values of a before/after node: a list, or ``{"values": [...]}``."""
-    if isinstance(node, (list, tuple)) and all(is_finite_number(v) or v is None for v in node):
-        return [float("nan") if v is None else float(v) for v in node]
-    if isinstance(node, dict):
-        for key in ("values", "per_pose", "errors"):
-            if key in node:
-                return _values(node[key])
-    return None
-
-
-def per_pose_errors(validation: dict, quantity: str) -> tuple[list[float], list[float]] | None:
-    """Before/after per-pose errors of ``quantity`` if the document carries them.
-
-    Accepted layouts: ``validation[quantity]["before"]["values"]`` (or a bare list),
-    ``validation["per_pose"][quantity]["before"]`` and
-    ``validation["per_pose"]["position_before_um"]``.
-    """
+def per_pose_errors(validation: dict, quantity: str) -> tuple[list, list] | None:
+    """Before/after per-pose errors of ``quantity`` if the document carries them: the
+    validation's ``per_pose.position_before_um`` (kinematics' layout), else
+    ``validation[quantity]["before"]["values"]``."""
+    stem, unit = quantity.rsplit("_error_", 1)
     per_pose = validation.get("per_pose") or {}
-    for node in (validation.get(quantity), per_pose.get(quantity)):
-        if isinstance(node, dict):
-            before, after = _values(node.get("before")), _values(node.get("after"))
-            if before and after:
-                return before, after
-    stem, unit = quantity.rsplit("_error_", 1)  # kinematics' layout: position_before_um
-    before = _values(per_pose.get(f"{stem}_before_{unit}"))
-    after = _values(per_pose.get(f"{stem}_after_{unit}"))
-    if before and after:
-        return before, after
-    poses = validation.get("poses")
-    if isinstance(poses, list) and poses and isinstance(poses[0], dict):
-        b = [p.get(f"{quantity}_before") for p in poses]
-        a = [p.get(f"{quantity}_after") for p in poses]
-        if all(is_finite_number(v) for v in b + a):
-            return [float(v) for v in b], [float(v) for v in a]
-    return None
+    node = validation.get(quantity) or {}
+    before = per_pose.get(f"{stem}_before_{unit}") or (node.get("before") or {}).get("values")
+    after = per_pose.get(f"{stem}_after_{unit}") or (node.get("after") or {}).get("values")
+    return (before, after) if before and after else None
 
 
 def add_calibration_section(doc: ReportDocument, calibration: dict) -> None:

@@ -71,13 +71,12 @@ def excluded_mask(rows: pd.DataFrame, outliers: list[dict] | None) -> np.ndarray
     return mask
 
 
-def failed_mask(rows: pd.DataFrame, columns: list[str]) -> np.ndarray:
-    failed = np.zeros(len(rows), dtype=bool)
+def used_mask(rows: pd.DataFrame, outliers: list[dict] | None) -> np.ndarray:
+    """True for rows the statistics used: neither failed nor left out as outliers."""
+    used = ~excluded_mask(rows, outliers)
     if "status" in rows:
-        failed |= rows["status"].astype(str).to_numpy() == "failed"
-    for c in columns:
-        failed |= ~np.isfinite(pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float))
-    return failed
+        used &= rows["status"].astype(str).to_numpy() != "failed"
+    return used
 
 
 def _nominal(rows: pd.DataFrame, column: str) -> float | None:
@@ -132,13 +131,11 @@ def _get(d: Any, *keys: str) -> Any:
     return d
 
 
-def _test_cell(result: Any, stat_symbol: str, notes: list[str] | None = None) -> str:
+def _test_cell(result: Any, stat_symbol: str, notes: list[str]) -> str:
     """``"W = 0.964, p = 0.62"``; a test not done refers to its reason in ``notes``."""
     if not isinstance(result, dict):
         return "—" if result is None else str(result)
     if result.get("note") and not is_finite_number(result.get("statistic")):
-        if notes is None:
-            return str(result["note"])
         note = str(result["note"])
         if note not in notes:
             notes.append(note)
@@ -155,8 +152,8 @@ def _test_cell(result: Any, stat_symbol: str, notes: list[str] | None = None) ->
     return ", ".join(parts) if parts else "—"
 
 
-def condition_table_rows(name: str, doc: dict, rows: pd.DataFrame, columns: list[str],
-                         notes: list[str] | None = None) -> list[list[str]]:
+def condition_table_rows(doc: dict, rows: pd.DataFrame, columns: list[str],
+                         notes: list[str]) -> list[list[str]]:
     """Rows of one group's statistics table (quantities down, variables across); reasons
     for tests not done are appended to ``notes``."""
     mean, std = doc.get("mean") or {}, doc.get("std") or {}
@@ -211,23 +208,6 @@ def _nu_text(nu: Any) -> str:
     return str(int(nu)) if float(nu).is_integer() else format_number(float(nu), 3)
 
 
-def budget_components(u: dict) -> list[dict]:
-    """The GUM budget rows of one measurand: the analysis' ``budget`` when it has one, else
-    the type A and type B parts it states (``u_A``, ``u_B``) as the two rows they are."""
-    if isinstance(u.get("budget"), list) and u["budget"]:
-        return [r for r in u["budget"] if isinstance(r, dict)]
-    rows = []
-    if is_finite_number(u.get("u_A")):
-        rows.append({"name": "scatter of the samples (s/√n)", "type": "A", "u": u["u_A"],
-                     "sensitivity": 1.0, "nu": u.get("nu_A"), "averages": True,
-                     "contribution": abs(float(u["u_A"]))})
-    if is_finite_number(u.get("u_B")) and u.get("u_B"):
-        rows.append({"name": "instrument (declared, common to the run)", "type": "B",
-                     "u": u["u_B"], "sensitivity": 1.0, "nu": None, "averages": False,
-                     "contribution": abs(float(u["u_B"]))})
-    return rows
-
-
 def budget_rows(doc: dict, columns: list[str]) -> tuple[list[list[str]], list[str]]:
     """Rows of one group's uncertainty budget (every variable: its components, then u_c,
     ν_eff, k and U) and the notes of what is not included."""
@@ -238,15 +218,13 @@ def budget_rows(doc: dict, columns: list[str]) -> tuple[list[list[str]], list[st
         u = unc.get(c)
         if not isinstance(u, dict):
             continue
-        comps = budget_components(u)
-        u_c = u.get("u_c", u.get("u"))
-        for r in comps:
+        for r in u.get("budget") or []:
             out.append([label(c), str(r.get("name", "—")), str(r.get("type", "—")),
                         format_uncertainty(r.get("u")), format_number(r.get("sensitivity"), 3),
                         format_uncertainty(r.get("contribution")), _nu_text(r.get("nu")),
                         "yes" if r.get("averages") else "no"])
         out.append([label(c), "combined u_c; ν_eff; k; expanded U", "",
-                    format_uncertainty(u_c), "", f"U = {format_uncertainty(u.get('U'))}",
+                    format_uncertainty(u.get("u_c")), "", f"U = {format_uncertainty(u.get('U'))}",
                     _nu_text(u.get("nu_eff")),
                     f"k = {format_number(u.get('k'), 3)}" if is_finite_number(u.get("k"))
                     else ""])
@@ -256,19 +234,13 @@ def budget_rows(doc: dict, columns: list[str]) -> tuple[list[list[str]], list[st
     return out, notes
 
 
-def add_budget_table(doc: ReportDocument, name: str, d: dict, columns: list[str]) -> None:
-    """The GUM uncertainty budget of one group (DESIGN.md: every statement with its budget)."""
+def add_budget_table(doc: ReportDocument, title: str, d: dict, columns: list[str]) -> None:
+    """The GUM uncertainty budget of ``d`` (DESIGN.md: every statement with its budget)."""
     rows, notes = budget_rows(d, columns)
-    if not rows:
-        return
-    if not any(isinstance((d.get("uncertainty") or {}).get(c, {}).get("budget"), list)
-               for c in columns):
-        notes.insert(0, "The analysis states a type A and a type B part per variable; "
-                     "these are its budget rows (no further components are modelled).")
-    doc.table(["Variable (unit)", "Component", "Type", "u (unit)", "Sensitivity c",
-               "|c|·u (unit)", "ν", "Averages over samples"], rows,
-              f"Uncertainty budget of group {name} (GUM): standard uncertainties in the unit of "
-              "the variable", first_col_bold=True, notes=notes)
+    if rows:
+        doc.table(["Variable (unit)", "Component", "Type", "u (unit)", "Sensitivity c",
+                   "|c|·u (unit)", "ν", "Averages over samples"], rows, title,
+                  first_col_bold=True, notes=notes)
 
 
 def _k_cell(u: Any) -> str:
@@ -447,12 +419,11 @@ class _PoseContext:
     columns: list[str]
     alpha: float
     pgroups: list
-    progress: Any
     map_sheet_mm: tuple[float, float, float, float] | None
 
 
 def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFrame,
-                      frames: pd.DataFrame | None, progress: Any = None,
+                      frames: pd.DataFrame | None,
                       map_sheet_mm: tuple[float, float, float, float] | None = None) -> None:
     """Every section of a pose study whose data the analysis and table provide."""
     conditions: dict[str, dict] = analysis.get("conditions") or {}
@@ -461,7 +432,7 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
                if any(c in (d.get("mean") or {}) for d in conditions.values())] or \
         value_columns(table)
     c = _PoseContext(analysis, table, frames, conditions, groups, columns,
-                     analysis.get("alpha", 0.05), pose_groups(groups, analysis), progress,
+                     analysis.get("alpha", 0.05), pose_groups(groups, analysis),
                      map_sheet_mm)
     _summary_section(doc, c)
     _overview_section(doc, c)
@@ -537,10 +508,9 @@ def _overview_section(doc: ReportDocument, c: _PoseContext) -> None:
 
 def _pose_map_section(doc: ReportDocument, c: _PoseContext) -> None:
     """All poses on the map sheet, and one panel per group."""
-    pgroups, progress, map_sheet_mm = c.pgroups, c.progress, c.map_sheet_mm
+    pgroups, map_sheet_mm = c.pgroups, c.map_sheet_mm
     if pgroups:
-        if progress:
-            progress("drawing pose maps")
+        doc.progress("drawing pose maps")
         doc.heading("Poses on the map")
         doc.figure(figures.pose_map(pgroups, map_sheet_mm=map_sheet_mm),
                    ("The map sheet (grey outline) with all" if map_sheet_mm else "All")
@@ -569,7 +539,7 @@ def _group_statistics_section(doc: ReportDocument, c: _PoseContext) -> None:
         rows = groups.get(name, table[:0])
         cols = [c for c in columns if c in (d.get("mean") or {})] or columns
         notes: list[str] = []
-        body = condition_table_rows(name, d, rows, cols, notes)
+        body = condition_table_rows(d, rows, cols, notes)
         excluded = sorted({o.get("trial") for o in (d.get("outliers") or [])
                            if isinstance(o.get("trial"), int)})
         excluded_text = (f"; excluded as outliers: trial{'s' if len(excluded) > 1 else ''} "
@@ -580,7 +550,8 @@ def _group_statistics_section(doc: ReportDocument, c: _PoseContext) -> None:
                       f"failed {d.get('n_failed', '—')}{excluded_text}",
                       col_widths=[0.3, *[0.7 / len(cols)] * len(cols)], first_col_bold=True,
                       notes=[f"[{i + 1}] {n}" for i, n in enumerate(notes)])
-        add_budget_table(doc, name, d, cols)
+        add_budget_table(doc, f"Uncertainty budget of group {name} (GUM): standard "
+                         "uncertainties in the unit of the variable", d, cols)
 
     _iso9283_tables(doc, conditions, "groups")
 
@@ -602,14 +573,13 @@ def _group_statistics_section(doc: ReportDocument, c: _PoseContext) -> None:
 
 def _distribution_section(doc: ReportDocument, c: _PoseContext) -> None:
     """Histograms and normal Q-Q plots per group."""
-    conditions, groups, columns, progress = c.conditions, c.groups, c.columns, c.progress
+    conditions, groups, columns = c.conditions, c.groups, c.columns
     if groups and columns:
-        if progress:
-            progress("drawing distributions")
+        doc.progress("drawing distributions")
         doc.heading("Distributions: histograms and normal Q-Q plots")
         for name, rows in groups.items():
             d = conditions.get(name, {})
-            used = ~excluded_mask(rows, d.get("outliers")) & ~failed_mask(rows, [])
+            used = used_mask(rows, d.get("outliers"))
             variables = {}
             for c in columns:
                 v = pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float)[used]
@@ -683,7 +653,7 @@ def frames_spread_rows(groups: dict[str, pd.DataFrame], frames: pd.DataFrame,
     ok = frames[frames["status"].astype(str) == "ok"] if "status" in frames else frames
     for name, rows in groups.items():
         d = conditions.get(name, {})
-        keep = ~excluded_mask(rows, d.get("outliers")) & ~failed_mask(rows, [])
+        keep = used_mask(rows, d.get("outliers"))
         keys = set(zip(rows["trial"].to_numpy()[keep], rows["sample"].astype(str).to_numpy()[keep],
                        strict=True))
         condition = str(rows["condition"].iloc[0]) if len(rows) else None
