@@ -54,16 +54,16 @@ class PoseGroup:
         return ok
 
 
-def _grid_margins(fig: plt.Figure, height_in: float, *, title_lines: int = 1,
-                  suptitle: bool = False, rows: int = 1) -> None:
+def _grid_margins(fig: plt.Figure, height_in: float, *, suptitle: bool = False,
+                  rows: int) -> None:
     """Fixed margins for a grid of panels (a constrained layout costs one extra draw).
 
     The gap between rows holds the upper panel's (rotated) tick labels and x label and the
-    lower panel's title: about 0.62 in plus 0.14 in per title line.
+    lower panel's two-line title: about 0.62 in plus 0.14 in per title line.
     """
-    top_in = 0.12 + 0.14 * title_lines + (0.2 if suptitle else 0)
+    top_in = 0.4 + (0.2 if suptitle else 0)
     bottom_in = 0.5
-    gap_in = 0.62 + 0.14 * title_lines
+    gap_in = 0.9
     panel_in = (height_in - top_in - bottom_in - gap_in * (rows - 1)) / rows
     fig.subplots_adjust(left=0.085, right=0.985, bottom=bottom_in / height_in,
                         top=1 - top_in / height_in, wspace=0.52,
@@ -94,6 +94,12 @@ def _ellipse(mean: np.ndarray, cov: np.ndarray, scale: float, **kw) -> Ellipse |
     return Ellipse(tuple(mean), width, height, angle=angle, **kw)
 
 
+def _legend_outside(ax, *handles_labels) -> None:
+    """The legend to the right of the axes, where it hides no data."""
+    ax.legend(*handles_labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+              borderaxespad=0)
+
+
 def _arrows(ax, x, y, theta_deg, length, color, alpha=0.8, width=0.6) -> None:
     t = np.radians(theta_deg)
     ax.quiver(x, y, length * np.cos(t), length * np.sin(t), angles="xy", scale_units="xy",
@@ -102,12 +108,11 @@ def _arrows(ax, x, y, theta_deg, length, color, alpha=0.8, width=0.6) -> None:
 
 
 def pose_map(groups: Sequence[PoseGroup], *,
-             map_sheet_mm: tuple[float, float, float, float] | None = None,
-             height_in: float = 3.8) -> plt.Figure:
+             map_sheet_mm: tuple[float, float, float, float] | None = None) -> plt.Figure:
     """All poses on the map: samples, heading arrows, nominal poses and 95 % ellipses;
     ``map_sheet_mm`` = (x0, y0, width, height) of the sheet in the map frame, drawn below."""
     with plt.rc_context(RC):
-        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, height_in))
+        fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.8))
         xs = np.concatenate([g.x_mm[np.isfinite(g.x_mm)] for g in groups] or [np.zeros(1)])
         ys = np.concatenate([g.y_mm[np.isfinite(g.y_mm)] for g in groups] or [np.zeros(1)])
         nominal = [(g.nominal_x_mm, g.nominal_y_mm) for g in groups
@@ -143,8 +148,7 @@ def pose_map(groups: Sequence[PoseGroup], *,
         if any(g.excluded is not None and g.excluded.any() for g in groups):
             handles.append(Line2D([], [], marker="x", color="gray", ls="", markersize=5))
             labels.append("excluded (outlier)")
-        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-                  frameon=False, borderaxespad=0)
+        _legend_outside(ax, handles, labels)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel(f"{groups[0].labels[0]} ({groups[0].units[0]})" if groups else "x (mm)")
         ax.set_ylabel(f"{groups[0].labels[1]} ({groups[0].units[1]})" if groups else "y (mm)")
@@ -182,26 +186,26 @@ def _draw_prediction_ellipse(ax, g: PoseGroup, color: str, *, with_mean: bool = 
                    linewidths=1.0, zorder=6)
 
 
-def _panel_grid(n: int, ncols: int, *, row_height_in: float):
-    """A text-wide grid of ``n`` panels, at most ``ncols`` a row: ``(fig, axes, ncols)``."""
-    ncols = max(1, min(ncols, n))
+def _panel_grid(n: int, row_height_in: float):
+    """A text-wide grid of ``n`` panels, at most 3 a row: ``(fig, axes)``, the ``n`` axes
+    in reading order."""
+    ncols = max(1, min(3, n))
     nrows = math.ceil(n / ncols)
     height = row_height_in * nrows + 0.3
     fig, axes = plt.subplots(nrows, ncols, figsize=(TEXT_WIDTH_IN, height), squeeze=False,
                              layout="none")
-    _grid_margins(fig, height, title_lines=2, rows=nrows)
-    for k in range(n, nrows * ncols):  # the empty cells of the last row
-        axes[k // ncols][k % ncols].set_visible(False)
-    return fig, axes, ncols
+    _grid_margins(fig, height, rows=nrows)
+    for ax in axes.flat[n:]:  # the empty cells of the last row
+        ax.set_visible(False)
+    return fig, axes.flat[:n]
 
 
-def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
+def pose_panels(groups: Sequence[PoseGroup]) -> plt.Figure:
     """One zoomed panel per group: samples, heading arrows, mean, 95 % prediction ellipse
     (solid) and 95 % confidence ellipse of the mean (dashed); the nominal pose when near."""
     with plt.rc_context(RC):
-        fig, axes, ncols = _panel_grid(len(groups), ncols, row_height_in=2.45)
-        for k, g in enumerate(groups):
-            ax = axes[k // ncols][k % ncols]
+        fig, axes = _panel_grid(len(groups), 2.45)
+        for k, (g, ax) in enumerate(zip(groups, axes, strict=True)):
             color = COLORS[k % len(COLORS)]
             used = g.used
             x, y = g.x_mm[used], g.y_mm[used]
@@ -246,20 +250,22 @@ def pose_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
 
 
 def distribution_panels(group: str, variables: dict[str, np.ndarray],
-                        labels: dict[str, str], *, ncols: int = 3) -> plt.Figure:
+                        labels: dict[str, str]) -> plt.Figure:
     """Per variable: histogram with the fitted normal density (upper row) and the normal
-    Q-Q plot below it; variables side by side, ``ncols`` per row pair."""
+    Q-Q plot below it; variables side by side, 3 per row pair."""
     names = list(variables)
-    ncols = max(1, min(ncols, len(names)))
+    ncols = max(1, min(3, len(names)))
     pairs = math.ceil(len(names) / ncols)
     with plt.rc_context(RC):
         height = 4.3 * pairs + 0.2
         fig, axes = plt.subplots(2 * pairs, ncols, figsize=(TEXT_WIDTH_IN, height),
                                  squeeze=False, layout="none")
-        _grid_margins(fig, height, title_lines=2, suptitle=True, rows=2 * pairs)
-        for i, name in enumerate(names):
-            ax_h = axes[2 * (i // ncols)][i % ncols]
-            ax_q = axes[2 * (i // ncols) + 1][i % ncols]
+        _grid_margins(fig, height, suptitle=True, rows=2 * pairs)
+        # (histogram, Q-Q plot) below it, in reading order
+        cells = axes.reshape(pairs, 2, ncols).transpose(0, 2, 1).reshape(-1, 2)
+        for ax in cells[len(names):].flat:
+            ax.set_visible(False)
+        for name, (ax_h, ax_q) in zip(names, cells[:len(names)], strict=True):
             values = np.asarray(variables[name], dtype=float)
             values = values[np.isfinite(values)]
             if len(values) < 2:
@@ -287,9 +293,6 @@ def distribution_panels(group: str, variables: dict[str, np.ndarray],
             ax_q.set_title(f"normal Q-Q, r = {r:.3f}", fontsize=7.5)
             ax_q.set_xlabel("normal quantile")
             ax_q.set_ylabel(f"ordered {labels[name]}")
-        for i in range(len(names), pairs * ncols):
-            axes[2 * (i // ncols)][i % ncols].set_visible(False)
-            axes[2 * (i // ncols) + 1][i % ncols].set_visible(False)
         fig.suptitle(f"{group}", fontsize=8.5, y=1 - 0.06 / height)
         return fig
 
@@ -301,13 +304,12 @@ def _unit_in(label_text: str) -> str:
     return "unit"
 
 
-def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
+def pca_panels(groups: Sequence[PoseGroup]) -> plt.Figure:
     """Centred position scatter per group with its principal axes (2·√λ long) and the share
     of variance each explains."""
     with plt.rc_context(RC):
-        fig, axes, ncols = _panel_grid(len(groups), ncols, row_height_in=2.35)
-        for k, g in enumerate(groups):
-            ax = axes[k // ncols][k % ncols]
+        fig, axes = _panel_grid(len(groups), 2.35)
+        for k, (g, ax) in enumerate(zip(groups, axes, strict=True)):
             used = g.used
             pts = np.column_stack([g.x_mm[used], g.y_mm[used]])
             if len(pts) < 3:
@@ -332,7 +334,6 @@ def pca_panels(groups: Sequence[PoseGroup], *, ncols: int = 3) -> plt.Figure:
 
 
 def before_after_plot(before: Sequence[float], after: Sequence[float], *, ylabel: str,
-                      xlabel: str = "validation pose index",
                       paper: tuple[float, float] | None = None) -> plt.Figure:
     """An error along the validation poses before and after calibration, with the means;
     ``paper`` = (mean before, mean after) of the published study as dotted lines."""
@@ -340,22 +341,19 @@ def before_after_plot(before: Sequence[float], after: Sequence[float], *, ylabel
     after = np.asarray(after, dtype=float)
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 2.7))
-        idx_b = np.arange(1, len(before) + 1)
-        idx_a = np.arange(1, len(after) + 1)
-        ax.plot(idx_b, before, color=COLORS[1], lw=0.9, marker=".", ms=2.5,
-                label=f"before calibration (mean {np.nanmean(before):.4g})")
-        ax.plot(idx_a, after, color=COLORS[0], lw=0.9, marker=".", ms=2.5,
-                label=f"after calibration (mean {np.nanmean(after):.4g})")
-        ax.axhline(np.nanmean(before), color=COLORS[1], lw=0.7, ls="--")
-        ax.axhline(np.nanmean(after), color=COLORS[0], lw=0.7, ls="--")
-        if paper:
-            ax.axhline(paper[0], color=COLORS[1], lw=0.7, ls=":", label=f"paper before ({paper[0]:g})")
-            ax.axhline(paper[1], color=COLORS[0], lw=0.7, ls=":", label=f"paper after ({paper[1]:g})")
-        ax.set_xlabel(xlabel)
+        series = (("before", before, COLORS[1]), ("after", after, COLORS[0]))
+        for when, values, color in series:
+            ax.plot(np.arange(1, len(values) + 1), values, color=color, lw=0.9, marker=".",
+                    ms=2.5, label=f"{when} calibration (mean {np.nanmean(values):.4g})")
+            ax.axhline(np.nanmean(values), color=color, lw=0.7, ls="--")
+        for (when, _, color), published in zip(series, paper or (), strict=False):
+            ax.axhline(published, color=color, lw=0.7, ls=":",
+                       label=f"paper {when} ({published:g})")
+        ax.set_xlabel("validation pose index")
         ax.set_ylabel(ylabel)
         ax.set_ylim(bottom=0)
         ax.set_xlim(0.5, max(len(before), len(after), 1) + 0.5)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        _legend_outside(ax)
         return fig
 
 
@@ -377,7 +375,7 @@ def distance_check_plot(d_e_um: dict[str, Sequence[float]], *, bound_um: float |
         ax.set_xlabel("step (1 mm each)")
         ax.set_ylabel("d_e = d_m − d_a (µm)")
         ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        _legend_outside(ax)
         return fig
 
 
@@ -396,10 +394,11 @@ def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = Non
 
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.0))
+        if points is not None:
+            pt, pd_, pv = (np.asarray(points[0], float), np.asarray(points[1]).astype(str),
+                           np.asarray(points[2], float))
         for d, color, marker, name in (("up", COLORS[0], "^", "↑"), ("down", COLORS[1], "v", "↓")):
             if points is not None:
-                pt, pd_, pv = (np.asarray(points[0], float), np.asarray(points[1]).astype(str),
-                               np.asarray(points[2], float))
                 sel = pd_ == d
                 ax.scatter(pt[sel], pv[sel], s=10, marker=marker, color=color, alpha=0.6,
                            linewidths=0, label=f"approaches {name}")
@@ -411,7 +410,7 @@ def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = Non
         ys = [col(f"mean_{d}_mm") + k * 2 * col(f"s_{d}_mm") for d in ("up", "down")
               for k in (-1, 1)]
         if points is not None:
-            ys.append(np.asarray(points[2], float))
+            ys.append(pv)
         ys = np.concatenate([np.ravel(y) for y in ys])
         ys = ys[np.isfinite(ys)]
         if ys.size:
@@ -422,5 +421,5 @@ def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = Non
                 ax.axhline(0, color="black", lw=0.5)
         ax.set_xlabel(f"target position P_i{f' ({axis})' if axis else ''} (mm)")
         ax.set_ylabel("positioning deviation x_ij (µm)")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        _legend_outside(ax)
         return fig
