@@ -15,6 +15,7 @@ from seeprobe.conventions import Devices, Provenance
 from seeprobe.conventions.provenance import InputFile
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
+    dig,
     format_measurement,
     format_number,
     format_uncertainty,
@@ -260,8 +261,7 @@ def _group_summary(name: str, d: dict) -> str:
     mean, unc = d.get("mean") or {}, d.get("uncertainty") or {}
     parts = []
     for col, m in mean.items():
-        U = (unc.get(col) or {}).get("U")  # noqa: N806
-        parts.append(f"{label(col, unit=False)} = {format_measurement(m, U)}"
+        parts.append(f"{label(col, unit=False)} = {format_measurement(m, dig(unc, col, 'U'))}"
                      f" {split_unit(col)[1] or ''}".rstrip())
     iso = d.get("iso9283") or {}
     for key in ("AP_P", "RP_l"):
@@ -276,11 +276,10 @@ def summary_statements(analysis: dict) -> list[str]:
     """What was measured and how well, one statement per group, axis or validation."""
     out = [_group_summary(n, d) for n, d in (analysis.get("conditions") or {}).items()
            if isinstance(d, dict)]
-    validation = (analysis.get("calibration") or {}).get("validation") or {}
+    validation = dig(analysis, "calibration", "validation")
     for q, text, unit in (("position_error_um", "mean position error", "µm"),
                           ("orientation_error_deg", "mean orientation error", "°")):
-        node = validation.get(q) or {}
-        b, a = (node.get("before") or {}).get("mean"), (node.get("after") or {}).get("mean")
+        b, a = dig(validation, q, "before", "mean"), dig(validation, q, "after", "mean")
         if is_finite_number(b) and is_finite_number(a):
             out.append(f"Validation circle: {text} {format_number(b, 4)} {unit} before, "
                        f"{format_number(a, 4)} {unit} after calibration")

@@ -12,6 +12,7 @@ from seeprobe.report import figures
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
     column_decimals,
+    dig,
     format_fixed,
     format_measurement,
     format_number,
@@ -22,7 +23,10 @@ from seeprobe.report.formatting import (
     split_unit,
 )
 
-#: The paper's (seed 000) published validation figures, for the summary table.
+#: The validation's error quantities and how a report names them.
+_VALIDATION_QUANTITIES = (("position_error_um", "position error ΔT (µm)"),
+                          ("orientation_error_deg", "orientation error ΔR (°)"))
+_WHEN = ("before", "after")
 
 _ISO_NAME = re.compile(r"^E_([XYZABC])0[XYZABC]$")
 
@@ -127,19 +131,12 @@ def _identification_table(doc: ReportDocument, calibration: dict) -> None:
 def _validation_parts(doc: ReportDocument, validation: dict) -> None:
     """Errors along the validation circle before and after, beside the paper's
     (``validation.paper`` of the document)."""
-    published = validation.get("paper") or {}
-
-    def paper_means(quantity: str) -> tuple[float, float] | None:
-        node = published.get(quantity) or {}
-        means = ((node.get("before") or {}).get("mean"), (node.get("after") or {}).get("mean"))
-        return means if all(is_finite_number(m) for m in means) else None
-
-    for quantity, ylabel in (("position_error_um", "position error ΔT (µm)"),
-                             ("orientation_error_deg", "orientation error ΔR (°)")):
+    for quantity, ylabel in _VALIDATION_QUANTITIES:
         series = per_pose_errors(validation, quantity)
-        paper = paper_means(quantity)
+        paper = tuple(dig(validation, "paper", quantity, when, "mean") for when in _WHEN)
         if series:
-            doc.figure(figures.before_after_plot(*series, ylabel=ylabel, paper=paper),
+            doc.figure(figures.before_after_plot(
+                *series, ylabel=ylabel, paper=paper if all(map(is_finite_number, paper)) else None),
                        f"{ylabel[0].upper()}{ylabel[1:]} at the {len(series[0])} validation "
                        "poses of the circle before (nominal Φ) and after calibration (identified "
                        "Φ), same images; dashed: means, dotted: the paper's means "
@@ -162,20 +159,13 @@ def truth_rows(calibration: dict) -> list[list[str]]:
         parts.append(("two-step", calibration["two_step"]))
     rows = []
     for method, part in parts:
-        v, vt = part.get("validation") or {}, part.get("validation_true") or {}
-        place = part.get("camera_placement") or {}
-        if not vt:
-            continue
-
-        def mean(node: dict, key: str) -> Any:
-            return ((node.get(key) or {}).get("after") or node.get(key) or {}).get("mean")
-
-        rows.append([method, format_number(mean(v, "position_error_um"), 4),
-                     format_number(mean(v, "orientation_error_deg"), 4),
-                     format_number((vt.get("position_error_um") or {}).get("mean"), 4),
-                     format_number((vt.get("orientation_error_deg") or {}).get("mean"), 4),
-                     format_number(place.get("rotation_mrad"), 3),
-                     format_number(place.get("offset_um"), 3)])
+        if part.get("validation_true"):
+            rows.append([method, *[format_number(dig(part, "validation", q, "after", "mean"), 4)
+                                   for q, _ in _VALIDATION_QUANTITIES],
+                         *[format_number(dig(part, "validation_true", q, "mean"), 4)
+                           for q, _ in _VALIDATION_QUANTITIES],
+                         *[format_number(dig(part, "camera_placement", k), 3)
+                           for k in ("rotation_mrad", "offset_um")]])
     return rows
 
 
@@ -216,27 +206,20 @@ def _rms_label(key: str) -> str:
 def validation_summary_rows(validation: dict) -> list[list[str]]:
     """This run's validation figures beside the paper's (``validation.paper`` of the
     document; "—" where it has none)."""
-    paper_doc = validation.get("paper") or {}
     rows = []
-    for quantity, label_text in (("position_error_um", "position error ΔT (µm)"),
-                                 ("orientation_error_deg", "orientation error ΔR (°)")):
-        node = validation.get(quantity) or {}
+    for quantity, label_text in _VALIDATION_QUANTITIES:
         for stat in ("mean", "max"):
-            b = (node.get("before") or {}).get(stat)
-            a = (node.get("after") or {}).get(stat)
-            if b is None and a is None:
+            if all(dig(validation, quantity, when, stat) is None for when in _WHEN):
                 continue
-            p = paper_doc.get(quantity) or {}
-            rows.append([f"{stat} {label_text}", format_number(b, 4),
-                         format_number((p.get("before") or {}).get(stat), 4),
-                         format_number(a, 4), format_number((p.get("after") or {}).get(stat), 4)])
+            rows.append([f"{stat} {label_text}",
+                         *[format_number(dig(doc, quantity, when, stat), 4)
+                           for when in _WHEN for doc in (validation, validation.get("paper"))]])
     red = validation.get("reduction_pct") or {}
     for key, text in (("position", "reduction of the mean position error (%)"),
                       ("orientation", "reduction of the mean orientation error (%)")):
         if key in red:
-            paper_red = paper_doc.get("reduction_pct") or {}
             rows.append([text, "", "", format_number(red[key], 4),
-                         format_number(paper_red.get(key), 4)])
+                         format_number(dig(validation, "paper", "reduction_pct", key), 4)])
     return rows
 
 

@@ -30,6 +30,21 @@ def is_finite_number(value: Any) -> bool:
     )
 
 
+def dig(doc: Any, *keys: str) -> Any:
+    """``doc[k1][k2]...`` of a result document, ``None`` where a level is missing.
+
+    Examples
+    --------
+    >>> dig({"x_mm": {"U": 0.2}}, "x_mm", "U"), dig({"x_mm": None}, "x_mm", "U")
+    (0.2, None)
+    """
+    for k in keys:
+        if not isinstance(doc, dict):
+            return None
+        doc = doc.get(k)
+    return doc
+
+
 def split_unit(name: str) -> tuple[str, str | None]:
     """Split a unit-suffixed column name into its stem and the unit as printed.
 

@@ -13,6 +13,7 @@ from seeprobe.conventions import circular_mean_deg, is_angle, unwrap_about_deg, 
 from seeprobe.report import figures
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
+    dig,
     format_measurement,
     format_number,
     format_pvalue,
@@ -106,7 +107,7 @@ def pose_groups(groups: dict[str, pd.DataFrame], analysis: dict) -> list[figures
     xc, yc, hc = planar
     out = []
     for name, rows in groups.items():
-        doc = (analysis.get("conditions") or {}).get(name, {})
+        doc = dig(analysis, "conditions", name) or {}
         x = pd.to_numeric(rows[xc], errors="coerce").to_numpy(dtype=float)
         y = pd.to_numeric(rows[yc], errors="coerce").to_numpy(dtype=float)
         theta = pd.to_numeric(rows[hc], errors="coerce").to_numpy(dtype=float) if hc else None
@@ -122,14 +123,6 @@ def pose_groups(groups: dict[str, pd.DataFrame], analysis: dict) -> list[figures
 
 
 # -- tables ------------------------------------------------------------------------------
-
-def _get(d: Any, *keys: str) -> Any:
-    for k in keys:
-        if not isinstance(d, dict):
-            return None
-        d = d.get(k)
-    return d
-
 
 def _test_cell(result: Any, stat_symbol: str, notes: list[str]) -> str:
     """``"W = 0.964, p = 0.62"``; a test not done refers to its reason in ``notes``."""
@@ -168,15 +161,15 @@ def condition_table_rows(doc: dict, rows: pd.DataFrame, columns: list[str],
             out.append([title, *cells])
 
     def U(c):  # noqa: N802 - the GUM's symbol
-        return _get(unc, c, "U")
+        return dig(unc, c, "U")
 
     row("Nominal", lambda c: format_value(_nominal(rows, c), U(c) or std.get(c)))
     row("Mean ± U", lambda c: format_measurement(mean.get(c), U(c)) if is_finite_number(U(c))
         else format_number(mean.get(c), 6))
     row("Coverage factor k (ν_eff)", lambda c: _k_cell(unc.get(c)))
-    row("Standard uncertainty u of the mean", lambda c: format_uncertainty(_get(unc, c, "u")))
-    row("u_A: type A part (scatter, s/√n)", lambda c: format_uncertainty(_get(unc, c, "u_A")))
-    row("u_B: type B part (instrument)", lambda c: format_uncertainty(_get(unc, c, "u_B")))
+    row("Standard uncertainty u of the mean", lambda c: format_uncertainty(dig(unc, c, "u")))
+    row("u_A: type A part (scatter, s/√n)", lambda c: format_uncertainty(dig(unc, c, "u_A")))
+    row("u_B: type B part (instrument)", lambda c: format_uncertainty(dig(unc, c, "u_B")))
     row("Standard deviation s (n − 1)", lambda c: format_uncertainty(std.get(c)))
 
     def deviation(c):
@@ -193,10 +186,10 @@ def condition_table_rows(doc: dict, rows: pd.DataFrame, columns: list[str],
         lambda c: format_number(acc.get(c), 3) if c in acc else "—")
     row("Seed precision 1/s (1/unit, seed's definition)",
         lambda c: format_number(prec.get(c), 3) if c in prec else "—")
-    row("Shapiro–Wilk", lambda c: _test_cell(_get(norm, c, "shapiro"), "W", notes))
-    row("Anderson–Darling", lambda c: _test_cell(_get(norm, c, "anderson"), "A²", notes))
+    row("Shapiro–Wilk", lambda c: _test_cell(dig(norm, c, "shapiro"), "W", notes))
+    row("Anderson–Darling", lambda c: _test_cell(dig(norm, c, "anderson"), "A²", notes))
     row("χ² goodness of fit (bins merged to expected ≥ 5)",
-        lambda c: _test_cell(_get(norm, c, "chi2"), "χ²", notes))
+        lambda c: _test_cell(dig(norm, c, "chi2"), "χ²", notes))
     return out
 
 
@@ -355,7 +348,7 @@ def summary_rows(conditions: dict[str, dict], columns: list[str]) -> list[list[s
     out = []
     for name, d in conditions.items():
         mean, unc = d.get("mean") or {}, d.get("uncertainty") or {}
-        cells = [format_measurement(mean.get(c), _get(unc, c, "U")) if c in mean else "—"
+        cells = [format_measurement(mean.get(c), dig(unc, c, "U")) if c in mean else "—"
                  for c in columns]
         iso = d.get("iso9283") or {}
 
