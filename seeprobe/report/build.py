@@ -98,8 +98,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
                                     tuple(table.columns) if table is not None else ())
     doc.progress("title block, conclusion and measurement conditions")
     doc.title_block(doc_title, subtitle)
-    doc.table(["Identification", ""], identification_rows(run, origin, source, generated),
-              "What this report is about", col_widths=[0.24, 0.76], first_col_bold=True)
+    _add_identification(doc, identification_rows(run, origin, source, generated))
     warnings = _warnings(analysis, run)
     add_conclusion(doc, analysis, simulated)
     if warnings:
@@ -162,6 +161,10 @@ def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFram
 
 _PAIRS_TEXT = {"same-nominal": "same-nominal: pairs of groups commanded to the same nominal pose",
                "all": "all: every pair of groups with the same sample name"}
+
+
+def _add_identification(doc: ReportDocument, rows: list[list[str]]) -> None:
+    doc.key_value_table(["Identification", ""], rows, "What this report is about", 0.24)
 
 
 def identification_rows(run: dict | None, origin: str, source: str | None,
@@ -286,11 +289,11 @@ def appendix_columns(table: pd.DataFrame) -> tuple[list[str], list[str]]:
 
 
 def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
-                        outliers: dict[tuple[str, int, str], str] | None = None,
-                        limit: int = 400, per_table: int = 6) -> None:
-    """Appendix: the measured samples themselves, every value column (split into tables
-    of ``per_table`` columns beside the keys, never silently dropped), for audit;
-    outliers are marked in the status column."""
+                        outliers: dict[tuple[str, int, str], str]) -> None:
+    """Appendix: the first 400 measured samples themselves, every value column (split into
+    tables of 6 columns beside the keys, never silently dropped), for audit; outliers are
+    marked in the status column."""
+    limit = 400
     table = table.copy()
     keys = [c for c in ("condition", "trial", "sample", "status", "axis", "direction", "cycle")
             if c in table]
@@ -308,8 +311,6 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
     if len(table) > limit:
         doc.paragraph(f"The table has {len(table)} rows; the first {limit} are listed. The full "
                       "table is available with 'seeprobe export'.", "note", intro=True)
-    outliers = outliers or {}
-
     def key_cell(d: dict, c: str) -> str:
         text = str(d.get(c, ""))
         if c == "status" and outliers:
@@ -319,7 +320,7 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
         return text
 
     records = table.head(limit).to_dict("records")
-    chunks = [values[i:i + per_table] for i in range(0, len(values), per_table)] or [[]]
+    chunks = [values[i:i + 6] for i in range(0, len(values), 6)] or [[]]
     for i, shown in enumerate(chunks):
         # a row with none of this part's values (a five-axis pose row in the axis columns)
         # is left out of that part and counted; failed samples stay in the first part
@@ -384,15 +385,14 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
     doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}",
                          progress=progress)
     doc.title_block(doc_title, f"seeprobe reproduce {study} — generated {_generated()} UTC")
-    doc.table(["Identification", ""], [["Data", data_origin or "not stated by the caller"],
-                                       ["Study", study]],
-              "What this report is about", col_widths=[0.24, 0.76], first_col_bold=True)
+    _add_identification(doc, [["Data", data_origin or "not stated by the caller"],
+                              ["Study", study]])
     if summary:
         doc.paragraph(summary)
     prov, _ = provenance_rows(None, provenance or {})
     if prov:
-        doc.table(["Provenance field", "Value"], prov, "Provenance of the reproduction",
-                  col_widths=[0.33, 0.67], first_col_bold=True)
+        doc.key_value_table(["Provenance field", "Value"], prov,
+                            "Provenance of the reproduction", 0.33)
     doc.progress("comparison tables")
     all_sections = [("Published against re-derived values", rows), *sections]
     for heading, body in all_sections:
@@ -401,7 +401,7 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
         doc.heading(heading)
         keys = list(dict.fromkeys(k for r in body for k in r))
         doc.table([humanize_key(k) for k in keys],
-                  [[_cell(r.get(k)) for k in keys] for r in body], cited_title(heading))
+                  [[format_number(r.get(k), 5) for k in keys] for r in body], cited_title(heading))
     if figures:
         doc.heading("Figures")
         for fig, caption in figures:
@@ -428,9 +428,3 @@ def cited_title(title: str) -> str:
     return _CITED.sub(lambda m: f"the study's {m.group(1)} {m.group(2)}", title, count=1)
 
 
-def _cell(value: Any) -> str:
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return format_number(value, 5)
-    return "—" if value is None else str(value)

@@ -14,6 +14,7 @@ from typing import Any
 from seeprobe.conventions import Devices, Provenance
 from seeprobe.conventions.provenance import InputFile
 from seeprobe.report.document import ReportDocument
+from seeprobe.report.fiveaxis import iso230_axes
 from seeprobe.report.formatting import (
     dig,
     format_measurement,
@@ -205,9 +206,8 @@ def add_measurement_conditions(doc: ReportDocument, run: dict | None, origin: st
         rows.append(["Conditions", "a table file records none: camera, calibration, "
                      "environment and operator are unknown to this report"])
     doc.heading("Measurement conditions")
-    doc.table(["Condition", "Value"], rows, "Measurement conditions (as recorded when the run "
-              "started; file hashes identify the exact files used)",
-              col_widths=[0.28, 0.72], first_col_bold=True)
+    doc.key_value_table(["Condition", "Value"], rows, "Measurement conditions (as recorded "
+                        "when the run started; file hashes identify the exact files used)", 0.28)
 
 
 # -- conclusion ---------------------------------------------------------------------------
@@ -287,11 +287,10 @@ def summary_statements(analysis: dict) -> list[str]:
         if isinstance(v, dict) and is_finite_number(v.get("max_abs_um")):
             out.append(f"Distance check {axis}: max |d_e| = {format_number(v['max_abs_um'], 3)}"
                        f" µm, mean |d_e| = {format_number(v.get('mean_abs_um'), 3)} µm")
-    iso230 = analysis.get("iso230_2") or {}
-    axes = {"the axis": iso230} if any(k.endswith("_mm") for k in iso230) else iso230
-    for axis, f in axes.items():
-        if isinstance(f, dict) and is_finite_number(f.get("A_mm")):
-            out.append(f"ISO 230-2 {axis}: accuracy A = {format_number(f['A_mm'] * 1e3, 3)} µm,"
+    for axis, f in iso230_axes(analysis.get("iso230_2") or {}).items():
+        if is_finite_number(f.get("A_mm")):
+            out.append(f"ISO 230-2 {axis or 'the axis'}: accuracy A = "
+                       f"{format_number(f['A_mm'] * 1e3, 3)} µm,"
                        f" repeatability R = {format_number((f.get('R_mm') or math.nan) * 1e3, 3)}"
                        f" µm, reversal B = {format_number((f.get('B_mm') or math.nan) * 1e3, 3)}"
                        " µm")

@@ -407,6 +407,12 @@ class ReportDocument:
             self._emit(parts, keep=False)
         return number
 
+    def key_value_table(self, header: list[str], rows: list[list[Any]], title: str,
+                        key_width: float) -> int:
+        """A two-column table, its key column ``key_width`` of the text width, in bold."""
+        return self.table(header, rows, title, col_widths=[key_width, 1 - key_width],
+                          first_col_bold=True)
+
     def _sized(self, style: ParagraphStyle, size: float) -> ParagraphStyle:
         """``style`` at a smaller font size (cached): a long token shrinks, never breaks."""
         key = f"{style.name}@{size:.2f}"
@@ -427,8 +433,7 @@ class ReportDocument:
         layout = io.BytesIO()
         self._placements.clear()
         doc = BaseDocTemplate(layout, pagesize=A4, leftMargin=MARGIN, rightMargin=MARGIN,
-                              topMargin=MARGIN, bottomMargin=MARGIN, title=self.title,
-                              author="seeprobe", subject=self.reference, creator=self.generator)
+                              topMargin=MARGIN, bottomMargin=MARGIN)  # metadata: see below
         frame = Frame(MARGIN, MARGIN, TEXT_WIDTH, PAGE_HEIGHT - 2 * MARGIN, id="body",
                       leftPadding=0, rightPadding=0, topPadding=0, bottomPadding=0)
         doc.addPageTemplates([PageTemplate(id="page", frames=[frame])])

@@ -21,6 +21,7 @@ from seeprobe.report.formatting import (
     humanize_key,
     is_finite_number,
     split_unit,
+    symbol,
 )
 
 #: The validation's error quantities and how a report names them.
@@ -78,13 +79,14 @@ def _parameter_tables(doc: ReportDocument, params: list[dict]) -> None:
             name, _ = parameter_unit(p)
             std = p.get("std") if is_finite_number(p.get("std")) and p.get("std") else None
             identified = p.get("identified")
-            ref = std or None
-            row = [name, format_value(p.get("nominal"), ref) if ref else format_number(
-                p.get("nominal"), 5),
-                format_measurement(identified, std) if std else format_number(identified, 5)]
+
+            def cell(value: Any, std: float | None = std) -> str:  # to the digits of std
+                return format_value(value, std) if std else format_number(value, 5)
+
+            row = [name, cell(p.get("nominal")),
+                   format_measurement(identified, std) if std else cell(identified)]
             if has_true:
-                row.append(format_value(p.get("true"), ref) if ref and is_finite_number(
-                    p.get("true")) else format_number(p.get("true"), 5))
+                row.append(cell(p.get("true")))
                 z = ((identified - p["true"]) / std
                      if std and is_finite_number(identified) and is_finite_number(p.get("true"))
                      else None)
@@ -122,10 +124,10 @@ def _identification_table(doc: ReportDocument, calibration: dict) -> None:
     if ident:
         rows = [[humanize_key(k) if " " not in k else _rms_label(k),
                  format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
-        doc.table(["Identification quantity (unit)", "Value"], rows,
-                  "Identification: method, convergence and identifiability of the scaled "
-                  "identification Jacobian (rank, condition number, observability index O1)",
-                  col_widths=[0.5, 0.5], first_col_bold=True)
+        doc.key_value_table(["Identification quantity (unit)", "Value"], rows,
+                            "Identification: method, convergence and identifiability of the "
+                            "scaled identification Jacobian (rank, condition number, "
+                            "observability index O1)", 0.5)
 
 
 def _validation_parts(doc: ReportDocument, validation: dict) -> None:
@@ -270,7 +272,7 @@ _TARGET_KEYS = ("target_mm", "n_up", "n_down", "mean_up_mm", "mean_down_mm", "me
                 "s_up_mm", "s_down_mm", "R_up_mm", "R_down_mm", "R_mm")
 
 
-def _iso_axes(iso: dict) -> dict[str | None, dict]:
+def iso230_axes(iso: dict) -> dict[str | None, dict]:
     """``{axis: figures}``; a single axis (no axis column) is keyed ``None``."""
     if any(k in iso for k, _ in _ISO230_KEYS):
         return {None: iso}
@@ -281,7 +283,7 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
     """ISO 230-2 axis figures, per-target table (µm) and the deviation plot of linear axes
     (figures in mm); axes in other units (a rotary axis in arcsec) are their kind's to lay
     out."""
-    linear = {axis: res for axis, res in _iso_axes(iso).items() if "A_mm" in res}
+    linear = {axis: res for axis, res in iso230_axes(iso).items() if "A_mm" in res}
     if not linear:
         return
     doc.heading("ISO 230-2: accuracy and repeatability of positioning")
@@ -303,17 +305,9 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
             decimals = {k: column_decimals([t.get(k) * scale[k] for t in targets
                                             if is_finite_number(t.get(k))], 3 if k != "target_mm"
                                            else 6) for k in scale}
-            body = []
-            for t in targets:
-                row = []
-                for k in keys:
-                    v = t.get(k)
-                    if k in scale:
-                        row.append(format_fixed(v * scale[k] if is_finite_number(v) else None,
-                                                decimals[k]))
-                    else:
-                        row.append(format_number(v))
-                body.append(row)
+            body = [[format_fixed(t[k] * scale[k] if is_finite_number(t.get(k)) else None,
+                                  decimals[k]) if k in scale else format_number(t.get(k))
+                     for k in keys] for t in targets]
             doc.table(header, body, f"ISO 230-2 per target position of {name}: mean "
                       "unidirectional deviations x̄↑, x̄↓, reversal B_i, s_i, repeatability R_i")
         for w in res.get("warnings") or []:
@@ -354,5 +348,4 @@ def approach_points(table: pd.DataFrame | None, axis: str | None
 
 
 def symbol_key(key: str) -> str:
-    stem, _ = split_unit(key)
-    return stem.replace("_up", "↑").replace("_down", "↓").replace("B_mean", "B̄")
+    return symbol(split_unit(key)[0].replace("B_mean", "B̄"))

@@ -71,19 +71,14 @@ def printed_unit(name: str) -> str | None:
 
 def symbol(stem: str) -> str:
     """A readable symbol for a variable stem (``theta`` → θ, ``R_up`` → R↑)."""
-    if stem in _STEM_SYMBOLS:
-        return _STEM_SYMBOLS[stem]
-    text = stem.replace("_up", "↑").replace("_down", "↓").replace("_mean", " mean")
-    return text
+    return _STEM_SYMBOLS.get(stem) or stem.replace("_up", "↑").replace("_down", "↓").replace(
+        "_mean", " mean")
 
 
 def label(name: str, *, unit: bool = True) -> str:
     """A header label with its unit: ``"x_mm"`` → ``"x (mm)"``, ``"theta_deg"`` → ``"θ (°)"``."""
     stem, u = split_unit(name)
-    text = symbol(stem)
-    if unit and u:
-        return f"{text} ({u})"
-    return text
+    return f"{symbol(stem)} ({u})" if unit and u else symbol(stem)
 
 
 def decimals_for(u: float, sig: int) -> int:
@@ -118,7 +113,7 @@ def format_number(value: Any, sig: int = 4) -> str:
         return "yes" if value else "no"
     if isinstance(value, int):
         return str(value).replace("-", _MINUS)
-    if not isinstance(value, (float,)) and not hasattr(value, "__float__"):
+    if not hasattr(value, "__float__"):
         return str(value)
     x = float(value)
     if x == 0:
@@ -140,9 +135,7 @@ def format_uncertainty(u: Any, sig: int = 2) -> str:
 
 def format_value(value: Any, u: Any, sig: int = 2) -> str:
     """``value`` rounded to the last digit of its uncertainty ``u`` (``u`` at ``sig`` digits)."""
-    if not is_finite_number(value):
-        return format_number(value)
-    if not is_finite_number(u) or float(u) == 0:
+    if not (is_finite_number(value) and is_finite_number(u) and float(u)):
         return format_number(value)
     return _fixed(float(value), decimals_for(float(u), sig))
 

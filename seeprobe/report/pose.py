@@ -264,9 +264,8 @@ _ISO9283_ORDER = ("n", "AP_P", "AP.", "l_mean", "S_l", "RP_l", "AP_orientation."
 def iso9283_rows(conditions: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
     """ISO 9283 figures of every group, flattened: keys down, groups across. A row in µm
     whose values reach 10 mm (a barycentre) is written in mm."""
-    per_group = {g: dict(flatten(d.get("iso9283") or {})) for g, d in conditions.items()}
-    per_group = {g: {k: v for k, v in d.items() if is_finite_number(v)}
-                 for g, d in per_group.items()}
+    per_group = {g: {k: v for k, v in flatten(d.get("iso9283") or {}) if is_finite_number(v)}
+                 for g, d in conditions.items()}
     keys = list(dict.fromkeys(k for d in per_group.values() for k in d))
 
     def rank(k: str) -> int:
@@ -327,19 +326,21 @@ def r_factor_text(conditions: dict[str, dict]) -> str:
     return "2.772"
 
 
+def _decision(reject: bool | None) -> str:
+    return "—" if reject is None else ("reject" if reject else "retain")
+
+
 def hotelling_rows(conditions: dict[str, dict]) -> list[list[str]]:
     out = []
     for g, d in conditions.items():
         h = d.get("hotelling")
         if not isinstance(h, dict) or not is_finite_number(h.get("t2")):
             continue
-        reject = h.get("reject")
         out.append([g, ", ".join(label(v) for v in h.get("variables", [])),
                     format_number(h.get("n")), format_statistic(h.get("t2"), 4),
                     format_statistic(h.get("f"), 4),
                     f"{format_number(h.get('df1'))}, {format_number(h.get('df2'))}",
-                    format_pvalue(h.get("pvalue")),
-                    "—" if reject is None else ("reject" if reject else "retain")])
+                    format_pvalue(h.get("pvalue")), _decision(h.get("reject"))])
     return out
 
 
@@ -470,9 +471,7 @@ def _overview_section(doc: ReportDocument, c: _PoseContext) -> None:
         "note", intro=True)
     overview = []
     for name, d in conditions.items():
-        outl = d.get("outliers") or []
-        excluded = sorted({(o.get("trial"), str(o.get("sample", ""))) for o in outl},
-                          key=lambda t: (t[0] is None, t))
+        excluded = {(o.get("trial"), str(o.get("sample", ""))) for o in d.get("outliers") or []}
         overview.append([name, format_number(d.get("n")), format_number(d.get("n_used")),
                          format_number(d.get("n_failed")), format_number(len(excluded))])
     if overview:
@@ -608,17 +607,14 @@ def _comparison_section(doc: ReportDocument, c: _PoseContext) -> None:
         doc.heading("Pairwise comparisons (Welch t-test)")
         rows = []
         for c in comparisons:
-            g = c.get("effect_size", c.get("hedges_g"))
-            ci = c.get("effect_size_ci") or c.get("hedges_g_ci") or c.get("g_ci")
-            g_text = format_number(g, 3)
-            if isinstance(ci, (list, tuple)) and len(ci) == 2 and all(map(is_finite_number, ci)):
+            ci = c.get("effect_size_ci") or [None, None]
+            g_text = format_number(c.get("effect_size"), 3)
+            if all(map(is_finite_number, ci)):
                 g_text += f" [{format_number(ci[0], 3)}, {format_number(ci[1], 3)}]"
-            reject = c.get("reject")
-            decision = "—" if reject is None else ("reject" if reject else "retain")
             rows.append([label(c.get("variable", "")), c.get("a", ""), c.get("b", ""),
                          format_number(c.get("t"), 4), format_number(c.get("df"), 3),
                          format_pvalue(c.get("pvalue")), format_pvalue(c.get("pvalue_holm")),
-                         g_text, decision])
+                         g_text, _decision(c.get("reject"))])
         doc.table(["Variable (unit)", "Group a", "Group b", "t", "ν (Welch df)", "p",
                    "p (Holm)", "Bonett d [CI at 1 − α]", f"H0 at α = {alpha}"], rows,
                   f"Welch t-tests of equal means. {pairs_sentence(analysis)} H0 rejected iff "

@@ -121,13 +121,12 @@ def add_provenance_appendix(doc: ReportDocument, *, run: dict | None,
     doc.heading("Appendix A: analysis settings, provenance and configuration")
     settings_rows = [[k, _text(v)] for k, v in settings.items() if v is not None]
     settings_rows.append(["Report generated (UTC)", generated])
-    doc.table(["Setting", "Value"], settings_rows, "Analysis settings of this report",
-              col_widths=[0.3, 0.7], first_col_bold=True)
+    doc.key_value_table(["Setting", "Value"], settings_rows, "Analysis settings of this report",
+                        0.3)
     rows, config = provenance_rows(run)
     if rows:
-        doc.table(["Provenance field", "Value"], rows,
-                  "Provenance of the measurements (as recorded by the run store)",
-                  col_widths=[0.3, 0.7], first_col_bold=True)
+        doc.key_value_table(["Provenance field", "Value"], rows,
+                            "Provenance of the measurements (as recorded by the run store)", 0.3)
     if config:
         doc.table(["Setting", "Value"], [list(r) for r in config],
                   "Device and camera configuration read back when the run opened its devices",
