@@ -12,6 +12,7 @@ from seeprobe.report import figures
 from seeprobe.report.document import ReportDocument
 from seeprobe.report.formatting import (
     column_decimals,
+    dig,
     format_fixed,
     format_measurement,
     format_number,
@@ -20,9 +21,13 @@ from seeprobe.report.formatting import (
     humanize_key,
     is_finite_number,
     split_unit,
+    symbol,
 )
 
-#: The paper's (seed 000) published validation figures, for the summary table.
+#: The validation's error quantities and how a report names them.
+_VALIDATION_QUANTITIES = (("position_error_um", "position error ΔT (µm)"),
+                          ("orientation_error_deg", "orientation error ΔR (°)"))
+_WHEN = ("before", "after")
 
 _ISO_NAME = re.compile(r"^E_([XYZABC])0[XYZABC]$")
 
@@ -41,42 +46,16 @@ def parameter_unit(param: dict) -> tuple[str, str]:
     return name, "1"  # dimensionless (distortion coefficients)
 
 
-def _values(node: Any) -> list[float] | None:
-    """Per-pose values of a before/after node: a list, or ``{"values": [...]}``."""
-    if isinstance(node, (list, tuple)) and all(is_finite_number(v) or v is None for v in node):
-        return [float("nan") if v is None else float(v) for v in node]
-    if isinstance(node, dict):
-        for key in ("values", "per_pose", "errors"):
-            if key in node:
-                return _values(node[key])
-    return None
-
-
-def per_pose_errors(validation: dict, quantity: str) -> tuple[list[float], list[float]] | None:
-    """Before/after per-pose errors of ``quantity`` if the document carries them.
-
-    Accepted layouts: ``validation[quantity]["before"]["values"]`` (or a bare list),
-    ``validation["per_pose"][quantity]["before"]`` and
-    ``validation["per_pose"]["position_before_um"]``.
-    """
+def per_pose_errors(validation: dict, quantity: str) -> tuple[list, list] | None:
+    """Before/after per-pose errors of ``quantity`` if the document carries them: the
+    validation's ``per_pose.position_before_um`` (kinematics' layout), else
+    ``validation[quantity]["before"]["values"]``."""
+    stem, unit = quantity.rsplit("_error_", 1)
     per_pose = validation.get("per_pose") or {}
-    for node in (validation.get(quantity), per_pose.get(quantity)):
-        if isinstance(node, dict):
-            before, after = _values(node.get("before")), _values(node.get("after"))
-            if before and after:
-                return before, after
-    stem, unit = quantity.rsplit("_error_", 1)  # kinematics' layout: position_before_um
-    before = _values(per_pose.get(f"{stem}_before_{unit}"))
-    after = _values(per_pose.get(f"{stem}_after_{unit}"))
-    if before and after:
-        return before, after
-    poses = validation.get("poses")
-    if isinstance(poses, list) and poses and isinstance(poses[0], dict):
-        b = [p.get(f"{quantity}_before") for p in poses]
-        a = [p.get(f"{quantity}_after") for p in poses]
-        if all(is_finite_number(v) for v in b + a):
-            return [float(v) for v in b], [float(v) for v in a]
-    return None
+    node = validation.get(quantity) or {}
+    before = per_pose.get(f"{stem}_before_{unit}") or (node.get("before") or {}).get("values")
+    after = per_pose.get(f"{stem}_after_{unit}") or (node.get("after") or {}).get("values")
+    return (before, after) if before and after else None
 
 
 def add_calibration_section(doc: ReportDocument, calibration: dict) -> None:
@@ -100,13 +79,14 @@ def _parameter_tables(doc: ReportDocument, params: list[dict]) -> None:
             name, _ = parameter_unit(p)
             std = p.get("std") if is_finite_number(p.get("std")) and p.get("std") else None
             identified = p.get("identified")
-            ref = std or None
-            row = [name, format_value(p.get("nominal"), ref) if ref else format_number(
-                p.get("nominal"), 5),
-                format_measurement(identified, std) if std else format_number(identified, 5)]
+
+            def cell(value: Any, std: float | None = std) -> str:  # to the digits of std
+                return format_value(value, std) if std else format_number(value, 5)
+
+            row = [name, cell(p.get("nominal")),
+                   format_measurement(identified, std) if std else cell(identified)]
             if has_true:
-                row.append(format_value(p.get("true"), ref) if ref and is_finite_number(
-                    p.get("true")) else format_number(p.get("true"), 5))
+                row.append(cell(p.get("true")))
                 z = ((identified - p["true"]) / std
                      if std and is_finite_number(identified) and is_finite_number(p.get("true"))
                      else None)
@@ -144,28 +124,21 @@ def _identification_table(doc: ReportDocument, calibration: dict) -> None:
     if ident:
         rows = [[humanize_key(k) if " " not in k else _rms_label(k),
                  format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
-        doc.table(["Identification quantity (unit)", "Value"], rows,
-                  "Identification: method, convergence and identifiability of the scaled "
-                  "identification Jacobian (rank, condition number, observability index O1)",
-                  col_widths=[0.5, 0.5], first_col_bold=True)
+        doc.key_value_table(["Identification quantity (unit)", "Value"], rows,
+                            "Identification: method, convergence and identifiability of the "
+                            "scaled identification Jacobian (rank, condition number, "
+                            "observability index O1)", 0.5)
 
 
 def _validation_parts(doc: ReportDocument, validation: dict) -> None:
     """Errors along the validation circle before and after, beside the paper's
     (``validation.paper`` of the document)."""
-    published = validation.get("paper") or {}
-
-    def paper_means(quantity: str) -> tuple[float, float] | None:
-        node = published.get(quantity) or {}
-        means = ((node.get("before") or {}).get("mean"), (node.get("after") or {}).get("mean"))
-        return means if all(is_finite_number(m) for m in means) else None
-
-    for quantity, ylabel in (("position_error_um", "position error ΔT (µm)"),
-                             ("orientation_error_deg", "orientation error ΔR (°)")):
+    for quantity, ylabel in _VALIDATION_QUANTITIES:
         series = per_pose_errors(validation, quantity)
-        paper = paper_means(quantity)
+        paper = tuple(dig(validation, "paper", quantity, when, "mean") for when in _WHEN)
         if series:
-            doc.figure(figures.before_after_plot(*series, ylabel=ylabel, paper=paper),
+            doc.figure(figures.before_after_plot(
+                *series, ylabel=ylabel, paper=paper if all(map(is_finite_number, paper)) else None),
                        f"{ylabel[0].upper()}{ylabel[1:]} at the {len(series[0])} validation "
                        "poses of the circle before (nominal Φ) and after calibration (identified "
                        "Φ), same images; dashed: means, dotted: the paper's means "
@@ -188,20 +161,13 @@ def truth_rows(calibration: dict) -> list[list[str]]:
         parts.append(("two-step", calibration["two_step"]))
     rows = []
     for method, part in parts:
-        v, vt = part.get("validation") or {}, part.get("validation_true") or {}
-        place = part.get("camera_placement") or {}
-        if not vt:
-            continue
-
-        def mean(node: dict, key: str) -> Any:
-            return ((node.get(key) or {}).get("after") or node.get(key) or {}).get("mean")
-
-        rows.append([method, format_number(mean(v, "position_error_um"), 4),
-                     format_number(mean(v, "orientation_error_deg"), 4),
-                     format_number((vt.get("position_error_um") or {}).get("mean"), 4),
-                     format_number((vt.get("orientation_error_deg") or {}).get("mean"), 4),
-                     format_number(place.get("rotation_mrad"), 3),
-                     format_number(place.get("offset_um"), 3)])
+        if part.get("validation_true"):
+            rows.append([method, *[format_number(dig(part, "validation", q, "after", "mean"), 4)
+                                   for q, _ in _VALIDATION_QUANTITIES],
+                         *[format_number(dig(part, "validation_true", q, "mean"), 4)
+                           for q, _ in _VALIDATION_QUANTITIES],
+                         *[format_number(dig(part, "camera_placement", k), 3)
+                           for k in ("rotation_mrad", "offset_um")]])
     return rows
 
 
@@ -242,27 +208,20 @@ def _rms_label(key: str) -> str:
 def validation_summary_rows(validation: dict) -> list[list[str]]:
     """This run's validation figures beside the paper's (``validation.paper`` of the
     document; "—" where it has none)."""
-    paper_doc = validation.get("paper") or {}
     rows = []
-    for quantity, label_text in (("position_error_um", "position error ΔT (µm)"),
-                                 ("orientation_error_deg", "orientation error ΔR (°)")):
-        node = validation.get(quantity) or {}
+    for quantity, label_text in _VALIDATION_QUANTITIES:
         for stat in ("mean", "max"):
-            b = (node.get("before") or {}).get(stat)
-            a = (node.get("after") or {}).get(stat)
-            if b is None and a is None:
+            if all(dig(validation, quantity, when, stat) is None for when in _WHEN):
                 continue
-            p = paper_doc.get(quantity) or {}
-            rows.append([f"{stat} {label_text}", format_number(b, 4),
-                         format_number((p.get("before") or {}).get(stat), 4),
-                         format_number(a, 4), format_number((p.get("after") or {}).get(stat), 4)])
+            rows.append([f"{stat} {label_text}",
+                         *[format_number(dig(doc, quantity, when, stat), 4)
+                           for when in _WHEN for doc in (validation, validation.get("paper"))]])
     red = validation.get("reduction_pct") or {}
     for key, text in (("position", "reduction of the mean position error (%)"),
                       ("orientation", "reduction of the mean orientation error (%)")):
         if key in red:
-            paper_red = paper_doc.get("reduction_pct") or {}
             rows.append([text, "", "", format_number(red[key], 4),
-                         format_number(paper_red.get(key), 4)])
+                         format_number(dig(validation, "paper", "reduction_pct", key), 4)])
     return rows
 
 
@@ -313,7 +272,7 @@ _TARGET_KEYS = ("target_mm", "n_up", "n_down", "mean_up_mm", "mean_down_mm", "me
                 "s_up_mm", "s_down_mm", "R_up_mm", "R_down_mm", "R_mm")
 
 
-def _iso_axes(iso: dict) -> dict[str | None, dict]:
+def iso230_axes(iso: dict) -> dict[str | None, dict]:
     """``{axis: figures}``; a single axis (no axis column) is keyed ``None``."""
     if any(k in iso for k, _ in _ISO230_KEYS):
         return {None: iso}
@@ -324,7 +283,7 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
     """ISO 230-2 axis figures, per-target table (µm) and the deviation plot of linear axes
     (figures in mm); axes in other units (a rotary axis in arcsec) are their kind's to lay
     out."""
-    linear = {axis: res for axis, res in _iso_axes(iso).items() if "A_mm" in res}
+    linear = {axis: res for axis, res in iso230_axes(iso).items() if "A_mm" in res}
     if not linear:
         return
     doc.heading("ISO 230-2: accuracy and repeatability of positioning")
@@ -346,17 +305,9 @@ def add_iso230_section(doc: ReportDocument, iso: dict, table: pd.DataFrame | Non
             decimals = {k: column_decimals([t.get(k) * scale[k] for t in targets
                                             if is_finite_number(t.get(k))], 3 if k != "target_mm"
                                            else 6) for k in scale}
-            body = []
-            for t in targets:
-                row = []
-                for k in keys:
-                    v = t.get(k)
-                    if k in scale:
-                        row.append(format_fixed(v * scale[k] if is_finite_number(v) else None,
-                                                decimals[k]))
-                    else:
-                        row.append(format_number(v))
-                body.append(row)
+            body = [[format_fixed(t[k] * scale[k] if is_finite_number(t.get(k)) else None,
+                                  decimals[k]) if k in scale else format_number(t.get(k))
+                     for k in keys] for t in targets]
             doc.table(header, body, f"ISO 230-2 per target position of {name}: mean "
                       "unidirectional deviations x̄↑, x̄↓, reversal B_i, s_i, repeatability R_i")
         for w in res.get("warnings") or []:
@@ -397,5 +348,4 @@ def approach_points(table: pd.DataFrame | None, axis: str | None
 
 
 def symbol_key(key: str) -> str:
-    stem, _ = split_unit(key)
-    return stem.replace("_up", "↑").replace("_down", "↓").replace("B_mean", "B̄")
+    return symbol(split_unit(key)[0].replace("B_mean", "B̄"))
