@@ -31,7 +31,7 @@ SKIPPED_REASON = "skipped by the operator"
 
 def frame_values(result: Any) -> dict[str, Any]:
     """A tracker result as a frame row: ``status``, ``reason`` and the unit-suffixed values."""
-    d = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+    d = result.to_dict()
     ok = bool(d.get("ok"))
     row: dict[str, Any] = {"status": "ok" if ok else "failed",
                            "reason": None if ok else d.get("error")}
@@ -63,8 +63,7 @@ def check_manual_config(
         if source is None or str(source).strip() == "":
             problems.append(f"camera.source: required for camera.driver {driver}")
         else:
-            path = Path(str(source)).expanduser()
-            path = path if path.is_absolute() else base / path
+            path = base / Path(str(source)).expanduser()  # an absolute path stays
             if driver == "folder" and not path.is_dir():
                 problems.append(f"camera.source: {path} is not a folder of images")
             if driver == "video" and not path.is_file():
@@ -72,63 +71,60 @@ def check_manual_config(
     return problems
 
 
-class ManualPlanarRig:
-    """Operator + frame source + map tracker.
+class ManualSession:
+    """What an experiment holds for ``device.driver: manual``: prompts every sample, and
+    measures it from real frames when the camera captures (its frame source and the ArUco
+    map tracker), else leaves the measurement to the experiment's simulated model (a
+    rehearsal of the session).
+
+    ``run(step, prompt)`` returns ``(outcome, frames, extra)`` with outcome ``"measured"``
+    (``frames`` are tracker rows), ``"skipped"`` (store the sample as failed with
+    :data:`SKIPPED_REASON`) or ``"simulate"`` (the operator said go; measure as simulated).
 
     Parameters
     ----------
+    camera_section : the protocol's ``camera`` (``driver`` opencv/folder/video, ``source``,
+        ``map`` and optional ``calibration``, relative to ``base_dir``), checked by
+        :func:`check_manual_config`.
     operator : :class:`seeprobe.devices.operator.Operator`
-    frames : FrameSource
-    tracker : object with ``track(image, name) -> TrackResult`` (``vision.aruco_map.MapTracker``)
     steps : the run's plan (for replaying recorded frames in plan order)
+
+    Raises
+    ------
+    ValueError
+        Bad input: no operator; a map, camera or source that cannot be read.
     """
 
-    def __init__(self, operator: Any, frames: FrameSource, tracker: Any,
-                 steps: Sequence[Any] | None = None) -> None:
+    def __init__(self, camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str],
+                 operator: Any, steps: Sequence[Any] | None = None) -> None:
+        if operator is None:
+            raise ValueError("device.driver manual: needs an operator (seeprobe run asks on the "
+                             "terminal; --yes reads the answers from standard input)")
         self.operator = operator
-        self.frames = frames
-        self.tracker = tracker
         self.steps = list(steps) if steps is not None else None
-
-    @classmethod
-    def from_config(cls, camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str],
-                    operator: Any, steps: Sequence[Any] | None = None) -> ManualPlanarRig:
-        """Build from the protocol's ``camera`` section (``driver`` opencv/folder/video,
-        ``source``, ``map`` and optional ``calibration``, relative to ``base_dir``).
-
-        Raises
-        ------
-        ValueError
-            Bad input: a map, camera or source that cannot be read (the section passed
-            :func:`check_manual_config`; :class:`ManualSession` checks the operator).
-        """
-        from seeprobe.vision.aruco_map import MapTracker, load_map
-        from seeprobe.vision.camera_model import load_camera
-
+        self.frames: FrameSource | None = None
         section = dict(camera_section)
-        base = Path(base_dir)
-        aruco_map = load_map(base / str(section["map"]))
-        calibration = section.get("calibration")
-        camera = load_camera(base / str(calibration)) if calibration else None
-        tracker = MapTracker(aruco_map, camera)
-        return cls(operator, make_frame_source(section, base), tracker, steps)
+        if section.get("driver") in CAPTURING_DRIVERS:
+            from seeprobe.vision.aruco_map import MapTracker, load_map
+            from seeprobe.vision.camera_model import load_camera
 
-    def measure(self, step: Any, prompt: str) -> tuple[list[dict[str, Any]] | None, dict[str, Any]]:
-        """Prompt, capture ``step.frames`` frames, track them.
+            base = Path(base_dir)
+            calibration = section.get("calibration")
+            self.tracker = MapTracker(load_map(base / str(section["map"])),
+                                      load_camera(base / str(calibration)) if calibration else None)
+            self.frames = make_frame_source(section, base)
 
-        Returns
-        -------
-        frames : list of frame rows, or ``None`` when the operator skipped the sample
-        extra : provenance of the sample (image names, operator answers)
-        """
+    def run(self, step: Any, prompt: str) -> tuple[str, list[dict[str, Any]] | None, dict[str, Any]]:
+        """Prompt, then (when the camera captures) capture ``step.frames`` frames and track
+        them; ``extra`` holds the operator's answers and the image names."""
         answers = []
         while True:
-            answer = self.operator.ask(prompt)
-            answers.append(answer)
-            if answer == "skip":
-                return None, {"operator": answers}
-            if answer == "redo":
+            answers.append(self.operator.ask(prompt))
+            if answers[-1] == "redo":
                 continue  # the operator restages the trial; ask again
+            if answers[-1] == "skip" or self.frames is None:
+                outcome = "skipped" if answers[-1] == "skip" else "simulate"
+                return outcome, None, {"operator": answers}
             rows, names = self._capture(step)
             ok = [r for r in rows if r["status"] == "ok"]
             if ok:
@@ -145,11 +141,11 @@ class ManualPlanarRig:
                     if retry == "redo":
                         continue
                     if retry == "skip":
-                        return None, {"operator": answers}
+                        return "skipped", None, {"operator": answers}
             extra: dict[str, Any] = {"operator": answers}
             if names:
                 extra["images"] = names
-            return rows, extra
+            return "measured", rows, extra
 
     def _capture(self, step: Any) -> tuple[list[dict[str, Any]], list[str]]:
         if self.steps is not None and hasattr(self.frames, "seek"):
@@ -163,60 +159,23 @@ class ManualPlanarRig:
             rows.append(frame_values(self.tracker.track(img, name)))
         return rows, names
 
-    def describe(self) -> dict[str, Any]:
-        map_path = getattr(self.tracker.map, "path", None)
-        return {"driver": "manual", "operator": type(self.operator).__name__,
-                "camera": self.frames.describe(),
-                "tracker": {"map": str(map_path) if map_path else None,
-                            "calibrated": self.tracker.camera is not None}}
-
-    def close(self) -> None:
-        self.frames.close()
-
-
-class ManualSession:
-    """What an experiment holds for ``device.driver: manual``: prompts every sample, and
-    measures it from real frames when the camera captures (else the experiment simulates the
-    measurement: a rehearsal of the session).
-
-    ``run(step, prompt)`` returns ``(outcome, frames, extra)`` with outcome ``"measured"``
-    (``frames`` are tracker rows), ``"skipped"`` (store the sample as failed with
-    :data:`SKIPPED_REASON`) or ``"simulate"`` (the operator said go; measure as simulated).
-    """
-
-    def __init__(self, camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str],
-                 operator: Any, steps: Sequence[Any] | None = None) -> None:
-        if operator is None:
-            raise ValueError("device.driver manual: needs an operator (seeprobe run asks on the "
-                             "terminal; --yes reads the answers from standard input)")
-        self.operator = operator
-        capturing = dict(camera_section).get("driver") in CAPTURING_DRIVERS
-        self.rig = (ManualPlanarRig.from_config(camera_section, base_dir, operator, steps)
-                    if capturing else None)
-
-    def run(self, step: Any, prompt: str) -> tuple[str, list[dict[str, Any]] | None, dict[str, Any]]:
-        if self.rig is not None:
-            frames, extra = self.rig.measure(step, prompt)
-            return ("skipped" if frames is None else "measured"), frames, extra
-        answers = [self.operator.ask(prompt)]
-        while answers[-1] == "redo":
-            answers.append(self.operator.ask(prompt))
-        return ("skipped" if answers[-1] == "skip" else "simulate"), None, {"operator": answers}
-
     @staticmethod
     def skipped_frames() -> list[dict[str, Any]]:
         """The frame row of a skipped sample (so the stored reason says why)."""
         return [{"status": "failed", "reason": SKIPPED_REASON}]
 
     def describe(self) -> dict[str, Any]:
-        if self.rig is not None:
-            return self.rig.describe()
-        return {"driver": "manual", "operator": type(self.operator).__name__,
-                "camera": "synthetic (rehearsal: measurements simulated)"}
+        doc: dict[str, Any] = {"driver": "manual", "operator": type(self.operator).__name__}
+        if self.frames is None:
+            return doc | {"camera": "synthetic (rehearsal: measurements simulated)"}
+        map_path = getattr(self.tracker.map, "path", None)
+        return doc | {"camera": self.frames.describe(),
+                      "tracker": {"map": str(map_path) if map_path else None,
+                                  "calibrated": self.tracker.camera is not None}}
 
     def close(self) -> None:
-        if self.rig is not None:
-            self.rig.close()
+        if self.frames is not None:
+            self.frames.close()
 
 
 def diffdrive_prompt(step: Any, repeats: int, path: str) -> str:
