@@ -7,6 +7,7 @@ between the backends. Skipped, with the reason, only where no server binaries ex
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import signal
@@ -203,7 +204,7 @@ def test_password_is_never_printed_nor_stored(capsys, cluster, monkeypatch):
     assert code2 == 0 and "127.0.0.1" in out2
     with open_store(url) as store:
         (run,) = store.list_runs()
-        stored = json.dumps(store.dump_run(run.run_id).to_dict())
+        stored = json.dumps(dataclasses.asdict(store.dump_run(run.run_id)))
         assert "s3cretpw" not in store.location
     assert "s3cretpw" not in stored + out + err + out2 + err2
 

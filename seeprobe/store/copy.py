@@ -34,24 +34,27 @@ class CopyResult:
                 "unchanged": list(self.unchanged), "samples_copied": self.samples_copied}
 
 
-def _difference(a: dict[str, Any], b: dict[str, Any]) -> str:
+def _difference(a: RunDump, b: RunDump) -> str:
     """What first differs between two dumps of a run, for the refusal message.
 
     Examples
     --------
-    >>> _difference({"run": {"status": "completed"}, "samples": [1, 2]},
-    ...             {"run": {"status": "running"}, "samples": [1]})
+    >>> _difference(RunDump({"status": "completed"}, (), (), ()),
+    ...             RunDump({"status": "running"}, (), (), ()))
     'status completed here, running there'
+    >>> _difference(RunDump({}, ({"x": 1},), (), ()), RunDump({}, (), (), ()))
+    '1 samples here, 0 there'
     """
-    for column, value in a["run"].items():
-        if b["run"].get(column) != value:
-            shown = (f"{value} here, {b['run'].get(column)} there" if column in ("status", "seed")
+    for column, value in a.run.items():
+        if b.run.get(column) != value:
+            shown = (f"{value} here, {b.run.get(column)} there" if column in ("status", "seed")
                      else "differs")
             return f"{column} {shown}"
     for part in ("samples", "frames", "events"):
-        if len(a[part]) != len(b[part]):
-            return f"{len(a[part])} {part} here, {len(b[part])} there"
-        if a[part] != b[part]:
+        ours, theirs = getattr(a, part), getattr(b, part)
+        if len(ours) != len(theirs):
+            return f"{len(ours)} {part} here, {len(theirs)} there"
+        if ours != theirs:
             return f"{part} differ"
     return "content differs"
 
@@ -80,7 +83,7 @@ def copy_runs(src: RunStore, dst: RunStore, run_ids: Sequence[str] = ()) -> Copy
             todo.append((dump, there))
         else:
             raise CopyConflict(f"run {run_id}: {dst.location} holds a different run of that id"
-                               f" ({_difference(dump.to_dict(), there.to_dict())}); nothing"
+                               f" ({_difference(dump, there)}); nothing"
                                " copied")
     samples = 0
     for dump, there in todo:

@@ -537,10 +537,6 @@ class RunDump:
     frames: tuple[dict[str, Any], ...]
     events: tuple[dict[str, Any], ...]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"run": self.run, "samples": list(self.samples), "frames": list(self.frames),
-                "events": list(self.events)}
-
     def continues(self, earlier: RunDump) -> bool:
         """Whether this run is ``earlier`` carried on (resumed, completed): the same run,
         every sample and frame of ``earlier`` here unchanged, its events the first of ours.

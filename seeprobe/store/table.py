@@ -41,9 +41,7 @@ def frames_table(store: Store, run_id: str) -> pd.DataFrame:
     """One row per frame: ``condition, trial, sample, frame, status, reason`` and values."""
     store.get_run(run_id)
     rows = list(store.iter_frames(run_id))
-    value_cols = _ordered_union(
-        [{k: v for k, v in r.items() if k not in (*KEY_COLUMNS, "frame")} for r in rows]
-    )
+    value_cols = [k for k in _ordered_union(rows) if k not in (*KEY_COLUMNS, "frame")]
     columns = ["condition", "trial", "sample", "frame", "status", "reason", *value_cols]
     frame = pd.DataFrame(rows, columns=columns)
     frame["reason"] = frame["reason"].fillna("")
