@@ -73,7 +73,7 @@ class Context:
 
     Examples
     --------
-    >>> ctx = Context(dict, (("a", 1),))
+    >>> ctx = Context(dict, ([("a", 1)],))
     >>> ctx.build()
     {'a': 1}
     """
@@ -185,20 +185,15 @@ def job_seeds(seed: np.random.SeedSequence | int | None, n: int
             for i in range(n)]
 
 
+@dataclass(frozen=True)
 class Handle:
-    """A submitted job; :meth:`result` waits for its :class:`JobResult`."""
+    """A submitted job: ``result()`` waits for its :class:`JobResult`, ``cancel()`` drops
+    it if it has not started; ``future`` is the backend's own (concurrent.futures or
+    distributed), for waiting on many."""
 
-    def __init__(self, get: Callable[[], JobResult], cancel: Callable[[], Any],
-                 future: Any = None) -> None:
-        self._get, self._cancel = get, cancel
-        #: the backend's own future (concurrent.futures or distributed), for waiting on many
-        self.future = future
-
-    def result(self) -> JobResult:
-        return self._get()
-
-    def cancel(self) -> None:
-        self._cancel()
+    result: Callable[[], JobResult]
+    cancel: Callable[[], Any]
+    future: Any = None
 
 
 class Executor(ABC):
