@@ -68,7 +68,7 @@ class Experiment(ABC):
     @staticmethod
     def sample_record(step: Step, frames: Sequence[dict[str, Any]], *,
                       truth: dict[str, float] | None = None, extra: dict[str, Any] | None = None,
-                      nominal: dict[str, float] | None = None) -> SampleRecord:
+                      ) -> SampleRecord:
         """A sample whose values are the mean of its ok frames (circular for ``_deg``).
 
         All frames failed → the sample is ``failed`` with the first frame's reason.
@@ -77,14 +77,13 @@ class Experiment(ABC):
         extra = dict(extra or {})
         if len(ok) < len(frames):
             extra["frames_failed"] = len(frames) - len(ok)
-        reason = None
-        if not ok:
-            reason = next((f.get("reason") for f in frames if f.get("reason")), "no frame measured")
+        reason = None if ok else next((f.get("reason") for f in frames if f.get("reason")),
+                                      "no frame measured")
         return SampleRecord(condition=step.condition, condition_index=step.condition_index,
                             trial=step.trial, sample=step.sample, sample_index=step.sample_index,
                             status="ok" if ok else "failed", reason=reason,
                             values=frame_mean(ok) if ok else {},
-                            nominal=dict(nominal if nominal is not None else step.nominal),
+                            nominal=dict(step.nominal),
                             truth=truth, extra=extra or None, frames=list(frames))
 
 

@@ -111,8 +111,7 @@ def input_files(model: Any, base_dir: Path) -> dict[str, InputFile]:
         for part in field.split("."):
             node = getattr(node, part, None)
         if isinstance(node, str) and node:
-            path = Path(node) if Path(node).is_absolute() else base_dir / node
-            out[what] = _file_facts(field, path)
+            out[what] = _file_facts(field, base_dir / node)  # an absolute path stays
     return out
 
 
@@ -275,10 +274,11 @@ class Runner:
                 self.store.commit_sample(run_id, record)
                 recorded += 1
                 self._log_device_events(run_id)
+                stored = total - len(todo) + recorded
                 if self.progress:
-                    self.progress(step, total - len(todo) + recorded, total)
+                    self.progress(step, stored, total)
                 if observer is not None:
-                    observer.step(total - len(todo) + recorded, total)
+                    observer.step(stored, total)
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted by the operator (Ctrl-C)"
         except (DeviceFault, StoreError) as exc:
