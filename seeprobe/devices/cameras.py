@@ -306,9 +306,9 @@ def make_frame_source(
     source = section.get("source")
     if driver == "opencv":
         if isinstance(source, str) and not source.strip().isdigit() and "://" not in source:
-            path = Path(source)
-            if not path.is_absolute() and not source.startswith("/dev/") and (Path(base_dir) / path).exists():
-                source = str(Path(base_dir) / path)
+            path = Path(base_dir) / source  # a relative file is the protocol folder's
+            if not Path(source).is_absolute() and path.exists():
+                source = str(path)
         return OpenCVCamera(
             source,
             image_size=section.get("image_size"),
@@ -319,9 +319,7 @@ def make_frame_source(
         if source is None or str(source).strip() == "":
             what = "folder of images" if driver == "folder" else "video file"
             raise ValueError(f"camera.source: required for driver {driver!r} (a {what})")
-        path = Path(str(source)).expanduser()
-        if not path.is_absolute():
-            path = Path(base_dir) / path
+        path = Path(base_dir) / Path(str(source)).expanduser()  # an absolute path stays
         return FolderCamera(path) if driver == "folder" else VideoFileCamera(path)
     if driver == "synthetic":
         raise ValueError("camera.driver synthetic: frames are rendered by the experiment, not captured")

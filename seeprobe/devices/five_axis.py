@@ -25,7 +25,7 @@ import numpy as np
 
 from seeprobe.conventions.jsonclean import jsonable
 from seeprobe.devices.base import DeviceFault
-from seeprobe.kinematics import NAMES, PARAMETERS, PlatformGeometry, forward, free_mask
+from seeprobe.kinematics import PARAMETERS, PlatformGeometry, forward, free_mask
 
 if TYPE_CHECKING:
     from seeprobe.vision.camera_model import CameraModel
@@ -53,14 +53,8 @@ def draw_true_errors(seed: int) -> np.ndarray:
     the same basis as what is identified.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5A7E]))
-    phi = np.zeros(len(NAMES))
-    ident = free_mask()
-    for i, p in enumerate(PARAMETERS):
-        sigma = TRUE_ERROR_SIGMA.get(p.name, 0.0)
-        value = rng.normal(0.0, sigma)
-        if ident[i]:
-            phi[i] = value / p.to_report
-    return phi
+    drawn = [rng.normal(0.0, TRUE_ERROR_SIGMA.get(p.name, 0.0)) / p.to_report for p in PARAMETERS]
+    return np.where(free_mask(), drawn, 0.0)
 
 
 #: realistic sizes of the real-rig errors outside the model (ISO 230-1 component errors of a

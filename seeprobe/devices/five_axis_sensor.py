@@ -83,7 +83,7 @@ def per_coordinate_sigma(rms_px: float, n_points: int) -> float:
     Examples
     --------
     >>> round(per_coordinate_sigma(1.0, 196), 4)
-    0.7125
+    0.7126
     """
     return float(rms_px * np.sqrt(n_points / max(2 * n_points - 6, 1)))
 
@@ -188,12 +188,9 @@ class ImagePoseSensor:
         outline = checkerboard_texture(self.board, margin_mm=self.board.pitch_mm,
                                        texels_per_square=4).corners_mm()
         px = _project(self.camera, outline, T_prior)
-        W, H = self.camera.image_size
-        m = self.roi_margin_px
-        u0, v0 = np.floor(px.min(axis=0)) - m
-        u1, v1 = np.ceil(px.max(axis=0)) + m
-        u0, v0 = int(max(u0, 0)), int(max(v0, 0))
-        u1, v1 = int(min(u1, W)), int(min(v1, H))
+        lo = np.maximum(np.floor(px.min(axis=0)) - self.roi_margin_px, 0)
+        hi = np.minimum(np.ceil(px.max(axis=0)) + self.roi_margin_px, self.camera.image_size)
+        u0, v0, u1, v1 = (int(v) for v in (*lo, *hi))
         if u1 - u0 < 32 or v1 - v0 < 32:
             return None
         return u0, v0, u1 - u0, v1 - v0

@@ -563,8 +563,7 @@ class GrblController:
         """Stop any motion still under way and close the port."""
         if self._serial is None:
             return
-        if self._in_motion:
-            self.abort()
+        self._stop_after_fault()
         try:
             self._serial.close()
         except Exception:  # noqa: BLE001
@@ -703,14 +702,10 @@ class GrblController:
 
     def _await_banner(self, wait_s: float) -> str | None:
         deadline = time.monotonic() + wait_s
-        while (left := deadline - time.monotonic()) > 0:
-            line = self._readline(left)
-            if line is None:
-                return None
+        while (left := deadline - time.monotonic()) > 0 and (line := self._readline(left)):
             if alarm := _ALARM.match(line):  # ALARM:3 comes just before the banner it causes
                 self.alarm_code = int(alarm.group(1))
-            match = _BANNER.match(line)
-            if match:
+            if _BANNER.match(line):
                 self._collect_startup_messages()
                 return line
         return None

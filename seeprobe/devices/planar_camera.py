@@ -263,12 +263,9 @@ class CameraPlanarSensor:
         if robot.front_marker is not None:
             centres[robot.front_marker] = origin_marker + R @ np.asarray(robot.front_offset)
         local = marker_corners_local(robot.marker_length_mm)
-        out = {}
-        for mid, c in centres.items():
-            xy = local @ R.T + c
-            pts = np.column_stack([xy, np.full(4, robot.marker_height_mm)])
-            out[mid] = self._project(pts)
-        return out
+        return {mid: self._project(np.column_stack([local @ R.T + c,
+                                                    np.full(4, robot.marker_height_mm)]))
+                for mid, c in centres.items()}
 
     def prepare(self) -> None:
         """Draw the static scene (the sheet) once; the frames draw only the robot on it."""
