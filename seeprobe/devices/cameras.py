@@ -27,12 +27,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".pp
 @contextlib.contextmanager
 def quiet_opencv() -> Iterator[None]:
     """Silence OpenCV's own warnings (``can't open camera by index``) while probing."""
-    try:
-        previous = cv2.utils.logging.getLogLevel()
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
-    except AttributeError:  # pragma: no cover - builds without the logging module
-        yield
-        return
+    previous = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
         yield
     finally:
@@ -54,11 +50,6 @@ def parse_source(source: int | str | None) -> int | str:
     return int(text) if text.isdigit() else text
 
 
-def _is_live(source: int | str) -> bool:
-    """A camera (index, /dev/video*, network stream), not a file on disk."""
-    return isinstance(source, int) or not Path(source).is_file()
-
-
 class OpenCVCamera:
     """A camera through ``cv2.VideoCapture``: index, device path (``/dev/video2``) or URL.
 
@@ -76,8 +67,6 @@ class OpenCVCamera:
         Frames grabbed and dropped before each capture, so that frames buffered while the
         device moved are not measured; default the backend's buffer size (at least 2) for a
         live camera, 0 for a file.
-    api_preference : int
-        ``cv2.CAP_*`` backend (default any).
     capture_factory : callable, optional
         Builds the capture object (tests pass a fake); default ``cv2.VideoCapture``.
     """
@@ -86,17 +75,18 @@ class OpenCVCamera:
 
     def __init__(self, source: int | str | None = 0, *, image_size: Sequence[int] | None = None,
                  exposure: float | None = None, autofocus: bool = False,
-                 flush_frames: int | None = None, api_preference: int = cv2.CAP_ANY,
-                 capture_factory: Callable[..., Any] | None = None) -> None:
+                 flush_frames: int | None = None, capture_factory: Callable[..., Any] | None = None) -> None:
         self.source = parse_source(source)
         self.requested = {"image_size": list(image_size) if image_size is not None else None,
                           "exposure": exposure, "autofocus": bool(autofocus)}
         factory = capture_factory or cv2.VideoCapture
         with quiet_opencv():
-            self._cap = factory(self.source, api_preference)
+            self._cap = factory(self.source, cv2.CAP_ANY)
         if not self._cap.isOpened():
             raise DeviceFault(f"camera {self.source!r}: cannot be opened")
-        self._live = _is_live(self.source) if capture_factory is None else True
+        # a camera (index, /dev/video*, network stream), not a file on disk
+        self._live = (capture_factory is not None or isinstance(self.source, int)
+                      or not Path(self.source).is_file())
         self._configure(image_size, exposure, autofocus)
         if flush_frames is None:
             buffered = int(max(self._get(cv2.CAP_PROP_BUFFERSIZE) or 0, 0))

@@ -119,7 +119,7 @@ def _axis_values(values: str, axes: Sequence[str], inches: bool, report: str,
 
 
 def parse_status(report: str, axes: Sequence[str], *, wco: Mapping[str, float] | None = None,
-                 inches: bool = False, t_s: float | None = None) -> GrblStatus:
+                 inches: bool = False) -> GrblStatus:
     """Parse a Grbl 1.1 status report.
 
     Parameters
@@ -132,8 +132,6 @@ def parse_status(report: str, axes: Sequence[str], *, wco: Mapping[str, float] |
         The last work coordinate offset seen, used when this report carries none.
     inches : bool
         The controller reports inches (``$13=1``); linear axes are converted to mm.
-    t_s : float, optional
-        Time stamp; default ``time.monotonic()``.
 
     Returns
     -------
@@ -177,7 +175,7 @@ def parse_status(report: str, axes: Sequence[str], *, wco: Mapping[str, float] |
             machine = {a: work[a] + offset.get(a, 0.0) for a in axes}
     return GrblStatus(state=state, substate=int(sub) if sub.isdigit() else None, machine=machine,
                       work=work, wco=this_wco, feed_mm_min=feed, planner_blocks_free=blocks,
-                      rx_bytes_free=rx, t_s=time.monotonic() if t_s is None else t_s, raw=text)
+                      rx_bytes_free=rx, t_s=time.monotonic(), raw=text)
 
 
 def format_move(target: Mapping[str, float], feed_mm_min: float) -> str:
@@ -318,9 +316,8 @@ class GrblController:
             )
         optional = {
             key: section[key]
-            for key in ("baud", "timeout_s", "homing", "feed_mm_min", "streaming", "axes",
-                        "boot_wait_s", "poll_interval_s", "rx_buffer_bytes", "homing_timeout_s",
-                        "confirm_position")
+            for key in ("baud", "timeout_s", "homing", "feed_mm_min", "streaming",
+                        "confirm_position")  # the protocol's DeviceBase fields
             if section.get(key) is not None
         }
         return cls(str(port), **optional)

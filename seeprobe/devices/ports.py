@@ -36,8 +36,7 @@ def describe_bridge(vid: int | None, pid: int | None) -> str | None:
     return KNOWN_BRIDGES.get((vid, pid)) or KNOWN_BRIDGES.get((vid, None))
 
 
-def list_serial_ports(probe: bool = False, baud: int = 115200, wait_s: float = 2.5
-                      ) -> list[dict[str, Any]]:
+def list_serial_ports(probe: bool = False, baud: int = 115200) -> list[dict[str, Any]]:
     """Serial ports pyserial sees; with ``probe`` each is opened and its GRBL banner read (an
     Arduino resets when its port opens: probe only what is not running a job)."""
     from serial.tools import list_ports
@@ -59,7 +58,7 @@ def list_serial_ports(probe: bool = False, baud: int = 115200, wait_s: float = 2
         if probe:
             from seeprobe.devices.grbl import probe_banner
 
-            entry["grbl_banner"] = probe_banner(info.device, baud=baud, wait_s=wait_s)
+            entry["grbl_banner"] = probe_banner(info.device, baud=baud)
         ports.append(entry)
     return ports
 
