@@ -245,10 +245,8 @@ class CameraPlanarSensor:
 
     # -- internals -----------------------------------------------------------------------
     def _inside(self, px: np.ndarray, margin: float = 2.0) -> bool:
-        w, h = self.camera.image_size
-        return bool(np.all(np.isfinite(px)) and px[:, 0].min() >= margin
-                    and px[:, 1].min() >= margin and px[:, 0].max() <= w - 1 - margin
-                    and px[:, 1].max() <= h - 1 - margin)
+        return bool(np.all(np.isfinite(px)) and np.all(px >= margin)
+                    and np.all(px <= np.subtract(self.camera.image_size, 1 + margin)))
 
     def _project(self, points_mm: np.ndarray) -> np.ndarray:
         """Where the true camera images map points (N, 3) mm: pixels (N, 2)."""
