@@ -171,7 +171,7 @@ def draw_camera_error(seed: int, std: Mapping[str, float] | None = None,
         return {k: drawn.get(k, 0.0) for k in INTRINSICS}
     z = rng.standard_normal(len(INTRINSICS))
     if std is None:
-        std = (camera.std if camera is not None else None) or {}
+        std = getattr(camera, "std", None) or {}
     return {k: float(std.get(k, 0.0) or 0.0) * float(zk) for k, zk in zip(INTRINSICS, z, strict=True)}
 
 

@@ -40,12 +40,6 @@ from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.target_pose import estimate_target_pose, pose_from_corners
 
 
-def _project(camera: CameraModel, obj: np.ndarray, T: np.ndarray) -> np.ndarray:
-    rvec, _ = cv2.Rodrigues(T[:3, :3])
-    px, _ = cv2.projectPoints(obj, rvec, T[:3, 3], camera.camera_matrix, camera.dist_coeffs)
-    return px.reshape(-1, 2)
-
-
 def pose_covariance(
     camera: CameraModel, obj: np.ndarray, T: np.ndarray, sigma_px: float
 ) -> np.ndarray:
@@ -142,9 +136,8 @@ class CornerPoseSensor:
     def measure(self, T_true: np.ndarray, T_prior: np.ndarray, rng: np.random.Generator) -> dict:
         obj = self.board.object_points()
         true_obj = obj if self.true_object_points is None else self.true_object_points
-        px = _project(self.true_camera or self.camera, true_obj, T_true)
-        w, h = self.camera.image_size or (np.inf, np.inf)
-        if np.any(px < 0) or np.any(px[:, 0] > w - 1) or np.any(px[:, 1] > h - 1):
+        px = (self.true_camera or self.camera).project(true_obj, T_true)
+        if np.any(px < 0) or np.any(px > np.subtract(self.camera.image_size or np.inf, 1)):
             return failed_frame("board partly outside the image")
         px = px + rng.normal(size=px.shape) * self.sigma_px
         res = pose_from_corners(px, self.camera, self.board, prior=(T_prior[:3, :3],
@@ -187,7 +180,7 @@ class ImagePoseSensor:
 
         outline = checkerboard_texture(self.board, margin_mm=self.board.pitch_mm,
                                        texels_per_square=4).corners_mm()
-        px = _project(self.camera, outline, T_prior)
+        px = self.camera.project(outline, T_prior)
         lo = np.maximum(np.floor(px.min(axis=0)) - self.roi_margin_px, 0)
         hi = np.minimum(np.ceil(px.max(axis=0)) + self.roi_margin_px, self.camera.image_size)
         u0, v0, u1, v1 = (int(v) for v in (*lo, *hi))
