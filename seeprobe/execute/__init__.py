@@ -38,7 +38,7 @@ import numpy as np
 from seeprobe.conventions.errors import InputError
 
 __all__ = ["Context", "Executor", "ExecutorError", "Handle", "JobResult", "SCHEDULER_ENV",
-           "current_executor", "current_or_new", "default_workers", "job_seeds", "make_executor",
+           "current_or_new", "default_workers", "job_seeds", "make_executor",
            "use_executor"]
 
 #: The environment variable naming a Dask scheduler (``tcp://HOST:8786``) when
@@ -240,9 +240,6 @@ class Executor(ABC):
             raise
         return out  # type: ignore[return-value]
 
-    def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "workers": self.workers}
-
     def warm(self, context: Context | None = None) -> None:  # noqa: B027 - in-process: nothing
         """Get the workers ready for jobs with ``context`` (started, the context built) in
         the background, so their start-up overlaps what this process does before the first
@@ -312,7 +309,7 @@ _CURRENT: contextvars.ContextVar[Executor | None] = contextvars.ContextVar(
 
 @contextlib.contextmanager
 def use_executor(executor: Executor) -> Iterator[Executor]:
-    """Make ``executor`` the one :func:`current_executor` returns inside the block (the
+    """Make ``executor`` the one :func:`current_or_new` returns inside the block (the
     command line's ``--workers``/``--scheduler`` for the code deep in a run); it stays open
     (the caller closes it)."""
     token = _CURRENT.set(executor)
@@ -322,15 +319,10 @@ def use_executor(executor: Executor) -> Iterator[Executor]:
         _CURRENT.reset(token)
 
 
-def current_executor() -> Executor | None:
-    """The executor of the enclosing :func:`use_executor`, or ``None``."""
-    return _CURRENT.get()
-
-
 def current_or_new(workers: int | None = None) -> tuple[Executor, bool]:
     """``(executor, owned)``: the current executor (``owned`` false: leave it open), else a
     new local one of ``workers`` (default the CPU count) the caller closes."""
-    executor = current_executor()
+    executor = _CURRENT.get()
     if executor is not None:
         return executor, False
     return make_executor(workers), True

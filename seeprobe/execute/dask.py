@@ -48,7 +48,6 @@ class DaskExecutor(Executor):
         distributed = _distributed()
         self._cluster = None
         self._own_client = client is None
-        self.scheduler = scheduler
         for name in ("distributed", "distributed.worker", "distributed.scheduler",
                      "distributed.nanny", "distributed.core"):
             logging.getLogger(name).setLevel(logging.ERROR)
@@ -121,10 +120,6 @@ class DaskExecutor(Executor):
         pending = {h.future.key: h for h in handles}
         for fut in distributed.as_completed([h.future for h in handles]):
             yield pending[fut.key].result()
-
-    def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "workers": self.workers,
-                "scheduler": self.scheduler or str(self.client.scheduler.address)}
 
     def close(self, cancel: bool = False) -> None:
         client = getattr(self, "client", None)
