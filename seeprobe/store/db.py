@@ -434,9 +434,8 @@ class RunStore(ABC):
             (run_id,),
         )
         for r in rows:
-            yield {"condition": r["condition"], "trial": r["trial"], "sample": r["sample"],
-                   "frame": r["frame"], "status": r["status"], "reason": r["reason"],
-                   **json.loads(r["values_json"])}
+            # the stored columns but run_id and values_json, then the values themselves
+            yield {**{c: r[c] for c in FRAME_COLUMNS[1:-1]}, **json.loads(r["values_json"])}
 
     # -- whole runs (store copy) ----------------------------------------------------------
     def dump_run(self, run_id: str) -> RunDump:
