@@ -131,14 +131,12 @@ def _check_condition_names(data: dict, src: YamlSource) -> list[str]:
         for i, cond in enumerate(conditions):
             if isinstance(cond, dict) and isinstance(cond.get("name"), str):
                 name = cond["name"]
-                if name in seen:
+                if seen.setdefault(name, i) != i:
                     line = src.line_of(("conditions", i, "name"))
                     problems.append(
                         f"{src.file}:{line}: conditions[{i}].name: duplicate condition name "
                         f"{name!r} (first at conditions[{seen[name]}])"
                     )
-                else:
-                    seen[name] = i
     return problems
 
 
@@ -164,8 +162,7 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict[
             raise ProtocolError([f"--set {key}: value {raw!r} is not a YAML scalar"]) from None
         if isinstance(value, (dict, list)):
             raise ProtocolError([f"--set {key}: value must be a scalar, got {raw!r}"])
-        path = _set_path(data, key, value)
-        applied[path] = key
+        applied[_set_path(data, key, value)] = key
     return applied
 
 
@@ -194,7 +191,7 @@ def _set_path(data: dict, key: str, value: Any) -> PathKey:
             if last:
                 node[part] = value
             else:
-                if part not in node or node[part] is None:
+                if node.get(part) is None:
                     node[part] = {}
                 node = node[part]
                 if not isinstance(node, (dict, list)):
