@@ -19,16 +19,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from seeprobe.conventions.jsonclean import jsonable
 from seeprobe.devices.base import DeviceFault
 from seeprobe.kinematics import PARAMETERS, PlatformGeometry, forward, free_mask
-
-if TYPE_CHECKING:
-    from seeprobe.vision.camera_model import CameraModel
+from seeprobe.vision.camera_model import STD_KEYS, CameraModel
 
 AXES = ("x", "y", "z", "a", "c")
 LINEAR = ("x", "y", "z")
@@ -144,7 +142,7 @@ class UnmodelledErrors:
 
 
 #: intrinsics a camera calibration error can affect, in CAMERA.yaml's ``std`` order
-INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+INTRINSICS = STD_KEYS
 
 
 def draw_camera_error(seed: int, std: Mapping[str, float] | None = None,
