@@ -181,7 +181,6 @@ class Runner:
                  progress: Callable[[Step, int, int], Any] | None = None):
         self.loaded = loaded
         self.store = store
-        self.operator = operator
         self.progress = progress
         self.experiment: Experiment = experiment(loaded.model, loaded.base_dir, operator=operator)
         try:
