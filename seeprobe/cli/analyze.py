@@ -2,24 +2,15 @@
 
 from __future__ import annotations
 
-import math
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import UserError, emit_json, stderr_console, table, warn
+from seeprobe.cli.common import UserError, emit_json, fmt, stderr_console, table, warn
 from seeprobe.cli.options import AlphaOpt, JsonOpt, MetricOpt, OutliersOpt, PairsOpt, SourceArg, StoreOpt
-
-
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "—"
-    if isinstance(v, float):
-        return f"{v:.{digits}g}"
-    return str(v)
 
 
 def print_summary(doc: dict, console: Console | None = None) -> None:
@@ -41,8 +32,8 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
             for key in ("B_mm", "B_mean_mm", "R_up_mm", "R_down_mm", "R_mm", "E_up_mm",
                         "E_down_mm", "E_mm", "M_mm", "A_up_mm", "A_down_mm", "A_mm"):
                 v = f.get(key)
-                t.add_row(key.removesuffix("_mm"), _fmt(v, 6),
-                          _fmt(None if v is None else 1000 * v, 4))
+                t.add_row(key.removesuffix("_mm"), fmt(v, 6),
+                          fmt(None if v is None else 1000 * v, 4))
             console.print(t)
     groups = doc.get("conditions", {})
     if groups:
@@ -56,9 +47,9 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
             for var in g["mean"]:
                 unc = (g.get("uncertainty") or {}).get(var) or {}
                 head = [name, str(g["n"]), str(g["n_used"]), str(g["n_failed"]), str(n_out)]
-                t.add_row(*(head if first else [""] * 5), var, _fmt(g["mean"][var]),
-                          _fmt(g["std"][var]), _fmt(g["normality"][var]["shapiro"]["pvalue"], 2),
-                          _fmt(unc.get("U"), 2), _fmt(unc.get("k"), 3))
+                t.add_row(*(head if first else [""] * 5), var, fmt(g["mean"][var]),
+                          fmt(g["std"][var]), fmt(g["normality"][var]["shapiro"]["pvalue"], 2),
+                          fmt(unc.get("U"), 2), fmt(unc.get("k"), 3))
                 first = False
         console.print(t)
     print_budgets(groups, console)
@@ -70,26 +61,26 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
             ap = next((v for k, v in r.items() if k.startswith("AP_P_")), None)
             rp = next((v for k, v in r.items() if k.startswith("RP_l_")), None)
             unit = next((k.removeprefix("RP_l_") for k in r if k.startswith("RP_l_")), "")
-            t.add_row(name, str(r["n"]), _fmt(ap, 3) + f" {unit}", _fmt(rp, 3) + f" {unit}",
-                      ", ".join(f"{k} {_fmt(v, 3)}" for k, v in r["AP_orientation"].items())
+            t.add_row(name, str(r["n"]), fmt(ap, 3) + f" {unit}", fmt(rp, 3) + f" {unit}",
+                      ", ".join(f"{k} {fmt(v, 3)}" for k, v in r["AP_orientation"].items())
                       or "—",
-                      ", ".join(f"{k} {_fmt(v, 3)}" for k, v in r["RP_orientation"].items())
+                      ", ".join(f"{k} {fmt(v, 3)}" for k, v in r["RP_orientation"].items())
                       or "—")
         console.print(t)
     comps = doc.get("comparisons", [])
     print_conformity(doc.get("conformity"), console)
     if comps:
         level = next((c.get("effect_size_level") for c in comps), None)
-        d_head = f"Bonett d [{_fmt(level, 3)} CI]" if level else "Bonett d"
+        d_head = f"Bonett d [{fmt(level, 3)} CI]" if level else "Bonett d"
         t = table(f"Welch t tests, Holm over {doc['family_size']} (reject iff p_Holm ≤"
                   f" {doc['alpha']})", "a", "b", "variable", "t", "df", "p", "p Holm", d_head,
                   "reject")
         for c in comps:
             ci = c.get("effect_size_ci") or [None, None]
-            d_text = _fmt(c.get("effect_size"), 3) + (
-                f" [{_fmt(ci[0], 3)}, {_fmt(ci[1], 3)}]" if ci[0] is not None else "")
-            t.add_row(c["a"], c["b"], c["variable"], _fmt(c["t"]), _fmt(c["df"], 3),
-                      _fmt(c["pvalue"], 3), _fmt(c["pvalue_holm"], 3), d_text,
+            d_text = fmt(c.get("effect_size"), 3) + (
+                f" [{fmt(ci[0], 3)}, {fmt(ci[1], 3)}]" if ci[0] is not None else "")
+            t.add_row(c["a"], c["b"], c["variable"], fmt(c["t"]), fmt(c["df"], 3),
+                      fmt(c["pvalue"], 3), fmt(c["pvalue_holm"], 3), d_text,
                       "yes" if c["reject"] else ("no" if c["reject"] is False else "—"))
         console.print(t)
 
@@ -106,9 +97,9 @@ def print_budgets(groups: dict, console: Console) -> None:
             for i, r in enumerate(rows):
                 last = i == len(rows) - 1
                 t.add_row(name if i == 0 else "", var if i == 0 else "", r["name"], r["type"],
-                          _fmt(r["contribution"], 3), "∞" if r["nu"] is None else _fmt(r["nu"]),
-                          *([_fmt(unc.get("u_c"), 3), _fmt(unc.get("nu_eff"), 3),
-                             _fmt(unc.get("k"), 3), _fmt(unc.get("U"), 3)] if last
+                          fmt(r["contribution"], 3), "∞" if r["nu"] is None else fmt(r["nu"]),
+                          *([fmt(unc.get("u_c"), 3), fmt(unc.get("nu_eff"), 3),
+                             fmt(unc.get("k"), 3), fmt(unc.get("U"), 3)] if last
                             else [""] * 4))
             for m in (unc or {}).get("not_included") or []:
                 missing.setdefault(m, set()).add(var)
@@ -127,11 +118,11 @@ def print_conformity(conformity: dict | None, console: Console) -> None:
               f" {conformity['verdict']})", "group", "statistic", "value", "U", "limit", "rule",
               "result", right=("value", "U", "limit"))
     for r in conformity["limits"]:
-        limit = " .. ".join(x for x in (_fmt(r["min"]) if r["min"] is not None else "",
-                                        _fmt(r["max"]) if r["max"] is not None else "") if x)
-        limit = (f"≤ {_fmt(r['max'])}" if r["min"] is None else
-                 f"≥ {_fmt(r['min'])}" if r["max"] is None else limit)
-        t.add_row(r["scope"], r["statistic"], _fmt(r["value"]), _fmt(r["U"], 2), limit,
+        limit = " .. ".join(x for x in (fmt(r["min"]) if r["min"] is not None else "",
+                                        fmt(r["max"]) if r["max"] is not None else "") if x)
+        limit = (f"≤ {fmt(r['max'])}" if r["min"] is None else
+                 f"≥ {fmt(r['min'])}" if r["max"] is None else limit)
+        t.add_row(r["scope"], r["statistic"], fmt(r["value"]), fmt(r["U"], 2), limit,
                   r["rule"], r["result"])
     console.print(t)
     for name in conformity.get("not_found") or []:

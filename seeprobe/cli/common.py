@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import sys
 from collections.abc import Callable, Container, Iterator
 from typing import Any
@@ -83,6 +84,20 @@ def table(title: str, *columns: str, right: Container[str] | bool = ()):
 
     return Table(*(Column(c, justify="right" if right is True or c in right else "left")
                    for c in columns), title=title)
+
+
+def fmt(value: Any, digits: int = 4, style: str = "g") -> str:
+    """A number of a result as a table cell: a float with ``digits`` in ``style`` (``g``,
+    ``f``), anything else as text, ``—`` for a missing or non-finite value.
+
+    Examples
+    --------
+    >>> fmt(0.0123456), fmt(2.5, 2, "f"), fmt(7), fmt(None), fmt(float("nan"))
+    ('0.01235', '2.50', '7', '—', '—')
+    """
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—"
+    return f"{value:.{digits}{style}}" if isinstance(value, float) else str(value)
 
 
 def make_progress():

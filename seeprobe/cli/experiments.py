@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 from pathlib import Path
 from typing import Annotated
@@ -20,6 +19,7 @@ from seeprobe.cli.common import (
     RuntimeFault,
     UserError,
     emit_json,
+    fmt,
     lazy_bar,
     stderr_console,
     table,
@@ -49,9 +49,8 @@ def validate_cmd(protocols: Annotated[list[Path], typer.Argument(help="protocol 
         emit_json(checked)
         return
     if problems:
-        out = Console(stderr=True, highlight=False, soft_wrap=True)
         for line in problems:
-            out.print(line, markup=False)
+            stderr_console.print(line, markup=False, highlight=False, soft_wrap=True)
         raise typer.Exit(2)
     for item in checked:
         typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
@@ -101,7 +100,7 @@ def run_cmd(
     db = api.open_store(store)
     if resume is not None:
         resume = api.check_resume(db, resume, loaded)
-    with api.use_executor(workers, scheduler), _progress(enabled=True) as (bar, hook):
+    with api.use_executor(workers, scheduler), _progress() as (bar, hook):
         runner = api.runner(loaded, db, operator=_operator(loaded, yes, bar), progress=hook)
         bar.update(bar.task_ids[0], total=len(runner.steps), description=loaded.name)
         with _sigterm_as_interrupt():
@@ -131,10 +130,10 @@ def run_cmd(
 
 
 @contextlib.contextmanager
-def _progress(enabled: bool):
+def _progress():
     progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("{task.fields[step]}"), TimeRemainingColumn(),
-                        console=stderr_console, disable=not enabled, transient=False)
+                        console=stderr_console, transient=False)
     task = progress.add_task("run", total=None, step="")
 
     def hook(step, done: int, total: int) -> None:
@@ -160,10 +159,6 @@ def _sigterm_as_interrupt():
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-def _fmt(value: float, digits: int = 2) -> str:
-    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
 def _print_summary(db, run_id: str) -> None:
@@ -194,7 +189,7 @@ def _print_summary(db, run_id: str) -> None:
         grid.add_column(col, justify="right", no_wrap=True)
     for g in summary["groups"]:
         grid.add_row(g["group"], str(g["n"]), str(g["failed"]),
-                     *(f"{_fmt(mean)} ± {_fmt(std)}" for mean, std in g["mean_std"]))
+                     *(f"{fmt(mean, 2, 'f')} ± {fmt(std, 2, 'f')}" for mean, std in g["mean_std"]))
     console.print(grid)
     _print_next(console, run_id)
 

@@ -7,7 +7,7 @@ analyses of five-axis runs are the kind's (:mod:`seeprobe.kinds.five_axis.analys
 
 from __future__ import annotations
 
-import math
+from functools import partial
 from pathlib import Path
 from typing import Annotated
 
@@ -15,8 +15,11 @@ import typer
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import emit_json, lazy_bar, say, stderr_console, table
+from seeprobe.cli.common import emit_json, fmt, lazy_bar, say, stderr_console, table
 from seeprobe.cli.options import JsonOpt, SchedulerOpt, WorkersOpt
+
+#: a length in µm as a table cell
+_um = partial(fmt, digits=2, style="f")
 
 
 @app.command("calibrate-platform")
@@ -117,9 +120,9 @@ def print_platform_summary(doc: dict, console=None) -> None:
         t = table("single-axis distance checks, d_e = d_m − d_a (µm)", "axis", "steps",
                   "mean |d_e|", "max |d_e|", "vision max", "axis max", right=True)
         for axis, d in dist.items():
-            t.add_row(axis, str(len(d["d_e_um"])), _fmt_um(d["mean_abs_um"]),
-                      _fmt_um(d["max_abs_um"]), _fmt_um(d.get("vision_max_abs_um")),
-                      _fmt_um(d.get("axis_max_abs_um")))
+            t.add_row(axis, str(len(d["d_e_um"])), _um(d["mean_abs_um"]),
+                      _um(d["max_abs_um"]), _um(d.get("vision_max_abs_um")),
+                      _um(d.get("axis_max_abs_um")))
         console.print(t)
     iso = doc.get("iso9283")
     if iso:
@@ -127,7 +130,7 @@ def print_platform_summary(doc: dict, console=None) -> None:
                   "AP_P (µm)", "RP_l (µm)", "RP drx/dry/drz (°)", right=True)
         for name, r in iso.items():
             rp = r.get("RP_orientation") or {}
-            t.add_row(name, str(r["n"]), _fmt_um(r.get("AP_P_um")), _fmt_um(r.get("RP_l_um")),
+            t.add_row(name, str(r["n"]), _um(r.get("AP_P_um")), _um(r.get("RP_l_um")),
                       " / ".join(f"{rp[k]:.4f}" for k in ("drx_deg", "dry_deg", "drz_deg")
                                  if rp.get(k) is not None))
         console.print(t)
@@ -161,10 +164,6 @@ def _print_truth_parts(console, cal: dict) -> None:
         console.print(f"camera not refined: {ref.get('reason')}", highlight=False)
     for w in cal.get("warnings") or []:
         console.print(f"warning: {w}", highlight=False)
-
-
-def _fmt_um(x: float | None) -> str:
-    return "—" if x is None or not math.isfinite(x) else f"{x:.2f}"
 
 
 __all__ = ["print_platform_summary"]

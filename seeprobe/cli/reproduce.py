@@ -12,15 +12,11 @@ from rich.table import Table
 
 from seeprobe import api
 from seeprobe.cli.app import app
-from seeprobe.cli.common import emit_json, make_progress, say, warn
+from seeprobe.cli.common import emit_json, fmt, make_progress, say, warn
 from seeprobe.cli.options import JsonOpt, SchedulerOpt, SetOpt, WorkersOpt
 
 VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable": "cyan",
                  "inconsistent": "red"}
-
-
-def _fmt(v):
-    return "—" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v))
 
 
 def _print_table(result) -> None:
@@ -30,7 +26,7 @@ def _print_table(result) -> None:
     for col in ("id", "published", "recomputed", "verdict", "note"):
         table.add_column(col, overflow="fold")
     for r in result.rows:
-        table.add_row(r.id, _fmt(r.published), _fmt(r.recomputed),
+        table.add_row(r.id, fmt(r.published, 6), fmt(r.recomputed, 6),
                       f"[{VERDICT_STYLE[r.verdict]}]{r.verdict}[/]", r.note or "")
     console.print(table)
 
