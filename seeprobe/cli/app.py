@@ -85,61 +85,29 @@ def _decorated_command(node: ast.AST) -> str | None:
 
 def _typer_helps(tree: ast.AST) -> dict[str, str]:
     """``{variable: help}`` of the module's ``X = typer.Typer(help="...")`` sub-apps."""
-    out = {}
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Assign) and len(node.targets) == 1
-                and isinstance(node.targets[0], ast.Name) and isinstance(node.value, ast.Call)):
-            for kw in node.value.keywords:
-                if kw.arg == "help" and isinstance(kw.value, ast.Constant):
-                    out[node.targets[0].id] = str(kw.value.value)
-    return out
+    return {node.targets[0].id: str(kw.value.value) for node in ast.walk(tree)
+            if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)
+            and isinstance(node.value, ast.Call)
+            for kw in node.value.keywords if kw.arg == "help" and isinstance(kw.value, ast.Constant)}
 
 
-def _sub_app(call: ast.Call, helps: dict[str, str]) -> tuple[str, str] | None:
-    """``(name, help)`` of ``app.add_typer(sub, name="...")``, or None when not literal."""
-    name = next((kw.value.value for kw in call.keywords
-                 if kw.arg == "name" and isinstance(kw.value, ast.Constant)), None)
-    if call.func.attr != "add_typer" or name is None or not call.args:  # type: ignore[attr-defined]
-        return None
-    sub = call.args[0]
-    help_text = helps.get(sub.id) if isinstance(sub, ast.Name) else None
-    return None if help_text is None else (str(name), help_text)
-
-
-def _read_index(origins: dict[str, str | None]) -> dict[str, tuple[str, str]]:
-    """``{command: (module, help)}`` read from the command modules' sources, in order.
-
-    A module that registers commands in a way this reader does not follow (a sub-app with
-    ``add_typer``, a computed name) is listed under the key ``"<module>"`` with help ``""``:
-    it is imported whenever the command line needs the full list.
-    """
+def _read_index(origins: dict[str, str]) -> dict[str, tuple[str, str]]:
+    """``{command: (module, help)}`` read from the command modules' sources, in order: each
+    registers with ``@app.command(...)`` or ``app.add_typer(sub, name="...")`` (a test
+    keeps the listing read here equal to the listing of the imported modules)."""
     index: dict[str, tuple[str, str]] = {}
     for module, origin in origins.items():
-        try:
-            assert origin is not None
-            with open(origin, encoding="utf-8") as fh:
-                tree = ast.parse(fh.read())
-        except (AssertionError, OSError, SyntaxError):
-            index[f"<{module}>"] = (module, "")
-            continue
-        found = {}
-        opaque = False
-        typer_help = _typer_helps(tree)
+        with open(origin, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        helps = _typer_helps(tree)
         for node in ast.walk(tree):
             name = _decorated_command(node)
             if name is not None:
-                found[name] = (module, ast.get_docstring(node) or "")
+                index[name] = (module, ast.get_docstring(node) or "")
             elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                  and isinstance(node.func.value, ast.Name) and node.func.value.id == "app"
-                  and node.func.attr in ("add_typer", "add_command")):
-                group = _sub_app(node, typer_help)
-                if group is None:
-                    opaque = True
-                else:
-                    found[group[0]] = (module, group[1])
-        index.update(found)
-        if opaque or not found:
-            index[f"<{module}>"] = (module, "")
+                  and node.func.attr == "add_typer"):
+                name = next(kw.value.value for kw in node.keywords if kw.arg == "name")
+                index[name] = (module, helps[node.args[0].id])
     return index
 
 
@@ -148,17 +116,9 @@ def command_index() -> dict[str, tuple[str, str]]:
     """``{command: (module, help)}`` of :func:`_read_index`, cached in the package's
     ``__pycache__`` under the modules' sizes and modification times (parsing the sources is
     most of what ``seeprobe --help`` costs); a cache that cannot be written is skipped."""
-    origins = {}
-    for module in COMMAND_MODULES:
-        spec = importlib.util.find_spec(module)
-        origins[module] = spec.origin if spec is not None else None
-    key = []
-    for module, origin in origins.items():
-        try:
-            st = os.stat(origin) if origin else None
-        except OSError:
-            st = None
-        key.append([module, origin, st.st_mtime_ns if st else None, st.st_size if st else None])
+    origins = {module: importlib.util.find_spec(module).origin for module in COMMAND_MODULES}
+    key = [[module, origin, os.stat(origin).st_mtime_ns, os.stat(origin).st_size]
+           for module, origin in origins.items()]
     cache_file = os.path.join(os.path.dirname(__file__), "__pycache__", "command_index.json")
     try:
         with open(cache_file, encoding="utf-8") as fh:
@@ -180,17 +140,13 @@ def command_index() -> dict[str, tuple[str, str]]:
 
 
 def _modules_for(args: list[str]) -> list[str]:
-    """The command modules ``args`` needs: the named command's, or all of them."""
+    """The command modules ``args`` needs: none for the listing (it is read from the
+    sources), the named command's, or all of them (an unknown name: for "did you mean")."""
     index = command_index()
     name = next((a for a in args if not a.startswith("-")), None)
-    opaque = [module for key, (module, _) in index.items() if key.startswith("<")]
-    if name in index:
-        return [index[name][0]]
-    if name is None and "--version" in args:
+    if name is None:
         return []
-    if name is None:  # the listing: the commands the index reads, plus the opaque modules
-        return opaque
-    return list(COMMAND_MODULES)  # an unknown name: every command, for "did you mean"
+    return [index[name][0]] if name in index else list(COMMAND_MODULES)
 
 
 # -- help that reads like a command line ---------------------------------------------------
@@ -270,10 +226,8 @@ def build_command(args: list[str]) -> click.Command:
     loaded = dict(command.commands)  # type: ignore[attr-defined]
     ordered: dict[str, click.Command] = {}
     for name, (_, doc) in command_index().items():
-        if name.startswith("<"):
-            continue
         ordered[name] = loaded.pop(name, None) or typer.core.TyperCommand(name=name, help=doc)
-    ordered.update(loaded)  # commands the index could not read (plugins, sub-apps)
+    ordered.update(loaded)  # a command the index did not read (the test finds it)
     command.commands = ordered  # type: ignore[attr-defined]
     _readable(command)
     return command
@@ -304,15 +258,13 @@ def main(argv: list[str] | None = None) -> int:
         code = _fail(exc.format_message() + hint.replace("seeprobe seeprobe", "seeprobe"), 2, as_json)
     except typer.Exit as exc:
         code = exc.exit_code
-    except typer.Abort:
-        code = _fail("interrupted", 130, as_json)
     except (UserError, RuntimeFault, Interrupted) as exc:
         problems = getattr(exc, "problems", None)  # a protocol's: one a line, the last the error
         for line in (problems or [])[:-1]:
             stderr_console.print(line, highlight=False, soft_wrap=True, markup=False)
         code = _fail(f"{problems[-1]}  ({len(problems)} problems)" if problems and len(problems) > 1
                      else problems[-1] if problems else str(exc), exc.exit_code, as_json)
-    except KeyboardInterrupt:
+    except (typer.Abort, KeyboardInterrupt):
         code = _fail("interrupted", 130, as_json)
     except BrokenPipeError:
         code = 0
