@@ -13,6 +13,7 @@ import numpy as np
 import yaml
 
 from seeprobe.conventions import Devices, InputError, pose_from_values
+from seeprobe.conventions.pose import ROTATION_COLUMNS, TRANSLATION_COLUMNS
 from seeprobe.conventions.studies import published_values
 from seeprobe.kinds.analysis import AnalysisSettings, protocol_section, run_header
 from seeprobe.kinds.five_axis.inputs import board_of, camera_of, encoder_sigma, fixed_names
@@ -157,7 +158,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     if valid:
         out.update(_validation_parts(platform, Qv, Tv, cal.result.phi,
                                      _true_poses(valid) if truth is not None else None))
-    refined, why = _refine_run(run, platform, cal, ident, valid, Q, q_sigma, truth, sim,
+    refined, why = _refine_run(run, platform, cal, ident, valid, q_sigma, truth, sim,
                                proto.get("refine_camera", True))
     if refined is None:
         out["camera_refinement"] = {"applied": False, "reason": why}
@@ -216,9 +217,8 @@ def _true_poses(valid: list) -> np.ndarray | None:
     return None
 
 
-def _refine_run(run, platform: Platform, cal, ident: list, valid: list, Q: np.ndarray,
-                q_sigma: np.ndarray, truth: np.ndarray | None, sim: dict, wanted: bool,
-                ) -> tuple[dict | None, Any]:
+def _refine_run(run, platform: Platform, cal, ident: list, valid: list, q_sigma: np.ndarray,
+                truth: np.ndarray | None, sim: dict, wanted: bool) -> tuple[dict | None, Any]:
     """The camera refined with the geometry from the run's stored corners, or why not."""
     from seeprobe.kinematics.camera_refine import camera_vector
 
@@ -233,12 +233,12 @@ def _refine_run(run, platform: Platform, cal, ident: list, valid: list, Q: np.nd
             camera_vector(np.array(tc["camera_matrix"]), np.array(tc["dist_coeffs"])),
             float((sim.get("unmodelled") or {}).get("target_scale_ppm", 0.0)))
     vc = valid and all((r.extra or {}).get("corners_px") for r in valid)
-    Qv, Tv, _ = _arrays(valid)
+    (Q, _, cov), (Qv, Tv, _) = _arrays(ident), _arrays(valid)
     return refined_document(
         platform, camera_of(platform), cal, Q,
         np.array([r.extra["corners_px"] for r in ident], float),
-        np.array([float(r.extra.get("corner_sigma_px", 0.02)) for r in ident]),
-        _arrays(ident)[2], q_sigma, truth=truth, true_theta=true_theta, Qv=Qv, Tv=Tv,
+        np.array([float(r.extra.get("corner_sigma_px", 0.02)) for r in ident]), cov, q_sigma,
+        truth=truth, true_theta=true_theta, Qv=Qv, Tv=Tv,
         corners_v=np.array([r.extra["corners_px"] for r in valid], float) if vc else None,
         T_true_v=_true_poses(valid))
 
@@ -286,22 +286,21 @@ def _analyze_distance(ok: list, encoder_noise_um: float = 0.5) -> dict:
     out: dict[str, Any] = {}
     for axis, trials in groups.items():
         d_a, d_m, d_true, u_d_e = [], [], [], []
-        t_cols = ("t_x_mm", "t_y_mm", "t_z_mm")
         for recs in trials.values():
             recs = sorted(recs, key=lambda r: r.sample_index)
             for prev, cur in zip(recs, recs[1:], strict=False):
                 if cur.sample_index != prev.sample_index + 1:
                     continue  # a failed sample in between: that step is not measured
                 qa = np.array([cur.values[c] - prev.values[c] for c in MOTOR_COLUMNS[:3]])
-                tm = np.array([cur.values[c] - prev.values[c] for c in t_cols])
+                tm = np.array([cur.values[c] - prev.values[c] for c in TRANSLATION_COLUMNS])
                 d_a.append(float(np.linalg.norm(qa)))
                 d_m.append(float(np.linalg.norm(tm)))
                 g = tm / max(float(np.linalg.norm(tm)), 1e-12)
                 C = sum(np.asarray((r.extra or {}).get("cov", np.zeros((6, 6))), float)[:3, :3]
                         for r in (prev, cur))
                 u_d_e.append(1e3 * float(np.sqrt(g @ C @ g + 2 * (encoder_noise_um * 1e-3) ** 2)))
-                if cur.truth and prev.truth and all(c in cur.truth for c in t_cols):
-                    tt = np.array([cur.truth[c] - prev.truth[c] for c in t_cols])
+                if cur.truth and prev.truth and all(c in cur.truth for c in TRANSLATION_COLUMNS):
+                    tt = np.array([cur.truth[c] - prev.truth[c] for c in TRANSLATION_COLUMNS])
                     d_true.append(float(np.linalg.norm(tt)))
         d_e = (np.array(d_m) - np.array(d_a)) * 1e3
         extra: dict[str, Any] = {}
@@ -348,16 +347,14 @@ def _analyze_repeats(ok: list, metrics: tuple[str, ...] | None, warnings: list[s
         res = {}
         for name, recs in poses.items():
             nom = recs[0].nominal
-            R_nom = Rotation.from_rotvec([nom["rx_deg"], nom["ry_deg"], nom["rz_deg"]],
-                                         degrees=True)
-            P = np.array([[r.values[c] * 1e3 for c in ("t_x_mm", "t_y_mm", "t_z_mm")]
-                          for r in recs])
+            R_nom = Rotation.from_rotvec([nom[c] for c in ROTATION_COLUMNS], degrees=True)
+            P = np.array([[r.values[c] * 1e3 for c in TRANSLATION_COLUMNS] for r in recs])
             # orientation as small turns about the nominal (degrees), free of wrap-around
-            O = np.array([(Rotation.from_rotvec([r.values["rx_deg"], r.values["ry_deg"],
-                                                 r.values["rz_deg"]], degrees=True)
-                           * R_nom.inv()).as_rotvec(degrees=True) for r in recs])
+            O = np.array([(Rotation.from_rotvec([r.values[c] for c in ROTATION_COLUMNS],
+                                                degrees=True) * R_nom.inv()).as_rotvec(degrees=True)
+                          for r in recs])
             result = iso9283(P, ("t_x_um", "t_y_um", "t_z_um"),
-                             np.array([nom[c] * 1e3 for c in ("t_x_mm", "t_y_mm", "t_z_mm")]),
+                             np.array([nom[c] * 1e3 for c in TRANSLATION_COLUMNS]),
                              O, ("drx_deg", "dry_deg", "drz_deg"), np.zeros(3), unit="um")
             res[name] = result.to_dict()
         out["iso9283"] = res

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import Devices, InputError, pose_values
+from seeprobe.conventions import POSE_COLUMNS, Devices, InputError, pose_values
 from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.five_axis import (
     AXES,
@@ -254,11 +254,10 @@ class _FiveAxisExperiment(Experiment):
 
     # -- devices --------------------------------------------------------------------------
     def _controller_params(self) -> dict[str, Any]:
-        d = self.protocol.device
-        return dict(limits=dict(self.rig.geometry.limits), encoder_noise_um=d.encoder_noise_um,
-                    encoder_noise_deg=d.encoder_noise_deg, repeatability_um=d.repeatability_um,
-                    repeatability_deg=d.repeatability_deg, backlash_um=d.backlash_um,
-                    backlash_deg=d.backlash_deg)
+        """The simulated controller's noise, repeatability and backlash as declared."""
+        fields = set(SimulatedFiveAxis.__dataclass_fields__)
+        return {**self.protocol.device.model_dump(include=fields),
+                "limits": dict(self.rig.geometry.limits)}
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
              ) -> Devices:
@@ -285,10 +284,10 @@ class _FiveAxisExperiment(Experiment):
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
         self._events: list[tuple[str, str]] = []
-        if not self.simulated:
-            self._connect_hardware(prior_events)
-        else:
+        if self.simulated:
             self.controller.connect()
+        else:
+            self._connect_hardware(prior_events)
         u = self.world.unmodelled
         if p.measurement == "ideal":
             self.sensor = IdealPoseSensor()
@@ -456,8 +455,6 @@ class _FiveAxisExperiment(Experiment):
         """The full camera image of a stored simulated sample's first frame (``export
         --images``): the crop the run rendered and measured, byte for byte (the same true
         rig, pose and frame seed), in a full frame (:meth:`ImagePoseSensor.full_frame`)."""
-        if not isinstance(self.sensor, ImagePoseSensor):
-            raise ValueError("sample_image needs the camera-mode sensor (measurement: camera)")
         reported = {k: record.values[c] for c, k in zip(MOTOR_COLUMNS, AXES, strict=True)}
         true = {k: record.truth[c] for c, k in zip(MOTOR_COLUMNS, AXES, strict=True)}
         T_true, T_prior = self._poses(step, reported, true)
@@ -503,11 +500,9 @@ class _FiveAxisExperiment(Experiment):
         cov = np.mean([np.asarray(f["cov"]) for f in ok], axis=0) / len(ok)
         values = {**_motor_values(reported), **pose_values(T)}
         u = np.sqrt(np.diag(cov))
-        values.update({"u_t_x_mm": u[0], "u_t_y_mm": u[1], "u_t_z_mm": u[2],
-                       "u_rx_deg": np.degrees(u[3]), "u_ry_deg": np.degrees(u[4]),
-                       "u_rz_deg": np.degrees(u[5]),
-                       "reprojection_rms_px": float(np.mean([f["reprojection_rms_px"]
-                                                             for f in ok]))})
+        values.update({f"u_{c}": v for c, v in zip(POSE_COLUMNS, [*u[:3], *np.degrees(u[3:])],
+                                                     strict=True)})
+        values["reprojection_rms_px"] = float(np.mean([f["reprojection_rms_px"] for f in ok]))
         # systematic parts (camera calibration) are common to the frames: RMS, not / sqrt(n)
         values.update({k: float(np.sqrt(np.mean([f[k] ** 2 for f in ok])))
                        for k in ok[0] if k.startswith("us_")})
@@ -579,13 +574,11 @@ class FiveAxisCalibration(_FiveAxisExperiment):
 
 def _wrap_c(Q: np.ndarray, c_limits_deg: tuple[float, float], approach_deg: float) -> np.ndarray:
     """C by whole turns into the limits, leaving room for the approach from below."""
-    lo, hi = c_limits_deg
-    lo += approach_deg
+    lo, hi = c_limits_deg[0] + approach_deg, c_limits_deg[1]
     Q = Q.copy()
-    for i in range(Q.shape[0]):
-        for k in (360.0, -360.0):
-            if not lo <= Q[i, 4] <= hi and lo <= Q[i, 4] + k <= hi:
-                Q[i, 4] += k
+    for k in (360.0, -360.0):
+        c = Q[:, 4]
+        Q[~((lo <= c) & (c <= hi)) & (lo <= c + k) & (c + k <= hi), 4] += k
     return Q
 
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from seeprobe.conventions import InputError, pose_from_values
+from seeprobe.conventions import POSE_COLUMNS, InputError, pose_from_values
 from seeprobe.kinds.five_axis.analysis import refined_document
 from seeprobe.kinds.five_axis.inputs import board_of, camera_of, encoder_sigma, fixed_names, read_motors_csv
 from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask
@@ -193,9 +193,7 @@ def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
     for i, (name, Ti) in enumerate(zip(images, T, strict=True)):
         row: dict[str, Any] = {"R": Ti[:3, :3].tolist(), "t_mm": Ti[:3, 3].tolist()}
         if std is not None:  # from the model's (joint) covariance: the prediction's own
-            row.update({f"u_{c}": float(v) for c, v in zip(
-                ("t_x_mm", "t_y_mm", "t_z_mm", "rx_deg", "ry_deg", "rz_deg"), std[i],
-                strict=True)})
+            row.update({f"u_{c}": float(v) for c, v in zip(POSE_COLUMNS, std[i], strict=True)})
         if name is not None:
             row = {"image": name, **row}
         out.append(row)
