@@ -154,8 +154,6 @@ class PlanarExperiment(Experiment):
         sheet with the robot at the sample's true pose, rendered by this run's sensor (its
         true rig, drawn from the run seed) with the seed of the sample's first frame -- for
         a robot that stands still over its frames (the NXT), that frame byte for byte."""
-        if not self.renders():
-            raise ValueError("sample_image needs the simulated camera (measurement: camera)")
         pose = (record.truth["x_mm"], record.truth["y_mm"], record.truth["theta_deg"])
         sensor_seq = step_seed(self.protocol.seed, step).spawn(2)[1]  # as in measure
         return self.sensor.render_frame(pose, np.random.default_rng(frame_seed(sensor_seq, 0)))
@@ -191,19 +189,35 @@ class PlanarExperiment(Experiment):
         cond = next(c for c in self.protocol.conditions if c.name == step.condition)
         return self.protocol.repeats_of(cond)
 
-    def measure_manually(self, step: Step, prompt: str,
-                         extra: dict[str, Any] | None = None) -> SampleRecord | None:
-        """Prompt the operator and measure real frames; ``None`` when there is no operator
-        session or the session asks for the simulated model (a rehearsal)."""
-        if self.manual is None:
-            return None
-        outcome, frames, info = self.manual.run(step, prompt)
-        info.update(extra or {})
-        if outcome == "skipped":
-            return self.sample_record(step, self.manual.skipped_frames(), extra=info)
-        if outcome == "measured":
-            return self.sample_record(step, frames, extra=info)
+    @abstractmethod
+    def prompt(self, step: Step) -> str:
+        """What the operator is asked to do for ``step`` in a manual trial."""
+
+    def sample_extra(self, step: Step) -> dict[str, Any] | None:
+        """What the kind records with each sample besides its frames (nothing by default)."""
         return None
+
+    def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
+        """A manual trial: prompt the operator and measure real frames (unless the session
+        asks for the simulated model: a rehearsal). Else the simulated step: its frames
+        measured at the true poses (rendered on the executor in camera mode)."""
+        extra = self.sample_extra(step)
+        if self.manual is not None:
+            outcome, frames, info = self.manual.run(step, self.prompt(step))
+            info.update(extra or {})
+            if outcome == "skipped":
+                return self.sample_record(step, self.manual.skipped_frames(), extra=info)
+            if outcome == "measured":
+                return self.sample_record(step, frames, extra=info)
+        device_seq, sensor_seq = seq.spawn(2)
+        poses, truth = self.simulate(step, device_seq)
+        if self.renders():
+            frames = self.measure_frames(step, poses, sensor_seq)
+        else:  # one frame at a time from one stream: the sensor's n frames at one pose
+            sensor_rng = np.random.default_rng(sensor_seq)
+            frames = [f for pose in poses for f in self.sensor.measure(pose, 1, sensor_rng)]
+        return self.sample_record(step, frames, extra=extra, truth=dict(
+            zip(("x_mm", "y_mm", "theta_deg"), truth, strict=True)))
 
 
 def _as_poses(poses: list) -> list[Pose]:

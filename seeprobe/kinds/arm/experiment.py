@@ -12,7 +12,6 @@ from seeprobe.devices.arm import SimulatedArm
 from seeprobe.devices.manual import arm_prompt
 from seeprobe.kinds.planar import PlanarExperiment
 from seeprobe.protocol import ProtocolError, Step, expand
-from seeprobe.store import SampleRecord
 
 
 class ArmExperiment(PlanarExperiment):
@@ -41,18 +40,8 @@ class ArmExperiment(PlanarExperiment):
         rest = self.arm.place(nominal, mass, device_rng)
         return list(self.arm.settling(rest, mass, step.frames, device_rng)), rest
 
-    def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
-        mass = step.params["mass_g"]
-        record = self.measure_manually(step, arm_prompt(step, self.repeats_of(step), mass),
-                                       extra={"mass_g": mass})
-        if record is not None:
-            return record
-        device_seq, sensor_seq = seq.spawn(2)
-        poses, rest = self.simulate(step, device_seq)
-        if self.renders():
-            frames = self.measure_frames(step, poses, sensor_seq)
-        else:
-            sensor_rng = np.random.default_rng(sensor_seq)
-            frames = [f for pose in poses for f in self.sensor.measure(pose, 1, sensor_rng)]
-        truth = {"x_mm": rest[0], "y_mm": rest[1], "theta_deg": rest[2]}
-        return self.sample_record(step, frames, truth=truth, extra={"mass_g": mass})
+    def prompt(self, step: Step) -> str:
+        return arm_prompt(step, self.repeats_of(step), step.params["mass_g"])
+
+    def sample_extra(self, step: Step) -> dict[str, float]:
+        return {"mass_g": step.params["mass_g"]}

@@ -12,7 +12,6 @@ from seeprobe.devices.diffdrive import SimulatedDiffDrive, program_end_pose
 from seeprobe.devices.manual import diffdrive_prompt
 from seeprobe.kinds.planar import PlanarExperiment
 from seeprobe.protocol import Step, expand, step_seed
-from seeprobe.store import SampleRecord
 
 _PROGRAM = ("speed_mm_s", "turn_rate_pct", "wheel_base_mm", "duration_s")
 
@@ -62,16 +61,5 @@ class DiffDriveExperiment(PlanarExperiment):
             truth = self.robot.drive(start, step.params["path"], np.random.default_rng(device_seq))
         return [truth] * step.frames, truth
 
-    def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
-        record = self.measure_manually(
-            step, diffdrive_prompt(step, self.repeats_of(step), step.params["path"]))
-        if record is not None:
-            return record
-        device_seq, sensor_seq = seq.spawn(2)
-        poses, truth = self.simulate(step, device_seq)
-        if self.renders():
-            frames = self.measure_frames(step, poses, sensor_seq)
-        else:
-            frames = self.sensor.measure(truth, step.frames, np.random.default_rng(sensor_seq))
-        truth_d = {"x_mm": truth[0], "y_mm": truth[1], "theta_deg": truth[2]}
-        return self.sample_record(step, frames, truth=truth_d)
+    def prompt(self, step: Step) -> str:
+        return diffdrive_prompt(step, self.repeats_of(step), step.params["path"])
