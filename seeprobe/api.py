@@ -13,6 +13,7 @@ which have no protocol).
 from __future__ import annotations
 
 import contextlib
+import itertools
 import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -26,8 +27,8 @@ from seeprobe.kinds.analysis import (
     acceptance_of,
     add_conformity,
     analyze_table,
-    check_settings,
     protocol_doc,
+    protocol_section,
     resolve_settings,
 )
 from seeprobe.kinds.export_images import ExportImagesError
@@ -91,8 +92,7 @@ def catalogue() -> list[dict[str, Any]]:
     """
     from seeprobe.conventions.plugins import drivers
 
-    out = [{"name": k.name, "type": "kind", **{key: v for key, v in k.to_dict().items()
-                                                if key != "name"}}
+    out = [{"name": k.name, "type": "kind", **k.to_dict()}
            for k in sorted(kinds().values(), key=lambda k: (k.package != "seeprobe", k.name))]
     out += [d.to_dict() for d in sorted(drivers().values(),
                                         key=lambda d: (d.role, d.package != "seeprobe", d.name))]
@@ -112,17 +112,9 @@ def load_protocol_text(text: str, *, file: str = "<string>", overrides: Sequence
                                schemas=schemas())
 
 
-def kind_of(loaded: LoadedProtocol) -> Kind:
-    """The :class:`Kind` of a loaded protocol."""
-    try:
-        return get_kind(loaded.kind)
-    except LookupError as exc:
-        raise ProtocolError([f"{loaded.path or '<protocol>'}:1: kind: {exc}"]) from None
-
-
 def plan(loaded: LoadedProtocol) -> list[Step]:
     """The steps of the protocol's plan; what planning can check is checked here."""
-    experiment = kind_of(loaded).experiment_class()(loaded.model, loaded.base_dir)
+    experiment = get_kind(loaded.kind).experiment_class()(loaded.model, loaded.base_dir)
     try:
         return experiment.plan()
     except ProtocolError as exc:
@@ -133,7 +125,7 @@ def runner(loaded: LoadedProtocol, store: RunStore, *, operator: Any | None = No
            progress: Callable[..., Any] | None = None) -> Runner:
     """A :class:`seeprobe.run.Runner` of the protocol's experiment (``.start()``,
     ``.resume(run_id)``, which raises :class:`ResumeMismatch`)."""
-    return Runner(loaded, store, experiment=kind_of(loaded).experiment_class(),
+    return Runner(loaded, store, experiment=get_kind(loaded.kind).experiment_class(),
                   operator=operator, progress=progress)
 
 
@@ -151,11 +143,13 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
     protocol = protocol_doc(run.protocol_yaml)
     warnings = [] if protocol is not None else [
         f"run {run_id}: stored protocol cannot be read; analysis defaults used"]
-    protocol = protocol or {}
-    section = protocol.get("analysis") if isinstance(protocol.get("analysis"), dict) else {}
-    acceptance = acceptance_of(protocol)
-    settings = resolve_settings(section, metrics, outliers, alpha, pairs)
-    check_settings(settings)
+    acceptance = acceptance_of(protocol or {})
+    settings = resolve_settings(protocol_section(run.protocol_yaml, "analysis"), metrics,
+                                outliers, alpha, pairs)
+    # refused for every kind, also those whose analysis does not use them (not ignored)
+    from seeprobe.stats.analysis import check_settings
+
+    check_settings(settings.outliers, settings.alpha, settings.metrics, settings.pairs)
     try:
         kind = get_kind(run.kind)
     except LookupError as exc:
@@ -245,8 +239,7 @@ def calibrate_platform(data_dir: Path, platform: Path, *, method: str = "gauss-n
         raise InputError("--encoder-noise-um/--encoder-noise-deg: must be >= 0")
     if output is not None:
         check_writable(output)
-    with contextlib.ExitStack() as stack:
-        executor = executor or stack.enter_context(open_executor())
+    with contextlib.nullcontext(executor) if executor else open_executor() as executor:
         doc, model = calibrate_data_dir(data_dir, platform, method=method, fix=tuple(fix),
                                         executor=executor, encoder_noise_um=encoder_noise_um,
                                         encoder_noise_deg=encoder_noise_deg,
@@ -299,9 +292,8 @@ def _run_inputs(store: RunStore, run_id: str) -> tuple[dict, Any, Any]:
     run = {**record.to_dict(), "provenance": record.provenance,
            "protocol_doc": protocol_doc(record.protocol_yaml) or {}}
     frames = frames_table(store, run_id)
-    per_sample = frames.groupby(["condition", "trial", "sample"]).size() if len(frames) else None
-    return run, samples_table(store, run_id), \
-        None if per_sample is None or per_sample.max() < 2 else frames
+    several = len(frames) and frames.groupby(["condition", "trial", "sample"]).size().max() > 1
+    return run, samples_table(store, run_id), frames if several else None
 
 
 def _map_sheet(run: dict | None) -> tuple[float, float, float, float] | None:
@@ -560,13 +552,12 @@ def _map_images(fn, jobs: list[tuple], names: list, *, context, workers, schedul
                 progress: ImageProgress | None, error_of=None) -> list:
     """``executor.map`` over one job per image, ``progress`` as each result arrives
     (``error_of(value)``: why an ok job's value failed); results in input order."""
-    done = [0]
+    done = itertools.count(1)
 
     def report(r) -> None:
-        done[0] += 1
         if progress is not None:
             reason = r.error if not r.ok else (error_of(r.value) if error_of else None)
-            progress(done[0], len(jobs), names[r.index], reason)
+            progress(next(done), len(jobs), names[r.index], reason)
 
     with open_executor(workers, scheduler, len(jobs)) as executor:
         return executor.map(fn, jobs, context=context, progress=report)
@@ -575,10 +566,7 @@ def _map_images(fn, jobs: list[tuple], names: list, *, context, workers, schedul
 def _images(paths: Sequence[str | Path]) -> list[Path]:
     from seeprobe.conventions.files import require_file
 
-    out = [Path(p) for p in paths]
-    for p in out:
-        require_file(p, "image")
-    return out
+    return [require_file(Path(p), "image") for p in paths]
 
 
 def _board(text: str, option: str):

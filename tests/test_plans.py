@@ -42,12 +42,12 @@ def no_devices(monkeypatch):
 @pytest.mark.parametrize("path", PROTOCOLS, ids=lambda p: p.stem)
 def test_a_plan_is_pure(path, no_devices):
     loaded = api.load_protocol(path)
-    experiment = api.kind_of(loaded).experiment_class()(loaded.model, loaded.base_dir)
+    experiment = api.get_kind(loaded.kind).experiment_class()(loaded.model, loaded.base_dir)
     before = copy.copy(vars(experiment))
     steps = experiment.plan()
     assert vars(experiment) == before  # the plan kept nothing on the experiment
     assert experiment.plan() == steps  # and gives the same steps again
-    fresh = api.kind_of(loaded).experiment_class()(loaded.model, loaded.base_dir)
+    fresh = api.get_kind(loaded.kind).experiment_class()(loaded.model, loaded.base_dir)
     assert fresh.plan() == steps
     assert len({s.key for s in steps}) == len(steps)
 
@@ -79,7 +79,7 @@ def test_the_experiment_executes_the_steps_moves():
     """Changing a step's moves changes where the controller goes: no hidden command table."""
     loaded = api.load_protocol(REPO / "protocols" / "single-axis-distance.yaml",
                                ["measurement=ideal", "device.unmodelled_errors=false"])
-    experiment = api.kind_of(loaded).experiment_class()(loaded.model, loaded.base_dir)
+    experiment = api.get_kind(loaded.kind).experiment_class()(loaded.model, loaded.base_dir)
     steps = experiment.plan()
     experiment.open(steps)
     try:

@@ -38,14 +38,6 @@ def protocol_section(protocol_yaml: str | None, name: str) -> dict:
     return section if isinstance(section, dict) else {}
 
 
-def check_settings(settings: AnalysisSettings) -> None:
-    """Refuse a bad ``--outliers``/``--alpha``/``--metric``/``--pairs`` for every kind, also
-    those whose analysis does not use them (refused, not silently ignored)."""
-    from seeprobe.stats.analysis import check_settings as stats_check
-
-    stats_check(settings.outliers, settings.alpha, settings.metrics, settings.pairs)
-
-
 def acceptance_of(protocol: dict) -> dict | None:
     """The protocol's ``acceptance`` section, validated and with defaults, or ``None``."""
     from pydantic import ValidationError
