@@ -153,6 +153,14 @@ class CharucoSpec:
         return cv2.aruco.CharucoBoard((self.squares_x, self.squares_y), float(self.square_mm),
                                       float(self.marker_mm), aruco_dictionary(self.dictionary))
 
+    def detect_corners(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The board's corners in a grey uint8 image (``cv2.aruco.CharucoDetector``, its own
+        refinement): pixels (N, 2) and their ids (N,) (``object_points()`` indices)."""
+        corners, ids = cv2.aruco.CharucoDetector(self.cv_board()).detectBoard(gray)[:2]
+        if ids is None:
+            return np.zeros((0, 2)), np.zeros(0, int)
+        return corners.reshape(-1, 2).astype(np.float64), ids.ravel()
+
     def spec(self) -> str:
         return (f"charuco:{self.squares_x}x{self.squares_y}:{self.square_mm:g}:"
                 f"{self.marker_mm:g}:{self.dictionary}")

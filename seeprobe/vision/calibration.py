@@ -60,7 +60,7 @@ class Rejection:
     reason: str
 
     def to_dict(self) -> dict[str, str]:
-        return {"image": self.image, "reason": self.reason}
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,18 +242,14 @@ def detect_board(image: str | Path | np.ndarray, board: CheckerboardSpec | Charu
                                    f"not found")
         return BoardView(name, size, np.asarray(corners, np.float64), board.object_points(),
                          used)
-    charuco = cv2.aruco.CharucoDetector(board.cv_board())
-    corners, ids, _, _ = charuco.detectBoard(gray)
-    if ids is None or len(ids) < 6:
-        n = 0 if ids is None else len(ids)
-        return Rejection(name, f"ChArUco board: {n} corners found, need at least 6")
-    ids = ids.ravel()
+    corners, ids = board.detect_corners(gray)
+    if len(ids) < 6:
+        return Rejection(name, f"ChArUco board: {len(ids)} corners found, need at least 6")
     pts = board.object_points()[ids]
     # Collinear corners (one row) cannot constrain a homography.
     if np.linalg.matrix_rank(pts[:, :2] - pts[:, :2].mean(axis=0), tol=1e-6) < 2:
         return Rejection(name, "ChArUco corners found are collinear")
-    return BoardView(name, size, corners.reshape(-1, 2).astype(np.float64), pts,
-                     "CharucoDetector")
+    return BoardView(name, size, corners, pts, "CharucoDetector")
 
 
 def _tilts(rvecs: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -415,18 +411,19 @@ def calibrate_to_convergence(obj, img, size, flags: int, max_iterations: int = M
     n = max(1, min(ROUND_ITERATIONS, int(max_iterations)))
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, n, 1e-12)
     out = cv2.calibrateCameraExtended(obj, img, size, None, None, flags=flags, criteria=crit)
-    iterations, converged = n, False
+    iterations = n
+
+    def intrinsics(fit):  # fx fy cx cy k1 k2 p1 p2 k3 (STD_KEYS)
+        K, dist = fit[1:3]
+        return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ravel(dist)[:5]]
+
     while True:
-        rms, K, dist = out[:3]
-        nxt = cv2.calibrateCameraExtended(obj, img, size, K.copy(), dist.copy(),
+        nxt = cv2.calibrateCameraExtended(obj, img, size, out[1].copy(), out[2].copy(),
                                           flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS,
                                           criteria=crit)
         iterations += n
-        before = np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ravel(dist)[:5]]
-        after = np.r_[nxt[1][0, 0], nxt[1][1, 1], nxt[1][0, 2], nxt[1][1, 2],
-                      np.ravel(nxt[2])[:5]]
         sd = np.asarray(nxt[5], float).ravel()[:9]
-        moved = np.abs(after - before)
+        moved = np.abs(intrinsics(nxt) - intrinsics(out))
         step = {k: (float(m), float(m / s) if s > 0 else 0.0)
                 for k, m, s in zip(STD_KEYS, moved, sd, strict=True)}
         out = nxt
@@ -466,22 +463,17 @@ def calibrate_views(views: Sequence[BoardView], *, fix_k3: bool = False,
         raise ValueError(f"need at least 3 usable views to calibrate, got {len(views)}"
                          + (f" ({len(rejected)} images rejected: {rejected[0].reason}, ...)"
                             if rejected else ""))
-    flags = 0
-    names = []
+    flags, names, fixed = 0, [], set()
     if fix_k3:
         flags |= cv2.CALIB_FIX_K3
         names.append("fix-k3")
+        fixed.add("k3")
     if zero_tangent:
         flags |= cv2.CALIB_ZERO_TANGENT_DIST
         names.append("zero-tangent")
+        fixed |= {"p1", "p2"}
     obj = [v.object_points.astype(np.float32) for v in views]
     img = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in views]
-    size = views[0].image_size
-    fixed = set()
-    if fix_k3:
-        fixed.add("k3")
-    if zero_tangent:
-        fixed |= {"p1", "p2"}
     fit = calibrate_to_convergence(obj, img, size, flags, max_iterations=max_iterations)
     rms, K, dist, rvecs, tvecs, std_int, per_view = fit[:7]
     converged, iterations, step = fit[7:]
@@ -525,5 +517,5 @@ def calibrate_images(images: Sequence[str | Path], board: CheckerboardSpec | Cha
         (views if isinstance(found, BoardView) else rejected).append(found)
         if progress is not None:
             progress(i + 1, len(images), image,
-                     None if isinstance(found, BoardView) else getattr(found, "reason", "rejected"))
+                     None if isinstance(found, BoardView) else found.reason)
     return calibrate_views(views, rejected=rejected, board=board.spec(), **kwargs)

@@ -37,8 +37,9 @@ from functools import lru_cache
 import cv2
 import numpy as np
 from scipy.interpolate import RectBivariateSpline
+from scipy.spatial.transform import Rotation
 
-from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, aruco_dictionary
+from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, aruco_dictionary, centred_pose
 from seeprobe.vision.camera_model import CameraModel
 
 __all__ = ["Texture", "PlanarLayer", "RenderEffects", "Canvas", "SyntheticCamera",
@@ -552,27 +553,18 @@ def charuco_texture(board: CharucoSpec, margin_mm: float | None = None,
 
 
 def aruco_marker_texture(dictionary: str, marker_id: int, length_mm: float,
-                         texels_per_bit: int = 12, margin_mm: float = 0.0,
-                         y_up: bool = True) -> Texture:
+                         texels_per_bit: int = 12) -> Texture:
     """One ArUco marker centred on its plane's origin, ``length_mm`` black-border to border.
 
-    ``y_up=True`` prints it upright in a y-up plane (map frame): the marker's top edge toward
-    +y, so its OpenCV corner 0 (top-left) sits at ``(-L/2, +L/2)``. With ``y_up=False``
-    (rows along +y, as in an image) corner 0 sits at ``(-L/2, -L/2)``.
+    It is printed upright in a y-up plane (map frame): the marker's top edge toward +y, so
+    its OpenCV corner 0 (top-left) sits at ``(-L/2, +L/2)``.
     """
     d = aruco_dictionary(dictionary)
     bits = d.markerSize + 2
     n = int(texels_per_bit)
     img = cv2.aruco.generateImageMarker(d, int(marker_id), bits * n, borderBits=1)
-    img = img.astype(np.float32) / 255.0
-    if y_up:
-        img = img[::-1]
-    texel = float(length_mm) / (bits * n)
-    m = int(round(margin_mm / texel))
-    if m:
-        img = np.pad(img, m, constant_values=1.0)
-    half = length_mm / 2 + m * texel
-    return Texture(img, texel, (-half, -half))
+    half = length_mm / 2
+    return Texture(img[::-1], float(length_mm) / (bits * n), (-half, -half))
 
 
 def uniform_texture(size_mm: tuple[float, float], value: float = 1.0,
@@ -600,27 +592,25 @@ def _planar_pose(x_mm: float, y_mm: float, theta_deg: float, z_mm: float = 0.0) 
     return T
 
 
-def sheet_layers(aruco_map, T_cam_map: np.ndarray, texels_per_bit: int = 12,
-                 paper: float = 1.0) -> list[PlanarLayer]:
+def sheet_layers(aruco_map, T_cam_map: np.ndarray) -> list[PlanarLayer]:
     """The map's sheet (white paper) and its upright corner markers, back to front.
 
     ``aruco_map`` is a :class:`seeprobe.vision.aruco_map.ArucoMap`; ``T_cam_map`` the map
     frame's pose in the camera frame.
     """
     x0, y0, x1, y1 = aruco_map.sheet_extent_mm()
-    layers = [PlanarLayer(uniform_texture((x1 - x0, y1 - y0), paper, (x0, y0), 2.0),
+    layers = [PlanarLayer(uniform_texture((x1 - x0, y1 - y0), 1.0, (x0, y0), 2.0),
                           T_cam_map, "sheet")]
     for mid, (cx, cy) in aruco_map.corner_markers.items():
-        tex = aruco_marker_texture(aruco_map.dictionary, mid, aruco_map.corner_marker_length_mm,
-                                   texels_per_bit)
+        tex = aruco_marker_texture(aruco_map.dictionary, mid, aruco_map.corner_marker_length_mm)
         layers.append(PlanarLayer(tex, T_cam_map @ _planar_pose(cx, cy, 0.0), f"marker {mid}"))
     return layers
 
 
-def robot_layers(aruco_map, T_cam_map: np.ndarray, pose: tuple[float, float, float],
-                 texels_per_bit: int = 12, plate: float = 0.97) -> list[PlanarLayer]:
-    """The tracked object's top plate and markers at ``marker_height_mm``, for a robot-origin
-    pose ``(x_mm, y_mm, theta_deg)`` in the map frame."""
+def robot_layers(aruco_map, T_cam_map: np.ndarray, pose: tuple[float, float, float]
+                 ) -> list[PlanarLayer]:
+    """The tracked object's top plate (reflectance 0.97) and markers at ``marker_height_mm``,
+    for a robot-origin pose ``(x_mm, y_mm, theta_deg)`` in the map frame."""
     robot = aruco_map.robot
     x, y, theta = pose
     t = np.deg2rad(theta)
@@ -637,13 +627,12 @@ def robot_layers(aruco_map, T_cam_map: np.ndarray, pose: tuple[float, float, flo
         mid = (lo + hi) / 2
         half = np.maximum(np.asarray(robot.plate_size_mm) / 2, (hi - lo) / 2)
         lo, hi = mid - half, mid + half
-    layers = [PlanarLayer(uniform_texture(tuple(hi - lo), plate, tuple(lo), 1.0), T_cam_top,
-                          "robot plate")]
-    layers.append(PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.origin_marker, L,
-                                                   texels_per_bit), T_cam_top, "origin marker"))
+    layers = [PlanarLayer(uniform_texture(tuple(hi - lo), 0.97, tuple(lo), 1.0), T_cam_top,
+                          "robot plate"),
+              PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.origin_marker, L),
+                          T_cam_top, "origin marker")]
     if robot.front_marker is not None:
-        layers.append(PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.front_marker,
-                                                       L, texels_per_bit),
+        layers.append(PlanarLayer(aruco_marker_texture(aruco_map.dictionary, robot.front_marker, L),
                                   translate(T_cam_top, [fx, fy, 0.0]), "front marker"))
     return layers
 
@@ -691,10 +680,6 @@ def spread_board_poses(board, n: int, rng: np.random.Generator,
     roll within ±20°, board centres spread over ``±spread * z`` (x, y), so that boards reach
     the image corners.
     """
-    from scipy.spatial.transform import Rotation
-
-    from seeprobe.vision.boards import centred_pose
-
     out = []
     for _ in range(n):
         tilt, az = rng.uniform(10, max_tilt_deg), rng.uniform(0, 2 * np.pi)

@@ -557,15 +557,6 @@ def _opencv_corners(gray: np.ndarray, board: CheckerboardSpec) -> tuple[np.ndarr
     return corners.reshape(board.rows, board.cols, 2).astype(np.float64), None
 
 
-def _charuco_corners(gray: np.ndarray, board: CharucoSpec):
-    detector = cv2.aruco.CharucoDetector(board.cv_board())
-    corners, ids, _, _ = detector.detectBoard(gray)
-    if ids is None or len(ids) < 6:
-        n = 0 if ids is None else len(ids)
-        return None, None, f"no board: {n} ChArUco corners found (need at least 6)"
-    return corners.reshape(-1, 2).astype(np.float64), ids.ravel(), None
-
-
 def _to_uint8_gray(image: np.ndarray) -> np.ndarray:
     img = np.asarray(image)
     if img.ndim == 2 and img.dtype == np.uint8:
@@ -612,9 +603,10 @@ def estimate_target_pose(
         return _failed(f"image is {img.shape[1]}x{img.shape[0]} px, the camera model "
                        f"{camera.image_size[0]}x{camera.image_size[1]}", detector)
     if isinstance(board, CharucoSpec):
-        corners, ids, err = _charuco_corners(_to_uint8_gray(img), board)
-        if err:
-            return _failed(err, "charuco")
+        corners, ids = board.detect_corners(_to_uint8_gray(img))
+        if len(ids) < 6:
+            return _failed(f"no board: {len(ids)} ChArUco corners found (need at least 6)",
+                           "charuco")
         return pose_from_corners(corners, camera, board, prior=prior, ids=ids, detector="charuco")
     if detector == "opencv":
         corners, err = _opencv_corners(_to_uint8_gray(img), board)
