@@ -65,8 +65,6 @@ class CheckerboardSpec:
     rows: int
     pitch_mm: float
 
-    kind = "checkerboard"
-
     @property
     def pattern_size(self) -> tuple[int, int]:
         """``patternSize`` for ``cv2.findChessboardCorners``: (corners per row, rows)."""
@@ -98,10 +96,6 @@ class CheckerboardSpec:
     def spec(self) -> str:
         return f"checkerboard:{self.cols}x{self.rows}:{self.pitch_mm:g}"
 
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "cols": self.cols, "rows": self.rows,
-                "pitch_mm": self.pitch_mm, "spec": self.spec()}
-
 
 @dataclass(frozen=True)
 class CharucoSpec:
@@ -112,8 +106,6 @@ class CharucoSpec:
     square_mm: float
     marker_mm: float
     dictionary: str
-
-    kind = "charuco"
 
     @property
     def cols(self) -> int:
@@ -164,11 +156,6 @@ class CharucoSpec:
     def spec(self) -> str:
         return (f"charuco:{self.squares_x}x{self.squares_y}:{self.square_mm:g}:"
                 f"{self.marker_mm:g}:{self.dictionary}")
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "squares_x": self.squares_x, "squares_y": self.squares_y,
-                "square_mm": self.square_mm, "marker_mm": self.marker_mm,
-                "dictionary": self.dictionary, "spec": self.spec()}
 
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*$")

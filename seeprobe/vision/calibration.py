@@ -35,7 +35,7 @@ import numpy as np
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacobian_columns
-from seeprobe.vision.cbdetect import grid_neighbour_distance, line_reach_px
+from seeprobe.vision.cbdetect import line_reach_px
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
            "calibrate_views", "calibrate_images", "calibrate_to_convergence",
@@ -105,17 +105,17 @@ class CalibrationResult:
 MIN_SUBPIX_WINDOW_PX = 4
 
 
-def subpix_windows(corners: np.ndarray, cols: int, rows: int,
-                   reach_px: np.ndarray | None = None) -> np.ndarray:
-    """cornerSubPix half-width of every corner: 40 % of its nearest neighbour's distance
-    along the rows *and* the columns (int, :data:`MIN_SUBPIX_WINDOW_PX`..11 px).
+def subpix_windows(reach_px: np.ndarray) -> np.ndarray:
+    """cornerSubPix half-width of every corner: 40 % of how far its two edge lines run clear,
+    ``reach_px`` (N, 2) (:func:`~seeprobe.vision.cbdetect.line_reach_px`), the shorter of
+    the two (int, :data:`MIN_SUBPIX_WINDOW_PX`..11 px).
 
-    A tilted board is foreshortened along one grid direction only; a window taken from the
-    row spacing alone then reaches the neighbouring corners along the columns, whose edges
-    pull the corner (1-2 px on ~20-30 px squares, benchmarks/results/detector_real_like.json).
-    ``reach_px`` (N, 2), how far each corner's two edge lines run clear
-    (:func:`~seeprobe.vision.cbdetect.line_reach_px`), replaces the neighbour distances: at
-    the border it is shorter where the outer squares are cut short. Below 4 px the window holds
+    Inside the board the reach is the nearest neighbour's distance along the rows *and* the
+    columns: a tilted board is foreshortened along one grid direction only; a window taken
+    from the row spacing alone then reaches the neighbouring corners along the columns,
+    whose edges pull the corner (1-2 px on ~20-30 px squares,
+    benchmarks/results/detector_real_like.json). At the border the reach is shorter where
+    the outer squares are cut short. Below 4 px the window holds
     too few pixels across a blurred edge to place the corner: rendered ~21 px squares (optics
     blur 1.5 px) at fixed half-windows 3/4/5 px: 0.38/0.10/0.06 px; with the floor of 2 the
     default's corners were 0.140 px off, with 4 0.062 px, the cut outer squares 0.096 -> 0.053
@@ -123,19 +123,12 @@ def subpix_windows(corners: np.ndarray, cols: int, rows: int,
 
     Examples
     --------
-    >>> g = np.stack(np.meshgrid(np.arange(3) * 30.0, np.arange(2) * 10.0), -1)
-    >>> subpix_windows(g, 3, 2).tolist()
-    [4, 4, 4, 4, 4, 4]
-    >>> subpix_windows(g / 2, 3, 2).tolist()  # 0.4 * 5 px = 2: the floor
-    [4, 4, 4, 4, 4, 4]
+    >>> subpix_windows(np.array([[30.0, 12.5], [5.0, 40.0], [np.inf, 50.0]])).tolist()
+    [5, 4, 11]
     """
-    G = np.asarray(corners, np.float64).reshape(rows, cols, 2)
-    if reach_px is None:
-        nearest = np.minimum(grid_neighbour_distance(G, 0), grid_neighbour_distance(G, 1))
-    else:
-        nearest = np.asarray(reach_px, np.float64).reshape(rows, cols, 2).min(axis=-1)
+    nearest = np.asarray(reach_px, np.float64).min(axis=-1)
     nearest[~np.isfinite(nearest)] = 20.0
-    return np.clip((0.4 * nearest).astype(int), MIN_SUBPIX_WINDOW_PX, 11).ravel()
+    return np.clip((0.4 * nearest).astype(int), MIN_SUBPIX_WINDOW_PX, 11)
 
 
 def _corner_subpix(gray: np.ndarray, corners: np.ndarray, windows: np.ndarray) -> np.ndarray:
@@ -200,7 +193,7 @@ def _opencv_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
         # the border the end of an outer square cut short (right02/05.jpg of OpenCV's
         # samples: 1-4 px off the board with 11 px windows on 50 px squares)
         reach = line_reach_px(smooth, corners.reshape(board.rows, board.cols, 2).astype(np.float64))
-        windows = subpix_windows(corners, board.cols, board.rows, reach)
+        windows = subpix_windows(reach)
         return _corner_subpix(gray, corners, windows), "findChessboardCorners+cornerSubPix"
     found, corners = cv2.findChessboardCornersSB(
         gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE

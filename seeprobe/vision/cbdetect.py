@@ -891,16 +891,15 @@ def _unique_points(points: np.ndarray, min_dist: float) -> np.ndarray:
     return np.asarray(kept, np.int64)
 
 
-def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int] | None = None
-                        ) -> CheckerboardDetection:
+def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int]) -> CheckerboardDetection:
     """Find a checkerboard and its sub-pixel inner corners.
 
     Parameters
     ----------
     image : ndarray
         Grey or BGR image, any dtype.
-    pattern_size : (cols, rows), optional
-        Inner corners of the board sought. Without it the largest grid is returned.
+    pattern_size : (cols, rows)
+        Inner corners of the board sought.
 
     The prototypes have the radii :data:`DEFAULT_RADII` on a detection level whose longest
     side is at most :data:`DETECTION_SIDE_PX`; the thresholds are libcbdetect's on the
@@ -924,7 +923,8 @@ def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int] | None 
     L = corner_likelihood(small_s)
     cand = non_maximum_suppression(L, margin=max(DEFAULT_RADII) + 1)
     # the board's corners are among the strongest peaks: refining all clutter costs time only
-    n_keep = max(400, 6 * pattern_size[0] * pattern_size[1]) if pattern_size else 1000
+    cols, rows = pattern_size
+    n_keep = max(400, 6 * cols * rows)
     if len(cand) > n_keep:
         strength = L[cand[:, 1].astype(int), cand[:, 0].astype(int)]
         cand = cand[np.argsort(-strength)[:n_keep]]
@@ -952,17 +952,13 @@ def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int] | None 
         return CheckerboardDetection(False, None, f"no board: {n_cand} corners but no grid",
                                      n_cand, sizes)
     grid = None
-    if pattern_size is None:
-        grid = boards[0]
-    else:
-        cols, rows = pattern_size
-        for b in boards:
-            if b.shape == (rows, cols):
-                grid = b
-                break
-            if b.shape == (cols, rows):
-                grid = b.T
-                break
+    for b in boards:
+        if b.shape == (rows, cols):
+            grid = b
+            break
+        if b.shape == (cols, rows):
+            grid = b.T
+            break
     if grid is None:
         grid_pts, reached = _complete_board(boards, pts, pattern_size, gx, gy, small_s)
         if grid_pts is None:

@@ -24,8 +24,8 @@ The five-axis paper's measurement (seed 000, §3.2):
    systematic part ``G C G^T`` from the camera's intrinsics covariance ``C`` (CAMERA.yaml
    ``covariance:`` or ``std:``), ``G = -(J^T J)^-1 J^T J_K`` the sensitivity of the
    least-squares pose to the intrinsics (implicit-function theorem on the normal equations,
-   ``J_K`` from ``cv2.projectPoints``), plus the target's print scale (``t`` scales with it);
-   common to every image of that camera and target (the ``us_`` of the store).
+   ``J_K`` from ``cv2.projectPoints``); common to every image of that camera and target (the
+   ``us_`` of the store). The target's print scale is listed under ``not_included``.
 
 :func:`refine_pose_lm` is the one PnP solver of seeprobe (the ArUco map tracker and,
 through :func:`pose_from_corners`, the five-axis sensors call it; a camera
@@ -97,7 +97,7 @@ class TargetPose:
         Random part, on ``[rotvec_rad(3), t_mm(3)]`` (perturbation of the rotation vector of
         ``R``), from the reprojection residuals.
     covariance_systematic : ndarray (6, 6) or None
-        Systematic part (camera intrinsics, target print scale), same parameters.
+        Systematic part (camera intrinsics), same parameters.
     not_included : tuple of str
         Systematic sources not in ``covariance_systematic`` (none declared).
     detector : str
@@ -127,11 +127,7 @@ class TargetPose:
     @property
     def covariance_combined(self) -> np.ndarray | None:
         """Random plus systematic covariance (None when not ok)."""
-        if self.covariance is None:
-            return None
-        if self.covariance_systematic is None:
-            return self.covariance
-        return self.covariance + self.covariance_systematic
+        return None if self.covariance is None else self.covariance + self.covariance_systematic
 
     @property
     def T_cam_target(self) -> np.ndarray | None:
@@ -326,28 +322,23 @@ def refine_pose_lm(
 
 
 def systematic_pose_covariance(object_points: np.ndarray, camera: CameraModel, R: np.ndarray,
-                               t: np.ndarray, scale_std: float = 0.0) -> np.ndarray:
+                               t: np.ndarray) -> np.ndarray:
     """Covariance on ``[rotvec_rad, t_mm]`` of a least-squares PnP pose from the camera's
-    intrinsics covariance and the target's relative print-scale std.
+    intrinsics covariance.
 
     ``G = -(J_p^T J_p)^-1 J_p^T J_K`` (the pose follows the intrinsics through the normal
-    equations), ``cov = G C_K G^T``; a target printed ``1 + s`` too large is seen at
-    ``t (1 + s)``, so scale adds ``scale_std^2 t t^T`` to the translation block. Zero where
-    the camera states no uncertainty (all parameters fixed).
+    equations), ``cov = G C_K G^T``. Zero where the camera states no uncertainty (all
+    parameters fixed).
     """
     names, C = camera.intrinsics_covariance()
+    if not names:
+        return np.zeros((6, 6))
     rvec = cv2.Rodrigues(np.asarray(R, np.float64))[0].ravel()
     X = np.ascontiguousarray(object_points, np.float64).reshape(-1, 1, 3)
-    t = np.asarray(t, np.float64).ravel()
-    cov = np.zeros((6, 6))
-    if names:
-        _, jac = _project(np.concatenate([rvec, t]), X, camera, full=True)
-        Jp, Jk = jac[:, :6], intrinsics_jacobian_columns(jac, names)
-        G = -np.linalg.lstsq(Jp, Jk, rcond=None)[0]
-        cov += G @ C @ G.T
-    if scale_std > 0:
-        cov[3:, 3:] += scale_std**2 * np.outer(t, t)
-    return cov
+    _, jac = _project(np.concatenate([rvec, np.asarray(t, np.float64).ravel()]), X, camera,
+                      full=True)
+    G = -np.linalg.lstsq(jac[:, :6], intrinsics_jacobian_columns(jac, names), rcond=None)[0]
+    return G @ C @ G.T
 
 
 def _covariance(residuals: np.ndarray, J: np.ndarray) -> np.ndarray | None:
@@ -410,8 +401,6 @@ def _as_prior(prior) -> tuple[np.ndarray, np.ndarray]:
     R, t = prior
     R = np.asarray(R, np.float64)
     t = np.asarray(t, np.float64).reshape(3)
-    if R.shape == (4, 4):
-        R = R[:3, :3]
     if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
         raise ValueError("prior must be (R 3x3, t_mm 3) of T_cam_target")
     return _nearest_rotation(R), t
@@ -421,13 +410,11 @@ def _as_prior(prior) -> tuple[np.ndarray, np.ndarray]:
 # corners -> pose
 # ----------------------------------------------------------------------------------------
 def _board_order(corners_px: np.ndarray, board) -> np.ndarray:
-    """Corners as (N, 2) in board order from (N, 2), (rows, cols, 2) or (cols, rows, 2)."""
+    """Corners as (N, 2) in board order from (N, 2) or (rows, cols, 2)."""
     c = np.asarray(corners_px, np.float64)
     if c.ndim == 3:
         if c.shape[:2] == (board.rows, board.cols):
             return c.reshape(-1, 2)
-        if c.shape[:2] == (board.cols, board.rows):
-            return c.transpose(1, 0, 2).reshape(-1, 2)
         raise ValueError(f"corner grid {c.shape[1]}x{c.shape[0]} does not match the "
                          f"board's {board.cols}x{board.rows} inner corners")
     c = c.reshape(-1, 2)
@@ -445,15 +432,14 @@ def pose_from_corners(
     ids: np.ndarray | None = None,
     detector: str = "robust",
     max_rms_px: float = MAX_RMS_PX,
-    scale_std: float = 0.0,
 ) -> TargetPose:
     """``T_cam_target`` from detected corners: DLT, LM, labelling, covariance.
 
     Parameters
     ----------
     corners_px : ndarray
-        (N, 2) in board order (flat index ``j * cols + i``) or a grid (rows, cols, 2) /
-        (cols, rows, 2) in any of the board's labellings (the symmetry is resolved here).
+        (N, 2) in board order (flat index ``j * cols + i``) or a grid (rows, cols, 2), in any
+        of the board's labellings (the symmetry is resolved here).
     camera : CameraModel
     board : CheckerboardSpec, CharucoSpec or str
     prior : (R, t_mm), optional
@@ -464,9 +450,6 @@ def pose_from_corners(
         Recorded in the result.
     max_rms_px : float
         Poses with a larger RMS reprojection error are reported as not found.
-    scale_std : float
-        Relative standard uncertainty of the target's print scale (pitch); 0 = not declared
-        (then listed under ``not_included``).
     """
     board = parse_board(board) if isinstance(board, str) else board
     X_all = board.object_points()
@@ -528,12 +511,11 @@ def pose_from_corners(
     rg = cv2.Rodrigues(Rg)[0].ravel()
     proj, Jg = _project(np.concatenate([rg, tg]), X_used.reshape(-1, 1, 3), camera)
     cov = _covariance(ordered - proj, Jg)
-    cov_sys = systematic_pose_covariance(X_used, camera, Rg, tg, scale_std)
+    cov_sys = systematic_pose_covariance(X_used, camera, Rg, tg)
     missing = []
     if not camera.intrinsics_covariance()[0]:
         missing.append("camera intrinsics (the camera file states no std / covariance)")
-    if scale_std <= 0:
-        missing.append("target print scale (no tolerance declared)")
+    missing.append("target print scale (no tolerance declared)")
     if detector == "opencv":
         # no residual shows a corner bias common to the board; the random u cannot hold it
         missing.append(SB_BIAS_NOTE)
