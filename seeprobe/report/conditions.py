@@ -14,7 +14,9 @@ from typing import Any
 from seeprobe.conventions import Devices, Provenance
 from seeprobe.conventions.provenance import InputFile
 from seeprobe.report.document import ReportDocument
+from seeprobe.report.fiveaxis import iso230_axes
 from seeprobe.report.formatting import (
+    dig,
     format_measurement,
     format_number,
     format_uncertainty,
@@ -120,7 +122,7 @@ def _file_rows(what: str, facts: InputFile | None) -> list[list[str]]:
     return rows
 
 
-def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
+def condition_rows(run: dict | None) -> list[list[str]]:
     """The measurement conditions as ``[condition, value]`` rows."""
     rows: list[list[str]] = []
     prov = run_provenance(run)
@@ -196,18 +198,16 @@ def condition_rows(run: dict | None, analysis: dict) -> list[list[str]]:
     return rows
 
 
-def add_measurement_conditions(doc: ReportDocument, run: dict | None, analysis: dict,
-                               origin: str) -> None:
+def add_measurement_conditions(doc: ReportDocument, run: dict | None, origin: str) -> None:
     """The measurement-conditions section: data origin, camera and its calibration,
     target or map with their tolerances, environment and operator."""
-    rows = [["Data", origin], *condition_rows(run, analysis)]
+    rows = [["Data", origin], *condition_rows(run)]
     if not run:
         rows.append(["Conditions", "a table file records none: camera, calibration, "
                      "environment and operator are unknown to this report"])
     doc.heading("Measurement conditions")
-    doc.table(["Condition", "Value"], rows, "Measurement conditions (as recorded when the run "
-              "started; file hashes identify the exact files used)",
-              col_widths=[0.28, 0.72], first_col_bold=True)
+    doc.key_value_table(["Condition", "Value"], rows, "Measurement conditions (as recorded "
+                        "when the run started; file hashes identify the exact files used)", 0.28)
 
 
 # -- conclusion ---------------------------------------------------------------------------
@@ -261,8 +261,7 @@ def _group_summary(name: str, d: dict) -> str:
     mean, unc = d.get("mean") or {}, d.get("uncertainty") or {}
     parts = []
     for col, m in mean.items():
-        U = (unc.get(col) or {}).get("U")  # noqa: N806
-        parts.append(f"{label(col, unit=False)} = {format_measurement(m, U)}"
+        parts.append(f"{label(col, unit=False)} = {format_measurement(m, dig(unc, col, 'U'))}"
                      f" {split_unit(col)[1] or ''}".rstrip())
     iso = d.get("iso9283") or {}
     for key in ("AP_P", "RP_l"):
@@ -277,11 +276,10 @@ def summary_statements(analysis: dict) -> list[str]:
     """What was measured and how well, one statement per group, axis or validation."""
     out = [_group_summary(n, d) for n, d in (analysis.get("conditions") or {}).items()
            if isinstance(d, dict)]
-    validation = (analysis.get("calibration") or {}).get("validation") or {}
+    validation = dig(analysis, "calibration", "validation")
     for q, text, unit in (("position_error_um", "mean position error", "µm"),
                           ("orientation_error_deg", "mean orientation error", "°")):
-        node = validation.get(q) or {}
-        b, a = (node.get("before") or {}).get("mean"), (node.get("after") or {}).get("mean")
+        b, a = dig(validation, q, "before", "mean"), dig(validation, q, "after", "mean")
         if is_finite_number(b) and is_finite_number(a):
             out.append(f"Validation circle: {text} {format_number(b, 4)} {unit} before, "
                        f"{format_number(a, 4)} {unit} after calibration")
@@ -289,11 +287,10 @@ def summary_statements(analysis: dict) -> list[str]:
         if isinstance(v, dict) and is_finite_number(v.get("max_abs_um")):
             out.append(f"Distance check {axis}: max |d_e| = {format_number(v['max_abs_um'], 3)}"
                        f" µm, mean |d_e| = {format_number(v.get('mean_abs_um'), 3)} µm")
-    iso230 = analysis.get("iso230_2") or {}
-    axes = {"the axis": iso230} if any(k.endswith("_mm") for k in iso230) else iso230
-    for axis, f in axes.items():
-        if isinstance(f, dict) and is_finite_number(f.get("A_mm")):
-            out.append(f"ISO 230-2 {axis}: accuracy A = {format_number(f['A_mm'] * 1e3, 3)} µm,"
+    for axis, f in iso230_axes(analysis.get("iso230_2") or {}).items():
+        if is_finite_number(f.get("A_mm")):
+            out.append(f"ISO 230-2 {axis or 'the axis'}: accuracy A = "
+                       f"{format_number(f['A_mm'] * 1e3, 3)} µm,"
                        f" repeatability R = {format_number((f.get('R_mm') or math.nan) * 1e3, 3)}"
                        f" µm, reversal B = {format_number((f.get('B_mm') or math.nan) * 1e3, 3)}"
                        " µm")
