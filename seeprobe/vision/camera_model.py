@@ -66,48 +66,30 @@ def _is_covariance(C: np.ndarray) -> bool:
                 >= -1e-6)
 
 
-def _distort(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """OpenCV's 5-coefficient distortion of normalised coordinates, shape (N, 2)."""
+def _distort(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, ...]:
+    """OpenCV's 5-coefficient distortion ``xd, yd`` of normalised coordinates and its
+    Jacobian ``d(xd, yd)/d(x, y)`` (symmetric: ``j00, j01, j11``), sharing their terms."""
     k1, k2, p1, p2, k3 = d[:5]
-    r2 = x * x + y * y
-    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return np.column_stack([xd, yd])
-
-
-def _distort_jacobian(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """d(xd, yd)/d(x, y) of :func:`_distort`, shape (N, 2, 2)."""
-    k1, k2, p1, p2, k3 = d[:5]
-    r2 = x * x + y * y
+    xx, yy, xy = x * x, y * y, x * y
+    r2 = xx + yy
     radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
     dr = 2 * k1 + r2 * (4 * k2 + 6 * k3 * r2)  # d(radial)/dx = dr * x
-    J = np.empty((x.size, 2, 2))
-    J[:, 0, 0] = radial + dr * x * x + 2 * p1 * y + 6 * p2 * x
-    J[:, 0, 1] = dr * x * y + 2 * p1 * x + 2 * p2 * y
-    J[:, 1, 0] = dr * x * y + 2 * p1 * x + 2 * p2 * y
-    J[:, 1, 1] = radial + dr * y * y + 6 * p1 * y + 2 * p2 * x
-    return J
+    return (x * radial + 2 * p1 * xy + p2 * (r2 + 2 * xx),
+            y * radial + p1 * (r2 + 2 * yy) + 2 * p2 * xy,
+            radial + dr * xx + 2 * p1 * y + 6 * p2 * x,
+            dr * xy + 2 * p1 * x + 2 * p2 * y,
+            radial + dr * yy + 6 * p1 * y + 2 * p2 * x)
 
 
 def _newton_undistort(xd: np.ndarray, yd: np.ndarray, d: np.ndarray, iterations: int
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Plain Newton steps solving ``_distort(x, y) = (xd, yd)`` from ``(xd, yd)``, model and
-    Jacobian sharing their terms; returns ``x, y`` and the Jacobian determinant at the last
-    step's start."""
-    k1, k2, p1, p2, k3 = d[:5]
+    """Plain Newton steps solving ``_distort(x, y) = (xd, yd)`` from ``(xd, yd)``; returns
+    ``x, y`` and the Jacobian determinant at the last step's start."""
     x, y = xd.copy(), yd.copy()
     det = np.ones_like(x)
     for _ in range(iterations):
-        xx, yy, xy = x * x, y * y, x * y
-        r2 = xx + yy
-        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        dr = 2 * k1 + r2 * (4 * k2 + 6 * k3 * r2)
-        ex = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * xx) - xd
-        ey = y * radial + p1 * (r2 + 2 * yy) + 2 * p2 * xy - yd
-        j00 = radial + dr * xx + 2 * p1 * y + 6 * p2 * x
-        j01 = dr * xy + 2 * p1 * x + 2 * p2 * y
-        j11 = radial + dr * yy + 6 * p1 * y + 2 * p2 * x
+        mx, my, j00, j01, j11 = _distort(x, y, d)
+        ex, ey = mx - xd, my - yd
         det = j00 * j11 - j01 * j01
         safe = np.where(np.abs(det) < 1e-12, 1e-12, det)
         x = x - (j11 * ex - j01 * ey) / safe
@@ -273,31 +255,31 @@ class CameraModel:
         # start); points left unconverged, or on the far side of a fold (Jacobian
         # determinant <= 0, a second root), go through the damped iteration below.
         x, y, det = _newton_undistort(xd, yd, d, 3)
-        err = _distort(x, y, d) - np.column_stack([xd, yd])
-        bad = ~((np.hypot(err[:, 0], err[:, 1]) < 1e-13) & (det > 0))
+        mx, my = _distort(x, y, d)[:2]
+        bad = ~((np.hypot(mx - xd, my - yd) < 1e-13) & (det > 0))
         if not bad.any():
             return np.column_stack([x, y])
         x[bad], y[bad] = xd[bad], yd[bad]
         active = np.flatnonzero(bad)
         for _ in range(40):
             xa, ya = x[active], y[active]
-            err = _distort(xa, ya, d) - np.column_stack([xd[active], yd[active]])
-            norm0 = np.hypot(err[:, 0], err[:, 1])
+            mx, my, j00, j01, j11 = _distort(xa, ya, d)
+            ex, ey = mx - xd[active], my - yd[active]
+            norm0 = np.hypot(ex, ey)
             todo = norm0 > 1e-15
             if not todo.any():
                 break
-            active, xa, ya, err, norm0 = active[todo], xa[todo], ya[todo], err[todo], norm0[todo]
-            J = _distort_jacobian(xa, ya, d)
-            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+            active, xa, ya, norm0 = active[todo], xa[todo], ya[todo], norm0[todo]
+            ex, ey, j00, j01, j11 = ex[todo], ey[todo], j00[todo], j01[todo], j11[todo]
+            det = j00 * j11 - j01 * j01
             det = np.where(np.abs(det) < 1e-12, 1e-12, det)
-            dx = (J[:, 1, 1] * err[:, 0] - J[:, 0, 1] * err[:, 1]) / det
-            dy = (-J[:, 1, 0] * err[:, 0] + J[:, 0, 0] * err[:, 1]) / det
+            dx = (j11 * ex - j01 * ey) / det
+            dy = (-j01 * ex + j00 * ey) / det
             # Backtracking: halve the step where it would grow the residual.
             step = np.ones_like(xa)
             for _ in range(6):
-                res = _distort(xa - step * dx, ya - step * dy, d) - np.column_stack(
-                    [xd[active], yd[active]])
-                worse = np.hypot(res[:, 0], res[:, 1]) > norm0
+                mx, my = _distort(xa - step * dx, ya - step * dy, d)[:2]
+                worse = np.hypot(mx - xd[active], my - yd[active]) > norm0
                 if not worse.any():
                     break
                 step = np.where(worse, step * 0.5, step)
