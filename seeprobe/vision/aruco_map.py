@@ -64,8 +64,9 @@ from scipy.spatial.transform import Rotation
 
 from seeprobe.conventions import jsonable, load_yaml_text, wrap_deg
 from seeprobe.conventions.files import read_text
-from seeprobe.vision.boards import aruco_dictionary
+from seeprobe.vision.boards import aruco_dictionary, dictionary_name
 from seeprobe.vision.camera_model import CameraModel, intrinsics_jacobian_columns
+from seeprobe.vision.cbdetect import read_gray
 from seeprobe.vision.target_pose import refine_pose_lm
 
 __all__ = [
@@ -258,9 +259,7 @@ def load_map(path: str | Path) -> ArucoMap:
         aruco_dictionary(str(doc["dictionary"]))
     except ValueError as exc:
         raise ValueError(f"{p}: dictionary: {exc}") from None
-    dictionary = str(doc["dictionary"]).upper()
-    if not dictionary.startswith("DICT_"):
-        dictionary = "DICT_" + dictionary
+    dictionary = dictionary_name(str(doc["dictionary"]))
     cm = doc["corner_markers"]
     if not isinstance(cm, dict) or len(cm) < 1:
         raise ValueError(f"{p}: corner_markers: expected {{id: [x_mm, y_mm], ...}}")
@@ -1097,17 +1096,11 @@ class MapTracker:
 
     def track(self, image: str | Path | np.ndarray, name: str | None = None) -> TrackResult:
         """Track one image (a path or a grey/BGR array); failures are results, not errors."""
-        if isinstance(image, (str, Path)):
-            name = str(image) if name is None else name
-            gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
-            if gray is None:
-                return _fail(name, "cannot be read as an image")
-        else:
-            gray = np.asarray(image)
-            if gray.ndim == 3:
-                gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
-            if gray.dtype != np.uint8:
-                gray = np.clip(gray, 0, 255).astype(np.uint8)
+        if name is None and isinstance(image, (str, Path)):
+            name = str(image)
+        gray = read_gray(image)
+        if gray is None:
+            return _fail(name, "cannot be read as an image")
         if gray.size == 0 or float(cv2.meanStdDev(gray[::4, ::4])[1][0, 0]) < 1.0:
             return _fail(name, "blank image (no contrast)")
         if self.camera is not None and self.camera.image_size is not None:

@@ -17,7 +17,20 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["CheckerboardSpec", "CharucoSpec", "parse_board", "aruco_dictionary"]
+__all__ = ["CheckerboardSpec", "CharucoSpec", "parse_board", "aruco_dictionary",
+           "dictionary_name"]
+
+
+def dictionary_name(name: str) -> str:
+    """OpenCV's name of a predefined ArUco dictionary, ``DICT_`` optional in ``name``.
+
+    Examples
+    --------
+    >>> dictionary_name("4x4_50")
+    'DICT_4X4_50'
+    """
+    key = name.strip().upper()
+    return key if key.startswith("DICT_") else "DICT_" + key
 
 
 def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
@@ -28,10 +41,7 @@ def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
     ValueError
         If OpenCV has no such predefined dictionary.
     """
-    key = name.strip().upper()
-    if not key.startswith("DICT_"):
-        key = "DICT_" + key
-    value = getattr(cv2.aruco, key, None)
+    value = getattr(cv2.aruco, dictionary_name(name), None)
     if not isinstance(value, int):
         raise ValueError(f"unknown ArUco dictionary {name!r} (e.g. DICT_4X4_50, DICT_5X5_100)")
     return cv2.aruco.getPredefinedDictionary(value)
@@ -210,9 +220,7 @@ def parse_board(spec: str) -> CheckerboardSpec | CharucoSpec:
         if marker >= square:
             raise ValueError(f"board spec {spec!r}: MARKER_MM ({marker:g}) must be smaller "
                              f"than SQUARE_MM ({square:g})")
-        dictionary = parts[4].upper()
-        if not dictionary.startswith("DICT_"):
-            dictionary = "DICT_" + dictionary
+        dictionary = dictionary_name(parts[4])
         try:
             d = aruco_dictionary(dictionary)
         except ValueError as exc:

@@ -35,7 +35,7 @@ import numpy as np
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacobian_columns
-from seeprobe.vision.cbdetect import line_reach_px
+from seeprobe.vision.cbdetect import line_reach_px, read_gray
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
            "calibrate_views", "calibrate_images", "calibrate_to_convergence",
@@ -174,15 +174,6 @@ def subpix_blur_px(window_px: int) -> float:
 DETECTORS = ("opencv", "robust")
 
 
-def _read_gray(image: str | Path | np.ndarray, name: str | None) -> tuple[np.ndarray | None, str]:
-    if isinstance(image, (str, Path)):
-        return cv2.imread(str(image), cv2.IMREAD_GRAYSCALE), str(image) if name is None else name
-    gray = np.asarray(image)
-    if gray.ndim == 3:
-        gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
-    return (gray.astype(np.uint8) if gray.dtype != np.uint8 else gray), name or "<array>"
-
-
 def _opencv_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
     """findChessboardCorners + cornerSubPix (window per corner from its neighbours), else SB."""
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
@@ -221,7 +212,9 @@ def detect_board(image: str | Path | np.ndarray, board: CheckerboardSpec | Charu
     """
     if detector not in DETECTORS:
         raise ValueError(f"detector must be one of {', '.join(DETECTORS)}, got {detector!r}")
-    gray, name = _read_gray(image, name)
+    gray = read_gray(image)
+    if name is None:
+        name = str(image) if isinstance(image, (str, Path)) else "<array>"
     if gray is None:
         return Rejection(name, "cannot be read as an image")
     if gray.size == 0 or float(cv2.meanStdDev(gray)[1][0, 0]) < 2.0:

@@ -32,6 +32,7 @@ Pixel centres sit at integer coordinates (OpenCV's convention) throughout.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -49,6 +50,7 @@ __all__ = [
     "grow_boards",
     "line_reach_px",
     "non_maximum_suppression",
+    "read_gray",
     "refine_corners_subpixel",
     "score_corners",
     "to_gray01",
@@ -96,6 +98,17 @@ def to_gray01(image: np.ndarray) -> np.ndarray:
         return lut[img]
     img = img.astype(np.float32, copy=False)
     return np.clip((img - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+
+
+def read_gray(image: str | Path | np.ndarray) -> np.ndarray | None:
+    """A grey uint8 image from a file (None when it cannot be read as one) or from a grey or
+    BGR array (clipped to 0..255)."""
+    if isinstance(image, (str, Path)):
+        return cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
+    gray = np.asarray(image)
+    if gray.ndim == 3:
+        gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
+    return gray if gray.dtype == np.uint8 else np.clip(gray, 0, 255).astype(np.uint8)
 
 
 def estimate_noise_sigma(gray01: np.ndarray) -> float:
