@@ -145,22 +145,22 @@ def test_psi_file_worked_case(shared_dir):
     mu, md = up.mean(1), dn.mean(1)
     su, sd = up.std(1, ddof=1), dn.std(1, ddof=1)
     B = mu - md
-    assert res.B_mm == pytest.approx(np.abs(B).max(), abs=1e-12)
-    assert res.B_mean_mm == pytest.approx(B.mean(), abs=1e-12)
-    assert res.R_up_mm == pytest.approx(4 * su.max())
-    assert res.R_down_mm == pytest.approx(4 * sd.max())
-    assert res.R_mm == pytest.approx(np.maximum(2 * su + 2 * sd + np.abs(B),
+    assert res.B == pytest.approx(np.abs(B).max(), abs=1e-12)
+    assert res.B_mean == pytest.approx(B.mean(), abs=1e-12)
+    assert res.R_up == pytest.approx(4 * su.max())
+    assert res.R_down == pytest.approx(4 * sd.max())
+    assert res.R == pytest.approx(np.maximum(2 * su + 2 * sd + np.abs(B),
                                                 np.maximum(4 * su, 4 * sd)).max())
-    assert res.E_mm == pytest.approx(max(mu.max(), md.max()) - min(mu.min(), md.min()))
-    assert res.M_mm == pytest.approx(((mu + md) / 2).max() - ((mu + md) / 2).min())
-    assert res.A_mm == pytest.approx(max((mu + 2 * su).max(), (md + 2 * sd).max())
-                                     - min((mu - 2 * su).min(), (md - 2 * sd).min()))
+    assert res.E == pytest.approx(max(mu.max(), md.max()) - min(mu.min(), md.min()))
+    assert res.M == pytest.approx(((mu + md) / 2).max() - ((mu + md) / 2).min())
+    assert res.A == pytest.approx(max((mu + 2 * su).max(), (md + 2 * sd).max())
+                                  - min((mu - 2 * su).min(), (md - 2 * sd).min()))
     # a hand value: target -10, FWD cycles (-10.0000990190 ... -10.0000940190)
     fwd = np.array([-10.0000990190, -10.0000940190, -10.0000820190, -10.0000910190,
                     -10.0000940190]) + 10
     t0 = res.targets[0]
-    assert t0.mean_up_mm == pytest.approx(fwd.mean(), abs=1e-13)
-    assert t0.mean_up_mm * 1000 == pytest.approx(-0.09202, abs=1e-5)  # um
+    assert t0.mean_up == pytest.approx(fwd.mean(), abs=1e-13)
+    assert t0.mean_up * 1000 == pytest.approx(-0.09202, abs=1e-5)  # um
     assert res.warnings == ()
 
 
@@ -180,11 +180,11 @@ def test_iso230_2_invariants(n_targets, cycles, data):
                 a.append(target + data.draw(deviation))
     res = iso230_2(t, d, a)
     eps = 1e-12
-    assert res.M_mm <= res.E_mm + eps
-    assert res.E_mm + eps >= max(res.E_up_mm, res.E_down_mm)
-    assert res.R_mm + eps >= max(res.R_up_mm, res.R_down_mm)
-    assert res.A_mm + eps >= max(res.A_up_mm, res.A_down_mm)
-    assert res.B_mm + eps >= abs(res.B_mean_mm)
+    assert res.M <= res.E + eps
+    assert res.E + eps >= max(res.E_up, res.E_down)
+    assert res.R + eps >= max(res.R_up, res.R_down)
+    assert res.A + eps >= max(res.A_up, res.A_down)
+    assert res.B + eps >= abs(res.B_mean)
 
 
 def test_iso230_2_needs_both_directions():

@@ -24,7 +24,6 @@ targets per metre (at least 5 in all); fewer are analysed with a warning.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,24 +39,8 @@ _AXIS_FIGURES = ("B", "B_mean", "R_up", "R_down", "R", "E_up", "E_down", "E", "M
                  "A_down", "A")
 
 
-class _Suffixed(ABC):
-    """``x.B_mm`` reads ``x.B`` when the unit is mm: the figures' keyed names."""
-
-    @abstractmethod
-    def _suffixes(self) -> dict[str, str]:
-        """Figure name -> the unit its keyed name carries."""
-
-    def __getattr__(self, name: str) -> Any:
-        stem, _, unit = name.rpartition("_")
-        if stem and not name.startswith("_"):
-            for names, suffix in self._suffixes().items():
-                if unit == suffix and stem in names.split():
-                    return object.__getattribute__(self, stem)
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
-
 @dataclass(frozen=True)
-class ISO2302Target(_Suffixed):
+class ISO2302Target:
     """Per-target figures: ``target`` in ``target_unit``, deviations in ``unit``."""
 
     target: float
@@ -75,9 +58,6 @@ class ISO2302Target(_Suffixed):
     target_unit: str = "mm"
     unit: str = "mm"
 
-    def _suffixes(self) -> dict[str, str]:
-        return {"target": self.target_unit, " ".join(_TARGET_FIGURES): self.unit}
-
     def to_dict(self) -> dict:
         d: dict[str, Any] = {f"target_{self.target_unit}": self.target,
                              "n_up": self.n_up, "n_down": self.n_down}
@@ -86,7 +66,7 @@ class ISO2302Target(_Suffixed):
 
 
 @dataclass(frozen=True)
-class ISO2302Result(_Suffixed):
+class ISO2302Result:
     """Axis figures of ISO 230-2, in ``unit``."""
 
     B: float
@@ -104,9 +84,6 @@ class ISO2302Result(_Suffixed):
     targets: tuple[ISO2302Target, ...]
     warnings: tuple[str, ...] = ()
     unit: str = "mm"
-
-    def _suffixes(self) -> dict[str, str]:
-        return {" ".join(_AXIS_FIGURES): self.unit}
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {f"{k}_{self.unit}": getattr(self, k) for k in _AXIS_FIGURES}
