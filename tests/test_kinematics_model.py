@@ -17,7 +17,6 @@ from seeprobe.kinematics import (
     free_mask,
     identify,
     inverse_closed_form,
-    inverse_numerical,
     plan_circle,
     plan_identification,
     pose_errors,
@@ -77,9 +76,6 @@ def test_inverse_kinematics_round_trip_for_any_phi(seed):
     phi = _random_phi(rng, 0.5, 0.5)
     T = forward(Q, GEOM, phi)
     np.testing.assert_allclose(inverse_closed_form(T, GEOM, phi), Q, atol=1e-9)
-    Qn, res = inverse_numerical(T, GEOM, phi)
-    np.testing.assert_allclose(Qn, Q, atol=1e-7)
-    assert np.abs(res).max() < 1e-9
 
 
 def test_unreachable_orientation_is_refused():

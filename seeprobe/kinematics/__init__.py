@@ -17,7 +17,6 @@ from seeprobe.kinematics.identification import (
 from seeprobe.kinematics.inverse import (
     UnreachablePose,
     inverse_closed_form,
-    inverse_numerical,
     plan_focus_poses,
     position_map,
 )
@@ -45,7 +44,7 @@ from seeprobe.kinematics.se3 import pose_errors, pose_residual
 __all__ = ["IdentificationError", "IdentificationResult", "Identifiability", "MERGED_INTO",
            "MOTOR_COLUMNS", "NAMES", "PARAMETERS", "PlanningError", "PlatformGeometry", "PosePlan",
            "UnreachablePose", "check_pose_set", "default_status", "forward", "free_mask",
-           "identifiability", "identify", "inverse_closed_form", "inverse_numerical", "jacobian",
+           "identifiability", "identify", "inverse_closed_form", "jacobian",
            "limit_violations", "parameter_table", "phi_from_report", "phi_to_report", "plan_circle",
            "plan_focus_poses", "plan_identification", "pose_errors", "pose_residual",
            "position_map", "residuals", "validation_errors"]

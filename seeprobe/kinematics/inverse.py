@@ -2,19 +2,17 @@
 
 The closed form splits the pose into orientation, which only A and C change (two successive
 Paden–Kahan sub-problems), and position, which is then linear in x, y, z (Eq. 13–14). It is
-exact for nominal Φ and for any Φ whose orientation is reachable; :func:`inverse_numerical`
-minimises the full pose residual for any Φ (a 5-axis platform reaches only a 2-parameter family
-of orientations, so a general 6-DoF pose is met in the least-squares sense).
+exact for nominal Φ and for any Φ whose orientation is reachable (a 5-axis platform reaches
+only a 2-parameter family of orientations).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from seeprobe.conventions import unwrap_about_deg
-from seeprobe.kinematics.model import PlatformGeometry, T_M_cam, T_M_target, as_motor_array, chain, forward
-from seeprobe.kinematics.se3 import inv_T, pose_residual, rot_axis_angle
+from seeprobe.kinematics.model import PlatformGeometry, T_M_cam, T_M_target, chain
+from seeprobe.kinematics.se3 import inv_T, rot_axis_angle
 
 
 class UnreachablePose(ValueError):
@@ -110,39 +108,3 @@ def inverse_closed_form(T_cam_target: np.ndarray, geometry: PlatformGeometry,
         out[i, :3] = np.linalg.solve(ch.D, T_M_Z[:3, 3])
         out[i, 3:] = (a_deg, c_deg)
     return out
-
-
-def inverse_numerical(T_cam_target: np.ndarray, geometry: PlatformGeometry,
-                      phi: np.ndarray | None = None, *, q0: np.ndarray | None = None,
-                      lever_mm: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
-    """``Q = I(S, Φ)`` by least squares on the pose residual, for any Φ.
-
-    Starts from the closed form with nominal Φ (or ``q0``). The rotation residual is weighted
-    by ``lever_mm`` (radians × mm) against the translation residual (mm).
-
-    Returns
-    -------
-    Q : (N, 5) motor values.
-    residual : (N, 6) remaining ``[Δt (mm), Δr (rad)]``.
-    """
-    T = np.asarray(T_cam_target, float).reshape(-1, 4, 4)
-    if q0 is None:
-        q0 = np.zeros((T.shape[0], 5))
-        for i, Ti in enumerate(T):
-            try:
-                q0[i] = inverse_closed_form(Ti, geometry, None, tol_deg=180.0)[0]
-            except (UnreachablePose, np.linalg.LinAlgError):
-                q0[i] = 0.0
-    q0 = as_motor_array(q0)
-    out = np.zeros_like(q0)
-    res = np.zeros((T.shape[0], 6))
-    weight = np.array([1, 1, 1, lever_mm, lever_mm, lever_mm], float)
-    for i, Ti in enumerate(T):
-
-        def fun(q: np.ndarray, Ti: np.ndarray = Ti) -> np.ndarray:
-            return pose_residual(forward(q, geometry, phi)[0], Ti) * weight
-
-        sol = least_squares(fun, q0[i], method="lm", xtol=1e-14, ftol=1e-14)
-        out[i] = sol.x
-        res[i] = sol.fun / weight
-    return out, res
