@@ -87,7 +87,7 @@ def test_unreachable_orientation_is_refused():
 
 def test_planned_poses_hold_the_target_origin_at_focus():
     plan = plan_identification(GEOM, 30, focus_point_cam_mm=FOCUS, rng=np.random.default_rng(1))
-    np.testing.assert_allclose(plan.T_nominal[:, :3, 3], np.tile(FOCUS, (30, 1)), atol=1e-9)
+    np.testing.assert_allclose(forward(plan.Q, GEOM)[:, :3, 3], np.tile(FOCUS, (30, 1)), atol=1e-9)
     assert plan.rank == int(free_mask().sum())
     assert np.ptp(plan.Q[:, 3]) > 40 and np.ptp(plan.Q[:, 4]) > 300
 
@@ -155,8 +155,9 @@ def test_circle_without_tilt_turns_the_start_pose_about_camera_z():
     circle = plan_circle(
         GEOM, 12, focus_point_cam_mm=FOCUS, center_point_target_mm=[13, 13, 0], tilt_amplitude_deg=0.0
     )
-    T0 = circle.T_nominal[0]
-    for k, T in enumerate(circle.T_nominal):
+    T_nominal = forward(circle.Q, GEOM)
+    T0 = T_nominal[0]
+    for k, T in enumerate(T_nominal):
         Rz = np.eye(4)
         Rz[:3, :3] = rot_axis_angle(np.array([0, 0, 1.0]), np.radians(30.0 * k))
         np.testing.assert_allclose(T, Rz @ T0, atol=1e-9)

@@ -2,7 +2,7 @@
 
 :func:`calibrate` identifies Φ from motor values and measured poses and returns the parameter
 table of the issue (every parameter with nominal, identified, std, status and — simulated
-devices — the truth); :func:`calibration_document` adds the validation circle.
+devices — the truth); :func:`refined_calibration` adds the camera refined with the geometry.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 from seeprobe.kinematics.identification import IdentificationResult, free_mask, identify, parameter_table
 from seeprobe.kinematics.model import NAMES, PlatformGeometry, default_status, forward
-from seeprobe.kinematics.planning import validation_errors
+from seeprobe.kinematics.planning import error_stats
 
 
 @dataclass(frozen=True)
@@ -55,17 +55,6 @@ def calibrate(geometry: PlatformGeometry, Q: np.ndarray, T_measured: np.ndarray,
                       max_iterations=max_iterations, q_sigma=q_sigma)
     table = parameter_table(result, geometry, status=status, truth=truth)
     return Calibration(result, table, status)
-
-
-def validation_document(
-    geometry: PlatformGeometry, Q: np.ndarray, T_measured: np.ndarray, phi: np.ndarray,
-    phi_before: np.ndarray | None = None, *, per_pose: bool = False,
-) -> dict[str, Any]:
-    """Eq. 21–22 on the validation poses: before (Φ_d) and after (identified Φ)."""
-    v = validation_errors(T_measured, Q, geometry, phi_before, phi)
-    if not per_pose:
-        v.pop("per_pose", None)
-    return v
 
 
 def coverage(parameters: list[dict[str, Any]]) -> dict[str, Any]:
@@ -157,19 +146,16 @@ def true_validation(
     dT0, dR0 = pose_errors(T_true, T_model)
     dT, dT0 = dT * 1e3, dT0 * 1e3
 
-    def stats(v: np.ndarray) -> dict[str, float]:
-        return {"mean": float(np.mean(v)), "max": float(np.max(v)),
-                "std": float(np.std(v, ddof=1)) if v.size > 1 else 0.0}
-
     rv = Rotation.from_matrix(X[:3, :3]).as_rotvec()
     validation = {
         "n_poses": int(len(dT)),
         "what": "the identified model against the simulated true T_cam_target, after removing "
                 "the camera frame's unobservable placement (the best constant rigid transform "
                 "on the camera side, fitted over these poses)",
-        "position_error_um": stats(dT),
-        "orientation_error_deg": stats(dR),
-        "with_placement": {"position_error_um": stats(dT0), "orientation_error_deg": stats(dR0)},
+        "position_error_um": error_stats(dT),
+        "orientation_error_deg": error_stats(dR),
+        "with_placement": {"position_error_um": error_stats(dT0),
+                           "orientation_error_deg": error_stats(dR0)},
     }
     placement = {
         "what": "pose of the model's camera frame in the true camera frame (constant over the "
@@ -221,11 +207,8 @@ def refined_calibration(geometry: PlatformGeometry, two_step: Calibration, Q: np
     ident = ref.identifiability
     doc = {
         "method": "refined-camera",
+        **two_step.to_dict(),
         "parameters": table,
-        "rank": two_step.result.identifiability.rank,
-        "n_parameters": int(two_step.result.free.sum()),
-        "condition_number": two_step.result.identifiability.condition_number,
-        "observability_o1": two_step.result.identifiability.observability_o1,
         "identification": {**two_step.result.to_dict(), "method": "refined-camera",
                            "sigma0_squared": ref.result.sigma0_squared,
                            "iterations": ref.result.iterations,

@@ -258,7 +258,8 @@ class CameraRefinement:
         return self.covariance * np.outer(f, f)
 
 
-def _fit(p: _Problem, phi: np.ndarray, theta: np.ndarray, max_iterations: int, tol: float):
+def _fit(p: _Problem, phi: np.ndarray, theta: np.ndarray, max_iterations: int = 30,
+         tol: float = 1e-10):
     """Gauss–Newton on the whitened problem from ``(phi, theta)``."""
     Ut, d = _whiteners(p, phi, theta)
     r, J, n_data = _residual_and_jacobian(p, phi, theta, Ut, d)
@@ -288,7 +289,7 @@ def refine_camera(Q: np.ndarray, corners_px: np.ndarray, sigma_px: np.ndarray, o
                   geometry: PlatformGeometry, theta0: np.ndarray, theta_std: np.ndarray,
                   start: IdentificationResult, *, target_scale_std_ppm: float = 0.0,
                   q_sigma: np.ndarray | None = None, pose_covariance: np.ndarray | None = None,
-                  max_iterations: int = 30, tol: float = 1e-10) -> CameraRefinement:
+                  ) -> CameraRefinement:
     """Identify Φ and the camera from corners ``(N, M, 2)`` through the chain.
 
     Parameters
@@ -316,7 +317,7 @@ def refine_camera(Q: np.ndarray, corners_px: np.ndarray, sigma_px: np.ndarray, o
                  theta0, np.where(est, theta_std, 1.0),
                  np.maximum(np.asarray(sigma_px, float), 1e-4), q_sigma, None)
     phi, theta, r, J, n_data, r_before, it, converged = _fit(p, start.phi.copy(),
-                                                            p.theta0.copy(), max_iterations, tol)
+                                                            p.theta0.copy())
     pose_sigma_used = np.zeros(6)
     if pose_covariance is not None:
         # second pass: the pose scatter the fitted model leaves beyond the PnP noise is
@@ -329,8 +330,7 @@ def refine_camera(Q: np.ndarray, corners_px: np.ndarray, sigma_px: np.ndarray, o
         if np.any(pose_sigma_used > 0):
             p = _Problem(Q, corners, p.obj, geometry, free, est, p.theta0, p.theta_std,
                          p.sigma_px, q_sigma, pose_sigma_used)
-            phi, theta, r, J, n_data, _, it2, converged = _fit(p, phi, theta, max_iterations,
-                                                               tol)
+            phi, theta, r, J, n_data, _, it2, converged = _fit(p, phi, theta)
             it += it2
     n_params = J.shape[1]
     dof = max(r.size - n_params, 1)

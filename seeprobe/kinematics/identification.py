@@ -117,12 +117,12 @@ class Identifiability:
                 "weakest_direction": self.weakest_direction}
 
 
-def identifiability(J_white: np.ndarray, names: tuple[str, ...], rtol: float = 1e-9) -> Identifiability:
+def identifiability(J_white: np.ndarray, names: tuple[str, ...]) -> Identifiability:
     """Rank, condition number and observability index O1 of a whitened Jacobian.
 
     Columns are scaled to unit norm (so units do not matter). O1 (Borm & Menq) is
     ``(σ_1···σ_n)^(1/n) / √m`` with m the number of poses (``J_white`` is ``(m, rows, n)``; a
-    2-D Jacobian counts its rows); the rank counts singular values above ``rtol·σ_max``.
+    2-D Jacobian counts its rows); the rank counts singular values above ``1e-9·σ_max``.
     """
     A = J_white.reshape(-1, J_white.shape[-1])
     norms = np.linalg.norm(A, axis=0)
@@ -130,7 +130,7 @@ def identifiability(J_white: np.ndarray, names: tuple[str, ...], rtol: float = 1
     norms[zero] = 1.0
     A = A / norms
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    rank = int(np.sum(s > rtol * s[0])) if s.size else 0
+    rank = int(np.sum(s > 1e-9 * s[0])) if s.size else 0
     if zero.any():
         rank = min(rank, int((~zero).sum()))
     cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
@@ -152,8 +152,7 @@ def free_mask(status: dict[str, str] | None = None, fixed: tuple[str, ...] = ())
 
 
 def check_pose_set(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray, *,
-                   phi: np.ndarray | None = None,
-                   sigma: np.ndarray | None = None) -> Identifiability:
+                   phi: np.ndarray | None = None) -> Identifiability:
     """Identifiability of a planned pose set; raises before any motion when it cannot work.
 
     Raises
@@ -171,7 +170,7 @@ def check_pose_set(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray, 
         )
     p = np.zeros(N_PARAMS) if phi is None else phi
     J = jacobian(Q, geometry, p, free)
-    W = whitening(None, sigma, Q.shape[0])
+    W = whitening(None, None, Q.shape[0])
     ident = identifiability(np.einsum("nij,njk->nik", W, J), tuple(np.array(NAMES)[free]))
     if ident.rank < n_free:
         combo = ", ".join(f"{k} ({v:+.2f})" for k, v in ident.weakest_direction.items())
@@ -224,10 +223,9 @@ def _rms(E: np.ndarray) -> dict[str, float]:
 
 
 def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, *,
-             free: np.ndarray | None = None, phi0: np.ndarray | None = None,
+             free: np.ndarray | None = None,
              covariance: np.ndarray | None = None, method: str = "gauss-newton",
-             max_iterations: int = 50, tol: float = 1e-10,
-             q_sigma: np.ndarray | None = None) -> IdentificationResult:
+             max_iterations: int = 50, q_sigma: np.ndarray | None = None) -> IdentificationResult:
     """Identify the error vector Φ from motor values and measured ``T_cam_target``.
 
     Parameters
@@ -236,7 +234,6 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
     T_measured : (N, 4, 4) measured target poses in the camera frame.
     geometry : the nominal geometry Φ_d.
     free : mask of parameters to identify (default :func:`free_mask`).
-    phi0 : start (default zeros, i.e. Φ_0 = Φ_d of Eq. 20).
     covariance : (N, 6, 6) measurement covariance of ``[t (mm), r (rad)]`` per pose; when
         ``None`` the per-component scatter is estimated from a first unweighted fit.
     method : ``"gauss-newton"`` (Eq. 19–20) or ``"lm"`` (Levenberg–Marquardt).
@@ -252,7 +249,7 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
     T_measured = np.asarray(T_measured, float)
     n = Q.shape[0]
     free = free_mask() if free is None else np.asarray(free, bool)
-    phi = np.zeros(N_PARAMS) if phi0 is None else np.asarray(phi0, float).copy()
+    phi = np.zeros(N_PARAMS)  # Φ_0 = Φ_d (Eq. 20)
     if method not in ("gauss-newton", "lm"):
         raise ValueError(f"method must be 'gauss-newton' or 'lm', got {method!r}")
     check_pose_set(Q, geometry, free, phi=phi)
@@ -261,7 +258,7 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
     if covariance is None:
         # first pass with a-priori weights, then weights from the scatter of its residuals
         first = _solve(
-            Q, T_measured, geometry, phi, free, whitening(None, None, n), method, max_iterations, tol
+            Q, T_measured, geometry, phi, free, whitening(None, None, n), method, max_iterations
         )
         E1 = residuals(Q, T_measured, geometry, first[0])
         dof = max(n - int(np.ceil(free.sum() / 6)), 1)
@@ -275,7 +272,7 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
             cov = cov + motor_covariance(Q, geometry, phi, q_sigma)
         W = whitening(cov, None, n)
     phi, iterations, converged, history = _solve(
-        Q, T_measured, geometry, phi, free, W, method, max_iterations, tol
+        Q, T_measured, geometry, phi, free, W, method, max_iterations
     )
     E = residuals(Q, T_measured, geometry, phi)
     J = jacobian(Q, geometry, phi, free)
@@ -293,7 +290,7 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
                                 residual_rms_after=_rms(E), identifiability=ident, history=history)
 
 
-def _solve(Q, T_measured, geometry, phi, free, W, method, max_iterations, tol):
+def _solve(Q, T_measured, geometry, phi, free, W, method, max_iterations, tol=1e-10):
     """Minimise the whitened pose residual over the free parameters from ``phi``."""
     phi = phi.copy()
     n = Q.shape[0]

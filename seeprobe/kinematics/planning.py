@@ -26,10 +26,9 @@ class PlanningError(ValueError):
 
 @dataclass(frozen=True)
 class PosePlan:
-    """Planned motor values with the model's nominal poses and the plan's identifiability."""
+    """Planned motor values and the plan's identifiability."""
 
     Q: np.ndarray  # (N, 5)
-    T_nominal: np.ndarray  # (N, 4, 4) F(Q, Φ_d)
     observability_o1: float | None = None
     condition_number: float | None = None
     rank: int | None = None
@@ -47,7 +46,6 @@ def _check_limits(Q: np.ndarray, limits: dict, what: str) -> None:
 
 
 def plan_identification(geometry: PlatformGeometry, n_poses: int, *, focus_point_cam_mm: np.ndarray,
-                        point_target_mm: np.ndarray | None = None,
                         a_range_deg: tuple[float, float] | None = None,
                         c_range_deg: tuple[float, float] | None = None,
                         rng: np.random.Generator | None = None, optimise_o1: bool = False,
@@ -57,8 +55,8 @@ def plan_identification(geometry: PlatformGeometry, n_poses: int, *, focus_point
     Parameters
     ----------
     n_poses : number of poses.
-    focus_point_cam_mm : (x0, y0, z0) of Eq. 14 in the camera frame.
-    point_target_mm : the target point held there (default the target origin).
+    focus_point_cam_mm : (x0, y0, z0) of Eq. 14 in the camera frame, where the target
+        origin is held.
     a_range_deg, c_range_deg : ranges of A and C (default: the travel limits, C over a turn).
     optimise_o1 : choose the poses greedily from ``n_candidates`` to maximise O1.
     free : mask of identified parameters (for O1 and the rank check).
@@ -84,7 +82,7 @@ def plan_identification(geometry: PlatformGeometry, n_poses: int, *, focus_point
     u = qmc.Halton(d=2, scramble=True, seed=seed).random(n_pool)
     a = a_lo + (a_hi - a_lo) * u[:, 0]
     c = c_lo + (c_hi - c_lo) * u[:, 1]
-    Q = plan_focus_poses(a, c, geometry, focus_point_cam_mm, point_target_mm=point_target_mm)
+    Q = plan_focus_poses(a, c, geometry, focus_point_cam_mm)
     if optimise_o1:
         inside = np.array([not limit_violations(q, lim) for q in Q])
         Q = Q[inside]
@@ -99,7 +97,7 @@ def plan_identification(geometry: PlatformGeometry, n_poses: int, *, focus_point
         ident = check_pose_set(Q, geometry, free)
     except IdentificationError as exc:
         raise PlanningError(str(exc)) from None
-    return PosePlan(Q, forward(Q, geometry), ident.observability_o1, ident.condition_number, ident.rank)
+    return PosePlan(Q, ident.observability_o1, ident.condition_number, ident.rank)
 
 
 def _greedy_o1(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray, n: int) -> np.ndarray:
@@ -149,8 +147,7 @@ def plan_circle(geometry: PlatformGeometry, n_poses: int = 200, *, focus_point_c
     sign = 1.0 if ch.u_c @ z_cam_in_M > 0 else -1.0
     theta = np.arange(n_poses) * 360.0 / n_poses
     Rz = rot_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(theta))
-    axis_point = np.zeros(3)  # the Z axis of the camera frame
-    origins = np.einsum("nij,j->ni", Rz, origin0 - axis_point) + axis_point
+    origins = np.einsum("nij,j->ni", Rz, origin0)  # turned about the camera's Z axis
     a = a_start_deg + tilt_amplitude_deg * np.sin(np.radians(theta))
     c = c_start_deg + sign * theta
     Q = np.zeros((n_poses, 5))
@@ -163,7 +160,13 @@ def plan_circle(geometry: PlatformGeometry, n_poses: int = 200, *, focus_point_c
             if not lo <= Q[i, 4] <= hi and lo <= Q[i, 4] + k <= hi:
                 Q[i, 4] += k
     _check_limits(Q, geometry.limits, "validation circle outside the travel limits")
-    return PosePlan(Q, forward(Q, geometry))
+    return PosePlan(Q)
+
+
+def error_stats(v: np.ndarray) -> dict[str, float]:
+    """Mean, max and sample std (ddof=1; 0 for one pose) of per-pose errors."""
+    return {"mean": float(np.mean(v)), "max": float(np.max(v)),
+            "std": float(np.std(v, ddof=1)) if v.size > 1 else 0.0}
 
 
 def validation_errors(T_actual: np.ndarray, Q: np.ndarray, geometry: PlatformGeometry,
@@ -180,14 +183,10 @@ def validation_errors(T_actual: np.ndarray, Q: np.ndarray, geometry: PlatformGeo
     dT_a, dR_a = pose_errors(T_actual, forward(Q, geometry, phi_after))
     dT_b, dT_a = dT_b * 1e3, dT_a * 1e3
 
-    def stats(v: np.ndarray) -> dict[str, float]:
-        return {"mean": float(np.mean(v)), "max": float(np.max(v)),
-                "std": float(np.std(v, ddof=1)) if v.size > 1 else 0.0}
-
     return {
         "n_poses": int(len(dT_b)),
-        "position_error_um": {"before": stats(dT_b), "after": stats(dT_a)},
-        "orientation_error_deg": {"before": stats(dR_b), "after": stats(dR_a)},
+        "position_error_um": {"before": error_stats(dT_b), "after": error_stats(dT_a)},
+        "orientation_error_deg": {"before": error_stats(dR_b), "after": error_stats(dR_a)},
         "reduction_pct": {"position": float(100.0 * (1.0 - np.mean(dT_a) / np.mean(dT_b))),
                           "orientation": float(100.0 * (1.0 - np.mean(dR_a) / np.mean(dR_b)))},
         "per_pose": {"position_before_um": dT_b.tolist(), "position_after_um": dT_a.tolist(),

@@ -23,8 +23,8 @@ from seeprobe.kinematics.calibration import (
     pose_set_warnings,
     refined_calibration,
     true_validation,
-    validation_document,
 )
+from seeprobe.kinematics.planning import validation_errors
 from seeprobe.kinematics.platform_file import Platform, load_platform, parse_platform
 
 #: the paper's validation figures (section 5, Figs. 12-13), ids of analysis/five-axis.yaml
@@ -197,8 +197,8 @@ def _validation_parts(platform: Platform, Qv: np.ndarray, Tv: np.ndarray, phi: n
                       T_true: np.ndarray | None) -> dict[str, Any]:
     """``validation`` (camera-relative, Eq. 21-22) and, with a simulated truth,
     ``validation_true`` and ``camera_placement``."""
-    out: dict[str, Any] = {"validation": validation_document(
-        platform.geometry, Qv, Tv, phi, platform.phi, per_pose=True)}
+    out: dict[str, Any] = {"validation": validation_errors(Tv, Qv, platform.geometry,
+                                                           platform.phi, phi)}
     out["validation"]["what"] = ("camera-relative (the paper's Eq. 21-22): the model against "
                                  "the same camera's measurements")
     paper = paper_validation()

@@ -13,12 +13,11 @@ import numpy as np
 from seeprobe.conventions import InputError, pose_from_values
 from seeprobe.kinds.five_axis.analysis import refined_document
 from seeprobe.kinds.five_axis.inputs import board_of, camera_of, encoder_sigma, fixed_names, read_motors_csv
-from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask
+from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask, validation_errors
 from seeprobe.kinematics.calibration import (
     calibrate,
     pose_set_warnings,
     predicted_pose_std,
-    validation_document,
 )
 from seeprobe.kinematics.platform_file import calibration_section, load_platform, model_document
 
@@ -156,9 +155,8 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
                                            "warnings": pose_set_warnings(cal.result)},
                            "images": _per_image(d.images, frames)}
     if val.any():
-        doc["calibration"]["validation"] = validation_document(
-            d.platform.geometry, d.Q[val], T[val], cal.result.phi, d.platform.phi,
-            per_pose=True)
+        doc["calibration"]["validation"] = validation_errors(
+            T[val], d.Q[val], d.platform.geometry, d.platform.phi, cal.result.phi)
     refined, ref = _refine_offline(d, cal, frames, T, cov, use, val, q_sigma, refine_camera)
     counts = {"source": str(data_dir), "n_images": len(d.paths), "n_failed": int((~ok).sum())}
     if refined is None:
