@@ -177,9 +177,7 @@ class AnalysisResult:
              "metrics": list(self.metrics), "variables": list(self.variables), "labels": LABELS,
              "warnings": list(self.warnings)}
         if self.iso230_2 is not None:
-            d["iso230_2"] = {k: v.to_dict() if hasattr(v, "to_dict") else v
-                             for k, v in self.iso230_2.items()} \
-                if not hasattr(self.iso230_2, "to_dict") else self.iso230_2.to_dict()
+            d["iso230_2"] = self.iso230_2
         return jsonable(d)
 
 
@@ -196,7 +194,10 @@ def _f(v) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _check_inputs(outliers: str, alpha: float, metrics) -> tuple[OutlierPolicy, tuple[str, ...]]:
+def check_settings(outliers: str, alpha: float, metrics=None, pairs: str = "same-nominal",
+                   ) -> tuple[OutlierPolicy, tuple[str, ...]]:
+    """The parsed outlier policy and metric names; :class:`AnalysisError` for a bad outlier
+    policy, alpha, metric name or pairs setting (checked before any table is read)."""
     try:
         policy = parse_outlier_policy(outliers)
     except PolicyError as exc:
@@ -210,17 +211,9 @@ def _check_inputs(outliers: str, alpha: float, metrics) -> tuple[OutlierPolicy, 
         unknown = [m for m in chosen if m not in ALL_METRICS]
         if unknown:
             raise AnalysisError(f"unknown metric {unknown[0]!r} (known: {', '.join(ALL_METRICS)})")
-    return policy, chosen
-
-
-def check_settings(outliers: str, alpha: float, metrics=None, pairs: str = "same-nominal",
-                   ) -> tuple[OutlierPolicy, tuple[str, ...]]:
-    """The parsed outlier policy and metric names; :class:`AnalysisError` for a bad outlier
-    policy, alpha, metric name or pairs setting (checked before any table is read)."""
-    checked = _check_inputs(outliers, alpha, metrics)
     if pairs not in PAIRS:
         raise AnalysisError(f"pairs {pairs!r}: expected one of {', '.join(PAIRS)}")
-    return checked
+    return policy, chosen
 
 
 def _group_nominal(rows: pd.DataFrame, column: str | None, name: str, var: str,

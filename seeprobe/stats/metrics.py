@@ -56,8 +56,6 @@ class ISO9283Result:
     """
 
     n: int
-    position_variables: tuple[str, ...]
-    orientation_variables: tuple[str, ...]
     barycentre: dict
     AP: dict  # per axis, may be empty without nominal
     AP_P: float | None
@@ -119,8 +117,7 @@ def iso9283(positions, position_variables: tuple[str, ...], nominal_position=Non
             if nominal_orientation is not None and math.isfinite(nominal_orientation[i]):
                 d = means[i] - nominal_orientation[i]
                 AP_o[v] = float(wrap_deg(d))
-    return ISO9283Result(n, tuple(position_variables), tuple(orientation_variables),
-                         barycentre, AP, AP_P, l_mean, S_l, RP_l, AP_o, RP_o, unit)
+    return ISO9283Result(n, barycentre, AP, AP_P, l_mean, S_l, RP_l, AP_o, RP_o, unit)
 
 
 @dataclass(frozen=True)
@@ -236,8 +233,7 @@ def _digits(U: float) -> int:
 
 
 def gum_uncertainty(x, instrument_u=None, level: float = 0.95, unit: str = "",
-                    systematic: Sequence[tuple[str, float]] = (),
-                    not_included: Sequence[str] = ()) -> Uncertainty:
+                    systematic: Sequence[tuple[str, float]] = ()) -> Uncertainty:
     """Expanded uncertainty of the mean of ``x`` with its itemised budget (JCGM 100:2008).
 
     Type A: u_A = s / sqrt(n), nu_A = n - 1 (the scatter between samples; it already holds
@@ -268,10 +264,9 @@ def gum_uncertainty(x, instrument_u=None, level: float = 0.95, unit: str = "",
     rows_b = tuple(BudgetRow(nm, "B", float(u)) for nm, u in systematic
                    if u is not None and math.isfinite(u) and u > 0)
     u_b = math.sqrt(sum(r.u**2 for r in rows_b)) if rows_b else None
-    missing = list(not_included)
-    if not rows_b and not missing:
-        missing.append("systematic instrument errors (no us_ column, no declared source)")
-    common = {"level": level, "unit": unit, "not_included": tuple(missing),
+    missing = () if rows_b else ("systematic instrument errors (no us_ column, no declared"
+                                 " source)",)
+    common = {"level": level, "unit": unit, "not_included": missing,
               "instrument_u_rms": u_rms}
     if n < 2:
         return Uncertainty(value, None, max(n - 1, 0), u_b, None, None, None, None,

@@ -94,8 +94,8 @@ def anderson_darling(x: np.ndarray) -> TestValue:
     return TestValue(float(statistic), float(pvalue))
 
 
-def merge_bins(observed: np.ndarray, expected: np.ndarray, minimum: float = MIN_EXPECTED):
-    """Merge adjacent bins until every expected count is >= ``minimum``.
+def merge_bins(observed: np.ndarray, expected: np.ndarray):
+    """Merge adjacent bins until every expected count is >= :data:`MIN_EXPECTED`.
 
     Sweeps from the left, closing a bin once it holds enough; a short remainder at the right
     end joins its left neighbour. Returns (observed, expected) of the merged bins.
@@ -106,7 +106,7 @@ def merge_bins(observed: np.ndarray, expected: np.ndarray, minimum: float = MIN_
     for o, e in zip(observed, expected, strict=True):
         o_acc += float(o)
         e_acc += float(e)
-        if e_acc >= minimum * (1 - 1e-9):  # n/k equiprobable counts are 5 up to rounding
+        if e_acc >= MIN_EXPECTED * (1 - 1e-9):  # n/k equiprobable counts are 5 up to rounding
             obs_out.append(o_acc)
             exp_out.append(e_acc)
             o_acc = e_acc = 0.0
@@ -120,46 +120,29 @@ def merge_bins(observed: np.ndarray, expected: np.ndarray, minimum: float = MIN_
     return np.array(obs_out), np.array(exp_out)
 
 
-def _merge_groups(expected: np.ndarray, minimum: float = MIN_EXPECTED) -> np.ndarray:
-    """Merged-bin index of every original bin, as :func:`merge_bins` merges them."""
-    group, out, acc = 0, [], 0.0
-    for e in expected:
-        acc += float(e)
-        out.append(group)
-        if acc >= minimum * (1 - 1e-9):
-            group, acc = group + 1, 0.0
-    out = np.asarray(out)
-    if acc > 0 and group > 0:  # a short remainder joins its left neighbour
-        out[out == group] = group - 1
-    return out
-
-
-def _equiprobable_statistic(z: np.ndarray, inner: np.ndarray, groups: np.ndarray,
-                            expected: np.ndarray) -> np.ndarray:
+def _equiprobable_statistic(z: np.ndarray, inner: np.ndarray, expected: float) -> np.ndarray:
     """Pearson's statistic of rows of standardised samples ``z`` (m, n) over the bins cut
-    at ``inner`` (standard-normal quantiles), merged by ``groups``."""
-    m, n = z.shape
+    at ``inner`` (standard-normal quantiles), each expecting ``expected`` points."""
+    m, k = z.shape[0], inner.size + 1
     idx = np.searchsorted(inner, z, side="right")  # bin of each point, as np.histogram
-    g = int(groups.max()) + 1
-    flat = groups[idx] + np.arange(m)[:, None] * g
-    counts = np.bincount(flat.ravel(), minlength=m * g).reshape(m, g)
+    flat = idx + np.arange(m)[:, None] * k
+    counts = np.bincount(flat.ravel(), minlength=m * k).reshape(m, k)
     return np.sum((counts - expected) ** 2 / expected, axis=1)
 
 
 @lru_cache(maxsize=64)
 def _null_statistics(n: int, k: int) -> np.ndarray:
     """Sorted statistics of :data:`MC_DRAWS` normal samples of size n (mu, sigma estimated),
-    equiprobable k bins; seeded by (n, k) so the p-value of a sample is reproducible."""
+    equiprobable k bins; seeded by (n, k) so the p-value of a sample is reproducible. With
+    k <= n / 5 every bin expects n / k >= 5 points: none is merged."""
     rng = np.random.default_rng([20240, n, k])
     inner = stats.norm.ppf(np.arange(1, k) / k)
-    groups = _merge_groups(np.full(k, n / k))
-    expected = np.bincount(groups, weights=np.full(k, n / k))
     out = np.empty(MC_DRAWS)
     step = max(1, 200_000 // n)
     for i in range(0, MC_DRAWS, step):
         x = rng.standard_normal((min(step, MC_DRAWS - i), n))
         z = (x - x.mean(axis=1, keepdims=True)) / x.std(axis=1, ddof=1, keepdims=True)
-        out[i:i + len(x)] = _equiprobable_statistic(z, inner, groups, expected)
+        out[i:i + len(x)] = _equiprobable_statistic(z, inner, n / k)
     return np.sort(out)
 
 

@@ -45,7 +45,6 @@ class TableSpec:
     instrument_u: dict = field(default_factory=dict)  # value column -> u_ column (random)
     systematic_u: dict = field(default_factory=dict)  # value column -> us_ column
     truth: dict = field(default_factory=dict)
-    ignored: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
 
 
@@ -145,12 +144,11 @@ def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataF
             " target_mm, direction, cycle, actual_mm)"
         )
     _clean_keys(df, source)
-    values, ignored, warnings = [], [], []
+    values, warnings = [], []
     for c in df.columns:
         if c in NON_VARIABLE or c.startswith(PREFIXES):
             continue
         if unit_of(c) is None:
-            ignored.append(c)
             warnings.append(f"{source}: column {c!r} has no unit suffix (x_mm, theta_deg, ...);"
                             " ignored")
             continue
@@ -168,15 +166,13 @@ def validate_table(table: pd.DataFrame, source: str = "table") -> tuple[pd.DataF
                 target[c] = name
     for c in df.columns:
         if c.startswith(PREFIXES) and not any(c == p + v for p in PREFIXES for v in values):
-            ignored.append(c)
             warnings.append(f"{source}: column {c!r} names no value column; ignored")
     for col in (*inst_u.values(), *sys_u.values()):
         if (df[col] < 0).any():
             i = df.index[df[col] < 0][0]
             raise TableError(f"{source}: column {col!r}, condition {df.at[i, 'condition']!r}"
                              f" ({_line(i)}): a standard uncertainty cannot be negative")
-    spec = TableSpec("groups", tuple(values), nominal, inst_u, sys_u, truth, tuple(ignored),
-                     tuple(warnings))
+    spec = TableSpec("groups", tuple(values), nominal, inst_u, sys_u, truth, tuple(warnings))
     keys = ["condition", "trial", "sample"]
     if "frame" in df.columns:
         df, note = aggregate_frames(df, spec)

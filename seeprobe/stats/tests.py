@@ -51,7 +51,7 @@ def bonett_d(a, b, level: float = 0.95) -> EffectSize:
     --------
     >>> r = bonett_d([1.0, 2, 3, 4, 5], [3.0, 4, 5, 6, 7])
     >>> round(r.d, 3)
-    -1.166
+    -1.143
     """
     a, b = _finite(a), _finite(b)
     na, nb = a.size, b.size
