@@ -26,7 +26,7 @@ from seeprobe.report.formatting import (
     is_finite_number,
     printed_unit,
 )
-from seeprobe.report.pose import add_pose_sections, value_columns
+from seeprobe.report.pose import add_budget_table, add_pose_sections, value_columns
 from seeprobe.report.provenance import add_provenance_appendix, provenance_rows
 
 Progress = Callable[[str], None]
@@ -79,7 +79,6 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
 
     Sections whose data is absent from ``analysis``/``table`` are left out.
     """
-    say = progress or (lambda _msg: None)
     table_layout = str(analysis.get("kind") or "groups")
     kind_title = kind_title or _TABLE_TITLES.get(table_layout, "Measurement report")
     if table is not None:
@@ -97,23 +96,22 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
     generated = _generated()
     origin, simulated = data_origin(run, analysis,
                                     tuple(table.columns) if table is not None else ())
-    say("title block, conclusion and measurement conditions")
+    doc.progress("title block, conclusion and measurement conditions")
     doc.title_block(doc_title, subtitle)
-    doc.table(["Identification", ""], identification_rows(run, origin, source, generated),
-              "What this report is about", col_widths=[0.24, 0.76], first_col_bold=True)
+    _add_identification(doc, identification_rows(run, origin, source, generated))
     warnings = _warnings(analysis, run)
     add_conclusion(doc, analysis, simulated)
     if warnings:
         doc.heading("Warnings of the analysis", level=2)
         doc.bullets([str(w) for w in warnings], "warning")
-    add_measurement_conditions(doc, run, analysis, origin)
+    add_measurement_conditions(doc, run, origin)
 
-    _add_result_sections(doc, analysis, table, frames, kind_sections, say, map_sheet_mm)
+    _add_result_sections(doc, analysis, table, frames, kind_sections, map_sheet_mm)
     _add_sign_off(doc)
     add_provenance_appendix(doc, run=run, settings=settings, generated=generated)
     if table is not None and len(table):
         _add_table_appendix(doc, table, _outlier_keys(analysis))
-    return doc.save(path, progress=say)
+    return doc.save(path)
 
 
 def _warnings(analysis: dict, run: dict | None) -> list[str]:
@@ -147,15 +145,15 @@ def _settings(analysis: dict, table: pd.DataFrame | None, run: dict | None,
 
 def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFrame | None,
                          frames: pd.DataFrame | None, kind_sections: KindSections | None,
-                         say: Progress, map_sheet_mm) -> None:
+                         map_sheet_mm) -> None:
     """The pose sections of a measurement table, the kind's own, ISO 230-2."""
     if analysis.get("conditions") and table is not None and len(table):
-        add_pose_sections(doc, analysis=analysis, table=table, frames=frames, progress=say,
+        add_pose_sections(doc, analysis=analysis, table=table, frames=frames,
                           map_sheet_mm=map_sheet_mm)
     if kind_sections is not None:
-        kind_sections(doc, analysis, table, say)
+        kind_sections(doc, analysis, table, doc.progress)
     if isinstance(analysis.get("iso230_2"), dict) and analysis["iso230_2"]:
-        say("ISO 230-2 section")
+        doc.progress("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
     if not analysis.get("conditions"):
         add_no_budget_note(doc, analysis)
@@ -163,6 +161,10 @@ def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFram
 
 _PAIRS_TEXT = {"same-nominal": "same-nominal: pairs of groups commanded to the same nominal pose",
                "all": "all: every pair of groups with the same sample name"}
+
+
+def _add_identification(doc: ReportDocument, rows: list[list[str]]) -> None:
+    doc.key_value_table(["Identification", ""], rows, "What this report is about", 0.24)
 
 
 def identification_rows(run: dict | None, origin: str, source: str | None,
@@ -189,7 +191,7 @@ def _when(stamp: Any) -> str:
 def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
     """Five-axis and ISO 230-2 analyses: a GUM budget is laid out where the analysis has
     one; otherwise the report says that it states none (rather than leaving it out)."""
-    found = [(path, node) for path, node in _budget_nodes(analysis)]
+    found = _budget_nodes(analysis)
     doc.heading("Uncertainty budget", level=2)
     if not found:
         doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
@@ -197,14 +199,9 @@ def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
                       "deviations, distance errors) are reported with the spread they carry, "
                       "not with an expanded uncertainty.", "note")
         return
-    from seeprobe.report.pose import budget_rows
-
     for path, node in found:
-        rows, notes = budget_rows({"uncertainty": {path[-1]: node}}, [path[-1]])
-        doc.table(["Variable (unit)", "Component", "Type", "u (unit)", "Sensitivity c",
-                   "|c|·u (unit)", "ν", "Averages over samples"], rows,
-                  f"Uncertainty budget of {'.'.join(path)} (GUM)", first_col_bold=True,
-                  notes=notes)
+        add_budget_table(doc, f"Uncertainty budget of {'.'.join(path)} (GUM)",
+                         {"uncertainty": {path[-1]: node}}, [path[-1]])
 
 
 def _budget_nodes(node: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], dict]]:
@@ -292,11 +289,11 @@ def appendix_columns(table: pd.DataFrame) -> tuple[list[str], list[str]]:
 
 
 def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
-                        outliers: dict[tuple[str, int, str], str] | None = None,
-                        limit: int = 400, per_table: int = 6) -> None:
-    """Appendix: the measured samples themselves, every value column (split into tables
-    of ``per_table`` columns beside the keys, never silently dropped), for audit;
-    outliers are marked in the status column."""
+                        outliers: dict[tuple[str, int, str], str]) -> None:
+    """Appendix: the first 400 measured samples themselves, every value column (split into
+    tables of 6 columns beside the keys, never silently dropped), for audit; outliers are
+    marked in the status column."""
+    limit = 400
     table = table.copy()
     keys = [c for c in ("condition", "trial", "sample", "status", "axis", "direction", "cycle")
             if c in table]
@@ -314,8 +311,6 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
     if len(table) > limit:
         doc.paragraph(f"The table has {len(table)} rows; the first {limit} are listed. The full "
                       "table is available with 'seeprobe export'.", "note", intro=True)
-    outliers = outliers or {}
-
     def key_cell(d: dict, c: str) -> str:
         text = str(d.get(c, ""))
         if c == "status" and outliers:
@@ -325,7 +320,7 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
         return text
 
     records = table.head(limit).to_dict("records")
-    chunks = [values[i:i + per_table] for i in range(0, len(values), per_table)] or [[]]
+    chunks = [values[i:i + 6] for i in range(0, len(values), 6)] or [[]]
     for i, shown in enumerate(chunks):
         # a row with none of this part's values (a five-axis pose row in the axis columns)
         # is left out of that part and counted; failed samples stay in the first part
@@ -386,21 +381,19 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
     data_origin : what the re-derived values come from (real published data, a simulated
         rig), stated on page 1.
     """
-    say = progress or (lambda _msg: None)
     doc_title = title or f"Reproduction of the study {study}"
     doc = ReportDocument(doc_title, reference=study, generator=f"seeprobe {__version__}",
                          progress=progress)
     doc.title_block(doc_title, f"seeprobe reproduce {study} — generated {_generated()} UTC")
-    doc.table(["Identification", ""], [["Data", data_origin or "not stated by the caller"],
-                                       ["Study", study]],
-              "What this report is about", col_widths=[0.24, 0.76], first_col_bold=True)
+    _add_identification(doc, [["Data", data_origin or "not stated by the caller"],
+                              ["Study", study]])
     if summary:
         doc.paragraph(summary)
     prov, _ = provenance_rows(None, provenance or {})
     if prov:
-        doc.table(["Provenance field", "Value"], prov, "Provenance of the reproduction",
-                  col_widths=[0.33, 0.67], first_col_bold=True)
-    say("comparison tables")
+        doc.key_value_table(["Provenance field", "Value"], prov,
+                            "Provenance of the reproduction", 0.33)
+    doc.progress("comparison tables")
     all_sections = [("Published against re-derived values", rows), *sections]
     for heading, body in all_sections:
         if not body:
@@ -408,14 +401,14 @@ def build_reproduction_report(path: str | Path, *, study: str, rows: Sequence[di
         doc.heading(heading)
         keys = list(dict.fromkeys(k for r in body for k in r))
         doc.table([humanize_key(k) for k in keys],
-                  [[_cell(r.get(k)) for k in keys] for r in body], cited_title(heading))
+                  [[format_number(r.get(k), 5) for k in keys] for r in body], cited_title(heading))
     if figures:
         doc.heading("Figures")
         for fig, caption in figures:
             doc.figure(fig, caption)
     for n in notes:
         doc.paragraph(n, "note")
-    return doc.save(path, progress=say)
+    return doc.save(path)
 
 
 _CITED = re.compile(r"^(Table|Tab\.|Figure|Fig\.|Eq\.|Equation)\s*(\d+)", re.IGNORECASE)
@@ -435,9 +428,3 @@ def cited_title(title: str) -> str:
     return _CITED.sub(lambda m: f"the study's {m.group(1)} {m.group(2)}", title, count=1)
 
 
-def _cell(value: Any) -> str:
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return format_number(value, 5)
-    return "—" if value is None else str(value)

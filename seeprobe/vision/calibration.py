@@ -35,7 +35,7 @@ import numpy as np
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacobian_columns
-from seeprobe.vision.cbdetect import grid_neighbour_distance, line_reach_px
+from seeprobe.vision.cbdetect import line_reach_px
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
            "calibrate_views", "calibrate_images", "calibrate_to_convergence",
@@ -60,7 +60,7 @@ class Rejection:
     reason: str
 
     def to_dict(self) -> dict[str, str]:
-        return {"image": self.image, "reason": self.reason}
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,17 +105,17 @@ class CalibrationResult:
 MIN_SUBPIX_WINDOW_PX = 4
 
 
-def subpix_windows(corners: np.ndarray, cols: int, rows: int,
-                   reach_px: np.ndarray | None = None) -> np.ndarray:
-    """cornerSubPix half-width of every corner: 40 % of its nearest neighbour's distance
-    along the rows *and* the columns (int, :data:`MIN_SUBPIX_WINDOW_PX`..11 px).
+def subpix_windows(reach_px: np.ndarray) -> np.ndarray:
+    """cornerSubPix half-width of every corner: 40 % of how far its two edge lines run clear,
+    ``reach_px`` (N, 2) (:func:`~seeprobe.vision.cbdetect.line_reach_px`), the shorter of
+    the two (int, :data:`MIN_SUBPIX_WINDOW_PX`..11 px).
 
-    A tilted board is foreshortened along one grid direction only; a window taken from the
-    row spacing alone then reaches the neighbouring corners along the columns, whose edges
-    pull the corner (1-2 px on ~20-30 px squares, benchmarks/results/detector_real_like.json).
-    ``reach_px`` (N, 2), how far each corner's two edge lines run clear
-    (:func:`~seeprobe.vision.cbdetect.line_reach_px`), replaces the neighbour distances: at
-    the border it is shorter where the outer squares are cut short. Below 4 px the window holds
+    Inside the board the reach is the nearest neighbour's distance along the rows *and* the
+    columns: a tilted board is foreshortened along one grid direction only; a window taken
+    from the row spacing alone then reaches the neighbouring corners along the columns,
+    whose edges pull the corner (1-2 px on ~20-30 px squares,
+    benchmarks/results/detector_real_like.json). At the border the reach is shorter where
+    the outer squares are cut short. Below 4 px the window holds
     too few pixels across a blurred edge to place the corner: rendered ~21 px squares (optics
     blur 1.5 px) at fixed half-windows 3/4/5 px: 0.38/0.10/0.06 px; with the floor of 2 the
     default's corners were 0.140 px off, with 4 0.062 px, the cut outer squares 0.096 -> 0.053
@@ -123,19 +123,12 @@ def subpix_windows(corners: np.ndarray, cols: int, rows: int,
 
     Examples
     --------
-    >>> g = np.stack(np.meshgrid(np.arange(3) * 30.0, np.arange(2) * 10.0), -1)
-    >>> subpix_windows(g, 3, 2).tolist()
-    [4, 4, 4, 4, 4, 4]
-    >>> subpix_windows(g / 2, 3, 2).tolist()  # 0.4 * 5 px = 2: the floor
-    [4, 4, 4, 4, 4, 4]
+    >>> subpix_windows(np.array([[30.0, 12.5], [5.0, 40.0], [np.inf, 50.0]])).tolist()
+    [5, 4, 11]
     """
-    G = np.asarray(corners, np.float64).reshape(rows, cols, 2)
-    if reach_px is None:
-        nearest = np.minimum(grid_neighbour_distance(G, 0), grid_neighbour_distance(G, 1))
-    else:
-        nearest = np.asarray(reach_px, np.float64).reshape(rows, cols, 2).min(axis=-1)
+    nearest = np.asarray(reach_px, np.float64).min(axis=-1)
     nearest[~np.isfinite(nearest)] = 20.0
-    return np.clip((0.4 * nearest).astype(int), MIN_SUBPIX_WINDOW_PX, 11).ravel()
+    return np.clip((0.4 * nearest).astype(int), MIN_SUBPIX_WINDOW_PX, 11)
 
 
 def _corner_subpix(gray: np.ndarray, corners: np.ndarray, windows: np.ndarray) -> np.ndarray:
@@ -200,7 +193,7 @@ def _opencv_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
         # the border the end of an outer square cut short (right02/05.jpg of OpenCV's
         # samples: 1-4 px off the board with 11 px windows on 50 px squares)
         reach = line_reach_px(smooth, corners.reshape(board.rows, board.cols, 2).astype(np.float64))
-        windows = subpix_windows(corners, board.cols, board.rows, reach)
+        windows = subpix_windows(reach)
         return _corner_subpix(gray, corners, windows), "findChessboardCorners+cornerSubPix"
     found, corners = cv2.findChessboardCornersSB(
         gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
@@ -242,18 +235,14 @@ def detect_board(image: str | Path | np.ndarray, board: CheckerboardSpec | Charu
                                    f"not found")
         return BoardView(name, size, np.asarray(corners, np.float64), board.object_points(),
                          used)
-    charuco = cv2.aruco.CharucoDetector(board.cv_board())
-    corners, ids, _, _ = charuco.detectBoard(gray)
-    if ids is None or len(ids) < 6:
-        n = 0 if ids is None else len(ids)
-        return Rejection(name, f"ChArUco board: {n} corners found, need at least 6")
-    ids = ids.ravel()
+    corners, ids = board.detect_corners(gray)
+    if len(ids) < 6:
+        return Rejection(name, f"ChArUco board: {len(ids)} corners found, need at least 6")
     pts = board.object_points()[ids]
     # Collinear corners (one row) cannot constrain a homography.
     if np.linalg.matrix_rank(pts[:, :2] - pts[:, :2].mean(axis=0), tol=1e-6) < 2:
         return Rejection(name, "ChArUco corners found are collinear")
-    return BoardView(name, size, corners.reshape(-1, 2).astype(np.float64), pts,
-                     "CharucoDetector")
+    return BoardView(name, size, corners, pts, "CharucoDetector")
 
 
 def _tilts(rvecs: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -415,18 +404,19 @@ def calibrate_to_convergence(obj, img, size, flags: int, max_iterations: int = M
     n = max(1, min(ROUND_ITERATIONS, int(max_iterations)))
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, n, 1e-12)
     out = cv2.calibrateCameraExtended(obj, img, size, None, None, flags=flags, criteria=crit)
-    iterations, converged = n, False
+    iterations = n
+
+    def intrinsics(fit):  # fx fy cx cy k1 k2 p1 p2 k3 (STD_KEYS)
+        K, dist = fit[1:3]
+        return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ravel(dist)[:5]]
+
     while True:
-        rms, K, dist = out[:3]
-        nxt = cv2.calibrateCameraExtended(obj, img, size, K.copy(), dist.copy(),
+        nxt = cv2.calibrateCameraExtended(obj, img, size, out[1].copy(), out[2].copy(),
                                           flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS,
                                           criteria=crit)
         iterations += n
-        before = np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ravel(dist)[:5]]
-        after = np.r_[nxt[1][0, 0], nxt[1][1, 1], nxt[1][0, 2], nxt[1][1, 2],
-                      np.ravel(nxt[2])[:5]]
         sd = np.asarray(nxt[5], float).ravel()[:9]
-        moved = np.abs(after - before)
+        moved = np.abs(intrinsics(nxt) - intrinsics(out))
         step = {k: (float(m), float(m / s) if s > 0 else 0.0)
                 for k, m, s in zip(STD_KEYS, moved, sd, strict=True)}
         out = nxt
@@ -466,22 +456,17 @@ def calibrate_views(views: Sequence[BoardView], *, fix_k3: bool = False,
         raise ValueError(f"need at least 3 usable views to calibrate, got {len(views)}"
                          + (f" ({len(rejected)} images rejected: {rejected[0].reason}, ...)"
                             if rejected else ""))
-    flags = 0
-    names = []
+    flags, names, fixed = 0, [], set()
     if fix_k3:
         flags |= cv2.CALIB_FIX_K3
         names.append("fix-k3")
+        fixed.add("k3")
     if zero_tangent:
         flags |= cv2.CALIB_ZERO_TANGENT_DIST
         names.append("zero-tangent")
+        fixed |= {"p1", "p2"}
     obj = [v.object_points.astype(np.float32) for v in views]
     img = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in views]
-    size = views[0].image_size
-    fixed = set()
-    if fix_k3:
-        fixed.add("k3")
-    if zero_tangent:
-        fixed |= {"p1", "p2"}
     fit = calibrate_to_convergence(obj, img, size, flags, max_iterations=max_iterations)
     rms, K, dist, rvecs, tvecs, std_int, per_view = fit[:7]
     converged, iterations, step = fit[7:]
@@ -525,5 +510,5 @@ def calibrate_images(images: Sequence[str | Path], board: CheckerboardSpec | Cha
         (views if isinstance(found, BoardView) else rejected).append(found)
         if progress is not None:
             progress(i + 1, len(images), image,
-                     None if isinstance(found, BoardView) else getattr(found, "reason", "rejected"))
+                     None if isinstance(found, BoardView) else found.reason)
     return calibrate_views(views, rejected=rejected, board=board.spec(), **kwargs)
