@@ -146,9 +146,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     except IdentificationError as exc:
         raise InputError(f"run {run.run_id}: {len(ident)} identification poses measured: "
                         f"{exc}") from None
-    out = cal.to_dict()
-    out["method"] = "two-step"
-    out["warnings"] = pose_set_warnings(cal.result)
+    out = two_step_document(cal)
     sim = (run.provenance.devices or Devices()).simulation or {}
     if truth is not None:
         out["coverage"] = coverage(cal.parameters)
@@ -160,17 +158,27 @@ def _analyze_calibration(run, ok: list) -> dict:
                                      _true_poses(valid) if truth is not None else None))
     refined, why = _refine_run(run, platform, cal, ident, valid, q_sigma, truth, sim,
                                proto.get("refine_camera", True))
+    if refined is not None and truth is not None:
+        refined.update(coverage=coverage(refined["parameters"]), truth_note=out["truth_note"],
+                       simulated_conditions=out["simulated_conditions"])
+    return with_refined(out, refined, why)
+
+
+def two_step_document(cal) -> dict[str, Any]:
+    """The calibration document of the two-step method (PnP poses with the camera file,
+    then Φ), runs and DATA_DIR alike."""
+    return {**cal.to_dict(), "method": "two-step", "warnings": pose_set_warnings(cal.result)}
+
+
+def with_refined(two_step: dict[str, Any], refined: dict[str, Any] | None, why: Any
+                 ) -> dict[str, Any]:
+    """The refined camera's calibration document keeping the two-step one's figures under
+    ``two_step``; without one, the two-step document saying ``why`` not."""
     if refined is None:
-        out["camera_refinement"] = {"applied": False, "reason": why}
-        return out
-    two_step = {k: out[k] for k in ("parameters", "coverage", "validation", "validation_true",
-                                    "camera_placement", "identification") if k in out}
-    if truth is not None:
-        refined["coverage"] = coverage(refined["parameters"])
-        refined["truth_note"] = out["truth_note"]
-        refined["simulated_conditions"] = out["simulated_conditions"]
-    refined["two_step"] = two_step
-    return refined
+        return {**two_step, "camera_refinement": {"applied": False, "reason": why}}
+    keep = ("parameters", "coverage", "validation", "validation_true", "camera_placement",
+            "identification")
+    return {**refined, "two_step": {k: two_step[k] for k in keep if k in two_step}}
 
 
 def _arrays(recs: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,14 +11,10 @@ from typing import Any
 import numpy as np
 
 from seeprobe.conventions import POSE_COLUMNS, InputError, pose_from_values
-from seeprobe.kinds.five_axis.analysis import refined_document
+from seeprobe.kinds.five_axis.analysis import refined_document, two_step_document, with_refined
 from seeprobe.kinds.five_axis.inputs import board_of, camera_of, encoder_sigma, fixed_names, read_motors_csv
 from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask, validation_errors
-from seeprobe.kinematics.calibration import (
-    calibrate,
-    pose_set_warnings,
-    predicted_pose_std,
-)
+from seeprobe.kinematics.calibration import calibrate, predicted_pose_std
 from seeprobe.kinematics.platform_file import calibration_section, load_platform, model_document
 
 
@@ -151,23 +147,18 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
                         method=method, fix=d.fixed, q_sigma=q_sigma)
     except IdentificationError as exc:
         raise InputError(f"{data_dir}: after {int((~ok).sum())} failed images: {exc}") from None
-    doc: dict[str, Any] = {"calibration": {**cal.to_dict(), "method": "two-step",
-                                           "warnings": pose_set_warnings(cal.result)},
+    doc: dict[str, Any] = {"calibration": two_step_document(cal),
                            "images": _per_image(d.images, frames)}
     if val.any():
         doc["calibration"]["validation"] = validation_errors(
             T[val], d.Q[val], d.platform.geometry, d.platform.phi, cal.result.phi)
     refined, ref = _refine_offline(d, cal, frames, T, cov, use, val, q_sigma, refine_camera)
     counts = {"source": str(data_dir), "n_images": len(d.paths), "n_failed": int((~ok).sum())}
+    doc["calibration"] = with_refined(doc["calibration"], refined, ref)
     if refined is None:
-        doc["calibration"]["camera_refinement"] = {"applied": False, "reason": ref}
         section = calibration_section(cal.result, cal.parameters, **counts)
         camera_doc = d.camera.to_dict()
     else:
-        refined["two_step"] = {k: doc["calibration"][k] for k in
-                               ("parameters", "validation", "identification")
-                               if k in doc["calibration"]}
-        doc["calibration"] = refined
         section = calibration_section(ref.result, refined["parameters"], **counts,
                                       method="refined-camera")
         # the joint covariance: geometry and the refined intrinsics (reported units)
