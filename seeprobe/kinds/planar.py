@@ -100,9 +100,8 @@ class PlanarExperiment(Experiment):
                                          p.camera.model_dump(), Path(self.base_dir).resolve(),
                                          p.seed)
         self._pending: dict[tuple, tuple[tuple, list[Any]]] = {}
-        self._order = [s.key for s in steps]
-        self._position = {k: i for i, k in enumerate(self._order)}
-        self._steps_by_key = {s.key: s for s in steps}
+        self._ahead = list(steps)  # the look-ahead window's order
+        self._index = {s.key: i for i, s in enumerate(steps)}
         if self.manual is None:
             self._executor.warm(self._context)
 
@@ -122,15 +121,15 @@ class PlanarExperiment(Experiment):
         if self._executor.backend == "inline" or self.manual is not None:
             return
         queued = sum(len(handles) for _, handles in self._pending.values())
-        for k2 in self._order[self._position.get(key, len(self._order)):]:
-            if queued >= 4 * self._executor.workers and k2 != key:
+        for step in self._ahead[self._index.get(key, len(self._ahead)):]:
+            if queued >= 4 * self._executor.workers and step.key != key:
                 break
-            if k2 in self._pending:
+            if step.key in self._pending:
                 continue
-            step = self._steps_by_key[k2]
             device_seq, sensor_seq = step_seed(self.protocol.seed, step).spawn(2)
             poses = _as_poses(self.simulate(step, device_seq)[0])
-            self._pending[k2] = ((poses, _seed_key(sensor_seq)), self._submit(poses, sensor_seq))
+            self._pending[step.key] = ((poses, _seed_key(sensor_seq)),
+                                       self._submit(poses, sensor_seq))
             queued += len(poses)
 
     def measure_frames(self, step: Step, poses: list[Pose],
