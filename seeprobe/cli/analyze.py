@@ -42,15 +42,13 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
         t = table(f"groups (outliers: {doc['outlier_policy']}, alpha = {doc['alpha']})", *cols,
                   right=cols[1:5] + cols[6:])
         for name, g in groups.items():
-            first = True
             n_out = len({(o["trial"], o["sample"]) for o in g["outliers"]})
-            for var in g["mean"]:
+            head = [name, str(g["n"]), str(g["n_used"]), str(g["n_failed"]), str(n_out)]
+            for i, var in enumerate(g["mean"]):
                 unc = (g.get("uncertainty") or {}).get(var) or {}
-                head = [name, str(g["n"]), str(g["n_used"]), str(g["n_failed"]), str(n_out)]
-                t.add_row(*(head if first else [""] * 5), var, fmt(g["mean"][var]),
+                t.add_row(*(head if i == 0 else [""] * 5), var, fmt(g["mean"][var]),
                           fmt(g["std"][var]), fmt(g["normality"][var]["shapiro"]["pvalue"], 2),
                           fmt(unc.get("U"), 2), fmt(unc.get("k"), 3))
-                first = False
         console.print(t)
     print_budgets(groups, console)
     iso = {n: g["iso9283"] for n, g in groups.items() if g.get("iso9283")}
@@ -118,10 +116,9 @@ def print_conformity(conformity: dict | None, console: Console) -> None:
               f" {conformity['verdict']})", "group", "statistic", "value", "U", "limit", "rule",
               "result", right=("value", "U", "limit"))
     for r in conformity["limits"]:
-        limit = " .. ".join(x for x in (fmt(r["min"]) if r["min"] is not None else "",
-                                        fmt(r["max"]) if r["max"] is not None else "") if x)
         limit = (f"≤ {fmt(r['max'])}" if r["min"] is None else
-                 f"≥ {fmt(r['min'])}" if r["max"] is None else limit)
+                 f"≥ {fmt(r['min'])}" if r["max"] is None else
+                 f"{fmt(r['min'])} .. {fmt(r['max'])}")
         t.add_row(r["scope"], r["statistic"], fmt(r["value"]), fmt(r["U"], 2), limit,
                   r["rule"], r["result"])
     console.print(t)

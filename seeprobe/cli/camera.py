@@ -77,20 +77,19 @@ def track(
         return
     out = Console()
     wide = out.width >= 120  # the uncertainties where there is room (always in --json)
+    cols = ("x_mm", "y_mm", "theta_deg") + (("u_x_mm", "u_y_mm", "u_theta_deg") if wide else ())
     table = Table()
     table.add_column("image", overflow="fold")
-    for col in ("ok", "x_mm", "y_mm", "theta_deg") + (("u_x_mm", "u_y_mm", "u_theta_deg")
-                                                     if wide else ()):
+    for col in ("ok", *cols):
         table.add_column(col, no_wrap=True, justify="left" if col == "ok" else "right")
     table.add_column("error", overflow="fold")
 
-    def fmt(v, spec=".3f"):
-        return "" if v is None else format(v, spec)
+    def cell(r, col: str) -> str:
+        value = getattr(r, col)
+        return "" if value is None else format(value, ".4f" if col.startswith("u_") else ".3f")
 
     for r in results:
-        cells = [fmt(r.x_mm), fmt(r.y_mm), fmt(r.theta_deg)]
-        if wide:
-            cells += [fmt(r.u_x_mm, ".4f"), fmt(r.u_y_mm, ".4f"), fmt(r.u_theta_deg, ".4f")]
-        table.add_row(str(r.image), "yes" if r.ok else "no", *cells, r.error or "")
+        table.add_row(str(r.image), "yes" if r.ok else "no", *(cell(r, c) for c in cols),
+                      r.error or "")
     out.print(table)
     finish_batch(sum(r.ok for r in results), len(results), strict=strict)

@@ -56,16 +56,14 @@ def validate_cmd(protocols: Annotated[list[Path], typer.Argument(help="protocol 
         typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
 
 
-def _operator(loaded, yes: bool, bar: Progress | None = None):
+def _operator(loaded, yes: bool, bar: Progress):
     @contextlib.contextmanager
     def pause():  # the progress bar would redraw over the operator's prompt
-        if bar is not None:
-            bar.stop()
+        bar.stop()
         try:
             yield
         finally:
-            if bar is not None:
-                bar.start()
+            bar.start()
 
     return api.operator_for(loaded, yes=yes, pause=pause)
 
