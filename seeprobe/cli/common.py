@@ -34,14 +34,10 @@ class Interrupted(Exception):
     exit_code = 130
 
 
-def to_json(obj: Any) -> str:
-    """Serialise a result (anything with ``to_dict``, dicts, lists, numpy) to JSON text."""
-    return json.dumps(jsonable(obj), indent=2, allow_nan=False)
-
-
 def emit_json(obj: Any) -> None:
-    """Print exactly one JSON document on stdout."""
-    sys.stdout.write(to_json(obj) + "\n")
+    """Print exactly one JSON document on stdout (a result: anything with ``to_dict``,
+    dicts, lists, numpy)."""
+    sys.stdout.write(json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n")
     sys.stdout.flush()
 
 

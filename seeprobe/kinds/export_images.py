@@ -27,8 +27,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from seeprobe.conventions.errors import InputError
 from seeprobe.execute import InlineExecutor, use_executor
 from seeprobe.kinds import get_kind, schemas
@@ -65,10 +63,9 @@ def _experiment(run: Any, experiment_class: type):
     (the same seed: the same true rig), opened, and its plan's steps by key."""
     protocol_path = run.provenance.protocol_path
     base_dir = Path(protocol_path).parent if protocol_path else Path(".")
-    overrides = ["measurement=camera"]
     try:
         loaded = load_protocol_text(run.protocol_yaml, file=f"run {run.run_id} protocol",
-                                    overrides=overrides, schemas=schemas())
+                                    overrides=["measurement=camera"], schemas=schemas())
     except ProtocolError as exc:
         raise ExportImagesError(f"run {run.run_id}: stored protocol: {exc.problems[-1]}") from None
     model = loaded.model
@@ -87,13 +84,6 @@ def _experiment(run: Any, experiment_class: type):
     return experiment, {s.key: s for s in steps}
 
 
-def _write_png(path: Path, image: np.ndarray) -> None:
-    import cv2
-
-    if not cv2.imwrite(str(path), image):
-        raise OSError(f"{path}: cannot be written")
-
-
 def save_frames_camera(camera: Any, out_dir: Path) -> Path:
     """``out_dir/camera.yaml``: the declared camera the exported frames are measured with."""
     from seeprobe.vision.camera_model import save_camera
@@ -104,18 +94,22 @@ def save_frames_camera(camera: Any, out_dir: Path) -> Path:
     return path
 
 
-def _write_images(experiment, records, steps, out_dir: Path, say):
-    """Each sample's image, made by the kind (``experiment.sample_image``): yields
-    ``(record, file name)`` as each is written."""
-    for i, r in enumerate(records):
-        step = steps.get(r.key)
-        if step is None:
+def _write_images(experiment, records, steps, out_dir: Path, say) -> list[tuple[Any, str]]:
+    """Each sample's image, made by the kind (``experiment.sample_image``): ``(record, file
+    name)`` of each, ``say(done, total, name)`` as each is written."""
+    import cv2
+
+    written: list[tuple[Any, str]] = []
+    for r in records:
+        if r.key not in steps:
             raise ExportImagesError(f"sample {r.condition} #{r.trial} {r.sample} is not in "
                                     "the stored protocol's plan")
         name = image_name(r.condition, r.trial, r.sample)
-        _write_png(out_dir / name, experiment.sample_image(step, r))
-        yield r, name
-        say(i + 1, len(records), name)
+        if not cv2.imwrite(str(out_dir / name), experiment.sample_image(steps[r.key], r)):
+            raise OSError(f"{out_dir / name}: cannot be written")
+        written.append((r, name))
+        say(len(written), len(records), name)
+    return written
 
 
 def export_images(store: Any, run_id: str, out_dir: Path,
@@ -143,7 +137,7 @@ def export_images(store: Any, run_id: str, out_dir: Path,
         experiment, steps = _experiment(run, experiment_class)
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
-            written = list(_write_images(experiment, records, steps, out_dir, say))
+            written = _write_images(experiment, records, steps, out_dir, say)
             doc = experiment.write_frame_index(written, out_dir)
         finally:
             experiment.close()

@@ -28,12 +28,6 @@ from seeprobe.kinematics.calibration import (
 from seeprobe.kinematics.planning import validation_errors
 from seeprobe.kinematics.platform_file import Platform, load_platform, parse_platform
 
-#: the paper's validation figures (section 5, Figs. 12-13), ids of analysis/five-axis.yaml
-_PAPER_IDS = {("position_error_um", w, m): f"position.{w}.{m}"
-              for w in ("before", "after") for m in ("mean", "max")} | {
-    ("orientation_error_deg", w, m): f"orientation.{w}.{m}"
-    for w in ("before", "after") for m in ("mean", "max")}
-
 
 def paper_validation() -> dict[str, Any]:
     """The paper's before/after validation errors and reductions, as published
@@ -41,9 +35,11 @@ def paper_validation() -> dict[str, Any]:
     values = published_values("five-axis")
     if not values:
         return {}
-    out: dict[str, Any] = {}
-    for (quantity, when, stat), id_ in _PAPER_IDS.items():
-        out.setdefault(quantity, {}).setdefault(when, {})[stat] = values.get(id_)
+    # section 5, Figs. 12-13: ids "position.before.mean" ... of analysis/five-axis.yaml
+    out: dict[str, Any] = {
+        quantity: {when: {stat: values.get(f"{quantity.split('_')[0]}.{when}.{stat}")
+                          for stat in ("mean", "max")} for when in ("before", "after")}
+        for quantity in ("position_error_um", "orientation_error_deg")}
     out["reduction_pct"] = {k: values.get(f"reduction.{k}") for k in ("position", "orientation")}
     return out
 
