@@ -26,7 +26,7 @@ from seeprobe.report.formatting import (
     is_finite_number,
     printed_unit,
 )
-from seeprobe.report.pose import add_budget_table, add_pose_sections, value_columns
+from seeprobe.report.pose import add_pose_sections, value_columns
 from seeprobe.report.provenance import add_provenance_appendix, provenance_rows
 
 Progress = Callable[[str], None]
@@ -156,7 +156,7 @@ def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFram
         doc.progress("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
     if not analysis.get("conditions"):
-        add_no_budget_note(doc, analysis)
+        add_no_budget_note(doc)
 
 
 _PAIRS_TEXT = {"same-nominal": "same-nominal: pairs of groups commanded to the same nominal pose",
@@ -188,28 +188,14 @@ def _when(stamp: Any) -> str:
     return text.replace("T", " ")[:19]
 
 
-def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
-    """Five-axis and ISO 230-2 analyses: a GUM budget is laid out where the analysis has
-    one; otherwise the report says that it states none (rather than leaving it out)."""
-    found = _budget_nodes(analysis)
+def add_no_budget_note(doc: ReportDocument) -> None:
+    """Five-axis and ISO 230-2 analyses (no groups, so no GUM budget, which only group
+    statistics state): the report says that it states none rather than leaving it out."""
     doc.heading("Uncertainty budget", level=2)
-    if not found:
-        doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
-                      "and ISO 9283 statistics, identified parameters with their standard "
-                      "deviations, distance errors) are reported with the spread they carry, "
-                      "not with an expanded uncertainty.", "note")
-        return
-    for path, node in found:
-        add_budget_table(doc, f"Uncertainty budget of {'.'.join(path)} (GUM)",
-                         {"uncertainty": {path[-1]: node}}, [path[-1]])
-
-
-def _budget_nodes(node: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], dict]]:
-    if not isinstance(node, dict):
-        return []
-    if isinstance(node.get("budget"), list):
-        return [(path, node)]
-    return [hit for k, v in node.items() for hit in _budget_nodes(v, (*path, str(k)))]
+    doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
+                  "and ISO 9283 statistics, identified parameters with their standard "
+                  "deviations, distance errors) are reported with the spread they carry, "
+                  "not with an expanded uncertainty.", "note")
 
 
 def _outlier_keys(analysis: dict) -> dict[tuple[str, int, str], str]:

@@ -95,10 +95,8 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
 
 # -- measurement conditions ---------------------------------------------------------------
 
-def _file_rows(what: str, facts: InputFile | None) -> list[list[str]]:
+def _file_rows(what: str, facts: InputFile) -> list[list[str]]:
     """Rows describing one input file as the run recorded it (path, hash, its own header)."""
-    if facts is None:
-        return []
     if facts.error:
         return [[what, f"{facts.path}: could not be read when the run started "
                        f"({facts.error})"]]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
 import numpy as np
@@ -29,21 +28,12 @@ _VALIDATION_QUANTITIES = (("position_error_um", "position error ΔT (µm)"),
                           ("orientation_error_deg", "orientation error ΔR (°)"))
 _WHEN = ("before", "after")
 
-_ISO_NAME = re.compile(r"^E_([XYZABC])0[XYZABC]$")
-
 
 def parameter_unit(param: dict) -> tuple[str, str]:
-    """``(display name, unit)`` of an identified parameter (``E_B0A_deg`` → ``E_B0A``, °)."""
-    name = str(param.get("name", ""))
-    if param.get("unit"):
-        return name, str(param["unit"]).replace("deg", "°").replace("um", "µm")
-    stem, unit = split_unit(name)
-    if unit:
-        return stem, unit
-    m = _ISO_NAME.match(name)  # ISO 230-7: E_<error direction>0<axis>
-    if m:
-        return name, "mm" if m.group(1) in "XYZ" else "°"
-    return name, "1"  # dimensionless (distortion coefficients)
+    """``(display name, unit)`` of an identified parameter (``E_B0A_deg`` → ``E_B0A``, °);
+    a name without a unit suffix is dimensionless (distortion coefficients)."""
+    stem, unit = split_unit(str(param.get("name", "")))
+    return stem, unit or "1"
 
 
 def per_pose_errors(validation: dict, quantity: str) -> tuple[list, list] | None:
@@ -228,18 +218,14 @@ def validation_summary_rows(validation: dict) -> list[list[str]]:
 def add_distance_check_section(doc: ReportDocument, check: dict) -> None:
     """d_e per step per axis (the paper's Fig. 6) and its summary."""
     doc.heading("Single-axis distance checks")
-    series = {axis: v["d_e_um"] for axis, v in check.items()
-              if isinstance(v, dict) and isinstance(v.get("d_e_um"), list)}
-    if series:
-        bounds = {v.get("paper_bound_um") for v in check.values() if isinstance(v, dict)}
-        bounds.discard(None)
-        doc.figure(figures.distance_check_plot(series, bound_um=min(bounds, default=None)),
+    if check:
+        bounds = {v.get("paper_bound_um") for v in check.values()} - {None}
+        doc.figure(figures.distance_check_plot({axis: v["d_e_um"] for axis, v in check.items()},
+                                               bound_um=min(bounds, default=None)),
                    "Distance error d_e = d_m − d_a per 1 mm step (d_a from the encoders, d_m "
                    "from vision) for each axis; dotted: the paper's ±5 µm for X and Y (Fig. 6).")
     rows = []
     for axis, v in check.items():
-        if not isinstance(v, dict):
-            continue
         d_e = [x for x in v.get("d_e_um") or [] if is_finite_number(x)]
         s = float(np.std(d_e, ddof=1)) if len(d_e) > 1 else None
         rows.append([f"{axis}", format_number(len(d_e)),

@@ -140,8 +140,6 @@ def _test_cell(result: Any, stat_symbol: str, notes: list[str]) -> str:
         parts.append(f"dof = {format_number(result['dof'])}")
     if is_finite_number(result.get("pvalue")):
         parts.append(f"p = {format_pvalue(result['pvalue'])}")
-    elif is_finite_number(result.get("critical_value")):
-        parts.append(f"crit. (5 %) = {format_number(result['critical_value'], 3)}")
     return ", ".join(parts) if parts else "—"
 
 
