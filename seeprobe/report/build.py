@@ -202,8 +202,6 @@ def _outlier_keys(analysis: dict) -> dict[tuple[str, int, str], str]:
     """``(condition, trial, sample)`` → the variables it was flagged on, for the appendix."""
     keys: dict[tuple[str, int, str], str] = {}
     for group, d in (analysis.get("conditions") or {}).items():
-        if not isinstance(d, dict):
-            continue
         condition = str(d.get("condition") or group.split("/")[0])
         for o in d.get("outliers") or []:
             if not isinstance(o, dict) or o.get("trial") is None:
@@ -255,12 +253,14 @@ def appendix_decimals(table: pd.DataFrame, columns: list[str]) -> dict[str, int]
             wanted[c] = int(min(max(decimals_for(ref, 2) + extra, 0), 7))
         else:
             wanted[c] = column_decimals(v, 4, 6)
-    by_group: dict[tuple[str, str | None], int] = {}
+
+    def group(c: str) -> tuple[bool, str | None]:
+        return c.startswith(("u_", "us_")), printed_unit(c)
+
+    by_group: dict[tuple[bool, str | None], int] = {}
     for c, d in wanted.items():
-        key = ("u" if c.startswith(("u_", "us_")) else "v", printed_unit(c))
-        by_group[key] = max(by_group.get(key, 0), d)
-    return {c: by_group["u" if c.startswith(("u_", "us_")) else "v", printed_unit(c)]
-            for c in columns}
+        by_group[group(c)] = max(by_group.get(group(c), 0), d)
+    return {c: by_group[group(c)] for c in columns}
 
 
 def appendix_columns(table: pd.DataFrame) -> tuple[list[str], list[str]]:

@@ -53,11 +53,9 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
     ``simulated`` is ``True`` for a simulated rig, ``False`` for hardware or published
     real data, ``None`` when nothing says (a table file without ``true_`` columns).
     """
-    source = analysis.get("source") if isinstance(analysis.get("source"), dict) else {}
     if not run:
-        if source.get("nxt_data"):
-            return ("real measurements: the NXT study's published marker files "
-                    f"({source['nxt_data']})"), False
+        if nxt_data := dig(analysis, "source", "nxt_data"):
+            return f"real measurements: the NXT study's published marker files ({nxt_data})", False
         if any(c.startswith("true_") for c in table_columns):
             return ("simulated: the table carries true_ columns (ground truth of a "
                     "simulated rig)"), True
@@ -79,8 +77,7 @@ def data_origin(run: dict | None, analysis: dict, table_columns: tuple[str, ...]
                 "corners": "no images: projected corners with pixel noise",
                 "camera": "rendered images"}.get(mode, mode)
         return f"simulated rig{model} / {cam} ({what})", True
-    build = (device.get("build_info") or {}).get("VER") if isinstance(
-        device.get("build_info"), dict) else None
+    build = dig(device, "build_info", "VER")
     ident = ", ".join([f"{k} {device[k]}" for k in ("model", "firmware", "version", "serial",
                                                     "port") if device.get(k)]
                       + ([f"build {build}"] if build else []))
@@ -186,9 +183,7 @@ def condition_rows(run: dict | None) -> list[list[str]]:
     elif run:
         rows.append(["Environment", "not declared (the protocol has no environment: block)"])
     operator = declared.get("operator")
-    who = prov.user
-    host = prov.host
-    started_by = f"started by user {who or 'unknown'} on host {host or 'unknown'}"
+    started_by = f"started by user {prov.user or 'unknown'} on host {prov.host or 'unknown'}"
     if operator:
         rows.append(["Operator", f"{operator} (declared); run {started_by}"])
     elif run:

@@ -372,13 +372,8 @@ class ReportDocument:
             return Paragraph(markup, style)
 
         data = [[para(h, head, widths[j]) for j, h in enumerate(header)]]
-        for row in rows:
-            cells = []
-            for j, value in enumerate(row):
-                style = head if (first_col_bold and j == 0) else cell
-                cells.append(value if isinstance(value, Flowable)
-                             else para("" if value is None else value, style, widths[j]))
-            data.append(cells)
+        data += [[para("" if value is None else value, head if first_col_bold and j == 0
+                       else cell, widths[j]) for j, value in enumerate(row)] for row in rows]
         heights = None if row_height_mm is None else [None] + [row_height_mm * mm] * len(rows)
         table = Table(data, colWidths=widths, rowHeights=heights, repeatRows=1, hAlign="LEFT")
         style = [
@@ -544,8 +539,7 @@ def _column_needs(header: list[str], rows: list[list[Any]], bold_first: bool
     pad = 6.5  # left + right cell padding and a little air
     mins, naturals = [], []
     for j, head in enumerate(header):
-        cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
-                 for r in rows]
+        cells = ["" if j >= len(r) or r[j] is None else str(r[j]) for r in rows]
 
         cell_font = FONT_BOLD if (bold_first and j == 0) else FONT
 

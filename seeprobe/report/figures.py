@@ -38,8 +38,8 @@ class PoseGroup:
     name: str
     x_mm: np.ndarray
     y_mm: np.ndarray
+    excluded: np.ndarray  # bool mask: outliers left out of the statistics
     theta_deg: np.ndarray | None = None
-    excluded: np.ndarray | None = None  # bool mask: outliers left out of the statistics
     nominal_x_mm: float | None = None
     nominal_y_mm: float | None = None
     nominal_theta_deg: float | None = None
@@ -48,10 +48,7 @@ class PoseGroup:
 
     @property
     def used(self) -> np.ndarray:
-        ok = np.isfinite(self.x_mm) & np.isfinite(self.y_mm)
-        if self.excluded is not None:
-            ok &= ~self.excluded
-        return ok
+        return np.isfinite(self.x_mm) & np.isfinite(self.y_mm) & ~self.excluded
 
 
 def _grid_margins(fig: plt.Figure, height_in: float, *, suptitle: bool = False,
@@ -127,7 +124,7 @@ def pose_map(groups: Sequence[PoseGroup], *,
             used = g.used
             ax.scatter(g.x_mm[used], g.y_mm[used], s=9, color=color, label=g.name, zorder=4,
                        linewidths=0)
-            if g.excluded is not None and g.excluded.any():
+            if g.excluded.any():
                 ax.scatter(g.x_mm[g.excluded], g.y_mm[g.excluded], s=22, marker="x",
                            color=color, linewidths=0.9, zorder=4)
             if g.theta_deg is not None:
@@ -145,7 +142,7 @@ def pose_map(groups: Sequence[PoseGroup], *,
         handles += [Line2D([], [], marker="+", color="black", ls="", markersize=8),
                     Line2D([], [], color="gray", lw=0.8)]
         labels += ["nominal pose", "95 % prediction ellipse"]
-        if any(g.excluded is not None and g.excluded.any() for g in groups):
+        if any(g.excluded.any() for g in groups):
             handles.append(Line2D([], [], marker="x", color="gray", ls="", markersize=5))
             labels.append("excluded (outlier)")
         _legend_outside(ax, handles, labels)
@@ -220,7 +217,7 @@ def pose_panels(groups: Sequence[PoseGroup]) -> plt.Figure:
                     cov))), 0.0)) if np.all(np.isfinite(cov)) else 0.0
                 spread = max(spread, 2 * semi if math.isfinite(semi) else 0.0)
             ax.scatter(x, y, s=10, color=color, zorder=4, linewidths=0)
-            if g.excluded is not None and g.excluded.any():
+            if g.excluded.any():
                 ax.scatter(g.x_mm[g.excluded], g.y_mm[g.excluded], s=25, marker="x",
                            color="black", linewidths=0.9, zorder=5)
             if g.theta_deg is not None:

@@ -633,6 +633,21 @@ def _frames_section(doc: ReportDocument, c: _PoseContext) -> None:
                       col_widths=[0.2, 0.3, *[0.5 / len(columns)] * len(columns)])
 
 
+def _frame_spreads(frames: pd.DataFrame, column: str) -> tuple[str, str, str]:
+    """One column of a group's frames: s of the per-sample frame means, s of the first
+    frames and the pooled within-sample s of frames."""
+    v = pd.to_numeric(frames[column], errors="coerce").to_numpy(dtype=float)
+    if is_angle(column):
+        v = unwrap_about_deg(v, circular_mean_deg(v))
+    g = pd.Series(v, index=frames.index).groupby([frames["trial"], frames["sample"]])
+    means, first = g.mean().to_numpy(dtype=float), g.first().to_numpy(dtype=float)
+    within = g.var(ddof=1).to_numpy(dtype=float)
+    return (format_uncertainty(np.std(means, ddof=1) if len(means) > 1 else None),
+            format_uncertainty(np.std(first, ddof=1) if len(first) > 1 else None),
+            format_uncertainty(math.sqrt(np.nanmean(within)) if np.isfinite(within).any()
+                               else None))
+
+
 def frames_spread_rows(groups: dict[str, pd.DataFrame], frames: pd.DataFrame,
                        columns: list[str], conditions: dict[str, dict]) -> list[list[str]]:
     """The seed's Table 9: spread of single frames against the spread of frame means."""
@@ -652,25 +667,9 @@ def frames_spread_rows(groups: dict[str, pd.DataFrame], frames: pd.DataFrame,
         n_frames = int(per_sample.size().median())
         if n_frames < 2:
             continue
-        cells_mean, cells_single, cells_within = [], [], []
-        for c in columns:
-            if c not in f:
-                cells_mean.append("—"), cells_single.append("—"), cells_within.append("—")
-                continue
-            v = pd.to_numeric(f[c], errors="coerce")
-            if is_angle(c):
-                v = pd.Series(unwrap_about_deg(v.to_numpy(dtype=float), circular_mean_deg(v.to_numpy())),
-                              index=v.index)
-            g = v.groupby([f["trial"], f["sample"]])
-            means = g.mean().to_numpy(dtype=float)
-            first = g.first().to_numpy(dtype=float)
-            within = g.var(ddof=1).to_numpy(dtype=float)
-            cells_mean.append(format_uncertainty(np.std(means, ddof=1) if len(means) > 1 else None))
-            cells_single.append(format_uncertainty(np.std(first, ddof=1) if len(first) > 1
-                                                   else None))
-            cells_within.append(format_uncertainty(math.sqrt(np.nanmean(within))
-                                                   if np.isfinite(within).any() else None))
-        out.append([name, f"s of {n_frames}-frame means ({len(means)} samples)", *cells_mean])
-        out.append([name, "s of single frames (frame 1)", *cells_single])
-        out.append([name, "pooled within-sample s of frames", *cells_within])
+        spreads = [_frame_spreads(f, c) if c in f else ("—", "—", "—") for c in columns]
+        titles = (f"s of {n_frames}-frame means ({per_sample.ngroups} samples)",
+                  "s of single frames (frame 1)", "pooled within-sample s of frames")
+        out += [[name, title, *cells] for title, cells in
+                zip(titles, zip(*spreads, strict=True), strict=True)]
     return out
