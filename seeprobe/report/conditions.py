@@ -309,7 +309,7 @@ def add_conclusion(doc: ReportDocument, analysis: dict, simulated: bool | None) 
                       "rig or sensor and its error model, not a physical measurement.",
                       "warning")
     if conformity:
-        doc.paragraph(_verdict_sentence(conformity), markup=False)
+        doc.paragraph(_verdict_sentence(conformity))
         rows = conformity_rows(conformity)
         if rows:
             doc.table(["Group / axis", "Statistic", "Value", "U (95 %)", "Limit", "Decision rule",

@@ -283,10 +283,9 @@ class ReportDocument:
             self._pending = []
 
     # -- text ---------------------------------------------------------------------------
-    def title_block(self, title: str, subtitle: str | None = None) -> None:
-        self.story.append(Paragraph(safe_text(title), self.styles["title"]))
-        if subtitle:
-            self.story.append(Paragraph(safe_text(subtitle), self.styles["subtitle"]))
+    def title_block(self, title: str, subtitle: str) -> None:
+        self.story += [Paragraph(safe_text(title), self.styles["title"]),
+                       Paragraph(safe_text(subtitle), self.styles["subtitle"])]
 
     def heading(self, text: str, level: int = 1) -> None:
         """A section heading; level 1 starts on a fresh page when little room is left."""
@@ -297,13 +296,10 @@ class ReportDocument:
         style = self.styles["h1" if level == 1 else "h2"]
         self._pending.append(_Heading(safe_text(text), style, text, level - 1))
 
-    def paragraph(self, text: str, style: str = "body", *, markup: bool = False,
-                  intro: bool = False) -> None:
-        """A paragraph; ``markup=True`` keeps reportlab tags (``<b>``), else text is escaped.
-
-        ``intro=True`` keeps it with the next figure or table (like a heading).
-        """
-        par = Paragraph(text if markup else safe_text(text), self.styles[style])
+    def paragraph(self, text: str, style: str = "body", *, intro: bool = False) -> None:
+        """A paragraph of plain text; ``intro=True`` keeps it with the next figure or table
+        (like a heading)."""
+        par = Paragraph(safe_text(text), self.styles[style])
         if intro:
             self._pending.append(par)
         else:

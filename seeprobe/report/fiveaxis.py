@@ -19,6 +19,7 @@ from seeprobe.report.formatting import (
     format_value,
     humanize_key,
     is_finite_number,
+    label,
     split_unit,
     symbol,
 )
@@ -102,18 +103,17 @@ def _parameter_tables(doc: ReportDocument, params: list[dict]) -> None:
 def _identification_table(doc: ReportDocument, calibration: dict) -> None:
     """Method, convergence and identifiability of the fit."""
     source = {**(calibration.get("identification") or {}), **calibration}
-    ident = [(k, source.get(k)) for k in ("method", "iterations", "converged", "n_poses",
-                                          "n_parameters", "rank", "condition_number",
-                                          "observability_o1", "sigma0_squared")
-             if k in source and not isinstance(source.get(k), (dict, list))]
-    for key in ("residual_rms_before", "residual_rms_after"):
-        for sub, v in (source.get(key) or {}).items():
-            ident.append((f"{key.replace('_', ' ')} {sub}", v))
-    for key, v in (calibration.get("coverage") or {}).items():
-        ident.append((f"truth coverage {key}", v))
+    ident = [(humanize_key(k), source[k]) for k in (
+        "method", "iterations", "converged", "n_poses", "n_parameters", "rank",
+        "condition_number", "observability_o1", "sigma0_squared")
+        if k in source and not isinstance(source[k], (dict, list))]
+    ident += [(f"{key.replace('_', ' ')} {label(sub)}", v)
+              for key in ("residual_rms_before", "residual_rms_after")
+              for sub, v in (source.get(key) or {}).items()]
+    ident += [(f"simulated truth: {humanize_key(k)}", v)
+              for k, v in (calibration.get("coverage") or {}).items()]
     if ident:
-        rows = [[humanize_key(k) if " " not in k else _rms_label(k),
-                 format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
+        rows = [[k, v if isinstance(v, str) else format_number(v, 4)] for k, v in ident]
         doc.key_value_table(["Identification quantity (unit)", "Value"], rows,
                             "Identification: method, convergence and identifiability of the "
                             "scaled identification Jacobian (rank, condition number, "
@@ -185,14 +185,6 @@ def _short(v: Any) -> str:
     if isinstance(v, float):
         return format_number(v, 3)
     return str(v)
-
-
-def _rms_label(key: str) -> str:
-    if key.startswith("truth coverage "):
-        return "simulated truth: " + humanize_key(key.removeprefix("truth coverage "))
-    head, sub = key.rsplit(" ", 1)
-    stem, unit = split_unit(sub)
-    return f"{head} {stem}" + (f" ({unit})" if unit else "")
 
 
 def validation_summary_rows(validation: dict) -> list[list[str]]:

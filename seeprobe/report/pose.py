@@ -247,9 +247,7 @@ def iso9283_label(key: str) -> str:
     unit_text = f" ({unit})" if unit else ""
     if parent in ("AP", "AP_orientation", "RP_orientation"):
         return f"{parent.split('_')[0]}_{label(leaf, unit=False)}{unit_text}"
-    if parent == "barycentre":
-        return f"barycentre {label(leaf, unit=False)}{unit_text}"
-    if parent:
+    if parent:  # barycentre
         return f"{parent} {label(leaf, unit=False)}{unit_text}"
     names = {"l_mean": "l̄", "n": "n (samples)"}
     return f"{names.get(stem, stem)}{unit_text}"
@@ -350,14 +348,10 @@ def summary_rows(conditions: dict[str, dict], columns: list[str]) -> list[list[s
         cells = [format_measurement(mean.get(c), dig(unc, c, "U")) if c in mean else "—"
                  for c in columns]
         iso = d.get("iso9283") or {}
-
-        def pick(prefix: str, iso: dict = iso) -> str:
-            for key, value in iso.items():
-                if key.startswith(prefix) and is_finite_number(value):
-                    return format_number(value, 3)
-            return "—"
-
-        out.append([name, *cells, pick("AP_P_"), pick("RP_l_")])
+        iso_cells = [next((format_number(v, 3) for k, v in iso.items()
+                           if k.startswith(prefix) and is_finite_number(v)), "—")
+                     for prefix in ("AP_P_", "RP_l_")]
+        out.append([name, *cells, *iso_cells])
     return out
 
 
