@@ -7,6 +7,7 @@ lines and text in figures stay sharp at any zoom and remain searchable.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import os
@@ -54,26 +55,16 @@ PAGE_WIDTH, PAGE_HEIGHT = A4
 MARGIN = 18 * mm
 TEXT_WIDTH = PAGE_WIDTH - 2 * MARGIN
 
-_FONTS_REGISTERED = False
 
-
+@functools.cache  # once per process
 def register_fonts() -> None:
     """Register the DejaVu fonts shipped with matplotlib (Greek letters, ±, arrows, µ)."""
-    global _FONTS_REGISTERED
-    if _FONTS_REGISTERED:
-        return
     font_dir = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-    for name, file in (
-        (FONT, "DejaVuSans.ttf"),
-        (FONT_BOLD, "DejaVuSans-Bold.ttf"),
-        (FONT_ITALIC, "DejaVuSans-Oblique.ttf"),
-        ("DejaVuSans-BoldOblique", "DejaVuSans-BoldOblique.ttf"),
-    ):
-        pdfmetrics.registerFont(TTFont(name, str(font_dir / file)))
+    for name in (FONT, FONT_BOLD, FONT_ITALIC, "DejaVuSans-BoldOblique"):  # NAME.ttf
+        pdfmetrics.registerFont(TTFont(name, str(font_dir / f"{name}.ttf")))
     pdfmetrics.registerFontFamily(
         FONT, normal=FONT, bold=FONT_BOLD, italic=FONT_ITALIC, boldItalic="DejaVuSans-BoldOblique"
     )
-    _FONTS_REGISTERED = True
 
 
 def _styles() -> StyleSheet1:
@@ -221,15 +212,14 @@ def _numbered_canvas(header_left: str, header_right: str, footer_left: str) -> t
             self.setStrokeColor(colors.HexColor("#999999"))
             self.setLineWidth(0.4)
             self.setFillColor(colors.HexColor("#444444"))
+            self.setFont(FONT, 7.5)
             if page > 1:
                 top = PAGE_HEIGHT - MARGIN + 6 * mm
-                self.setFont(FONT, 7.5)
                 self.drawString(MARGIN, top, header_left[:110])
                 self.drawRightString(PAGE_WIDTH - MARGIN, top, header_right)
                 self.line(MARGIN, top - 2 * mm, PAGE_WIDTH - MARGIN, top - 2 * mm)
             bottom = MARGIN - 9 * mm
             self.line(MARGIN, bottom + 4 * mm, PAGE_WIDTH - MARGIN, bottom + 4 * mm)
-            self.setFont(FONT, 7.5)
             self.drawString(MARGIN, bottom, footer_left)
             self.drawRightString(PAGE_WIDTH - MARGIN, bottom, f"Page {page} of {total}")
             self.restoreState()
