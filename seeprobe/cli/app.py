@@ -70,16 +70,11 @@ def _load_commands() -> None:
 
 
 def _decorated_command(node: ast.AST) -> str | None:
-    """The command name of a function decorated ``@app.command(...)``, else None."""
-    if not isinstance(node, ast.FunctionDef):
-        return None
-    for deco in node.decorator_list:
+    """The command name of a function decorated ``@app.command("name")``, else None."""
+    for deco in node.decorator_list if isinstance(node, ast.FunctionDef) else ():
         if (isinstance(deco, ast.Call) and isinstance(deco.func, ast.Attribute)
-                and deco.func.attr == "command" and isinstance(deco.func.value, ast.Name)
-                and deco.func.value.id == "app"):
-            if deco.args and isinstance(deco.args[0], ast.Constant):
-                return str(deco.args[0].value)
-            return node.name.replace("_", "-")
+                and deco.func.attr == "command" and getattr(deco.func.value, "id", "") == "app"):
+            return str(deco.args[0].value)
     return None
 
 
@@ -93,7 +88,7 @@ def _typer_helps(tree: ast.AST) -> dict[str, str]:
 
 def _read_index(origins: dict[str, str]) -> dict[str, tuple[str, str]]:
     """``{command: (module, help)}`` read from the command modules' sources, in order: each
-    registers with ``@app.command(...)`` or ``app.add_typer(sub, name="...")`` (a test
+    registers with ``@app.command("name")`` or ``app.add_typer(sub, name="...")`` (a test
     keeps the listing read here equal to the listing of the imported modules)."""
     index: dict[str, tuple[str, str]] = {}
     for module, origin in origins.items():
@@ -279,10 +274,6 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:
         code = result if isinstance(result, int) else 0
-    return _exit(code, argv)
-
-
-def _exit(code: int, argv: list[str] | None) -> int:
-    if argv is None:
+    if argv is None:  # the console script: the exit code is the process's
         sys.exit(code)
     return code

@@ -101,14 +101,11 @@ def print_platform_summary(doc: dict, console=None) -> None:
                       *(("paper before → after (mean)",) if paper else ()), right=True)
             for key, unit, digits in (("position_error_um", "µm", 2),
                                       ("orientation_error_deg", "°", 4)):
-                e = v[key]
-                red = v["reduction_pct"]["position" if unit == "µm" else "orientation"]
-                cells = [f"{e[w][m]:.{digits}f}" for w in ("before", "after")
-                         for m in ("mean", "max")]
-                if paper:
-                    p = v["paper"][key]
-                    cells.append(f"{p['before']['mean']} → {p['after']['mean']}")
-                t.add_row(f"{key.split('_')[0]} ({unit})", *cells[:4], f"{red:.2f}", *cells[4:])
+                name, e, p = key.split("_")[0], v[key], v.get("paper", {}).get(key)
+                t.add_row(f"{name} ({unit})", *(f"{e[w][m]:.{digits}f}" for w in ("before", "after")
+                                                for m in ("mean", "max")),
+                          f"{v['reduction_pct'][name]:.2f}",
+                          *([f"{p['before']['mean']} → {p['after']['mean']}"] if paper else []))
             console.print(t)
         _print_truth_parts(console, cal)
         cov = cal.get("coverage")
