@@ -68,7 +68,7 @@ from seeprobe.store import SampleRecord
 # -- image mode on the executor ------------------------------------------------------------
 def _measure_step(sensor: Any, T_true: np.ndarray, T_prior: np.ndarray,
                   seeds: list[np.random.SeedSequence]) -> list[dict]:
-    """One step's frames (an executor job; ``sensor`` is the job context)."""
+    """One step's frames (an executor job, ``sensor`` its context; or measured in place)."""
     return [sensor.measure(T_true, T_prior, np.random.default_rng(s)) for s in seeds]
 
 
@@ -439,8 +439,7 @@ class _FiveAxisExperiment(Experiment):
         if done is not None and done.ok:
             frames = done.value
         else:  # not prefetched, moved since, or the job failed: measure (or raise) here
-            frames = [self.sensor.measure(T_true, T_prior, np.random.default_rng(s))
-                      for s in seeds]
+            frames = _measure_step(self.sensor, T_true, T_prior, seeds)
         return self._record(step, reported, true, T_true, frames)
 
     def _poses(self, step: Step, reported: Mapping[str, float], true: Mapping[str, float]
@@ -566,10 +565,9 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
         circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
-        return ([pose_step(rig, p.frames, "identification", 0, 1, f"pose-{i + 1:03d}", i, q,
-                           approach(q, d)) for i, q in enumerate(Q)]
-                + [pose_step(rig, p.frames, "validation", 1, 1, f"circle-{i + 1:03d}", i, q,
-                             approach(q, d)) for i, q in enumerate(circle)])
+        parts = (("identification", "pose", Q), ("validation", "circle", circle))
+        return [pose_step(rig, p.frames, name, ci, 1, f"{label}-{i + 1:03d}", i, q, approach(q, d))
+                for ci, (name, label, poses) in enumerate(parts) for i, q in enumerate(poses)]
 
 
 def _wrap_c(Q: np.ndarray, c_limits_deg: tuple[float, float], approach_deg: float) -> np.ndarray:
