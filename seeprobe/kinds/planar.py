@@ -68,7 +68,10 @@ class PlanarExperiment(Experiment):
     def close(self) -> None:
         if self.manual is not None:
             self.manual.close()
-        self._cancel_pending()
+        for _, handles in getattr(self, "_pending", {}).values():  # look-ahead nobody reads
+            for h in handles:
+                h.cancel()
+        self._pending = {}
         if self._executor is not None and self._owns_executor:
             self._executor.close(cancel=True)
         self._executor = None
@@ -177,12 +180,6 @@ class PlanarExperiment(Experiment):
                 "index": str(out_dir / "frames.csv"),
                 "next": f"seeprobe track {out_dir}/*.png --map {out_dir}/map.yaml "
                         f"--camera {camera}"}
-
-    def _cancel_pending(self) -> None:
-        for _, handles in getattr(self, "_pending", {}).values():  # look-ahead nobody reads
-            for h in handles:
-                h.cancel()
-        self._pending = {}
 
     def repeats_of(self, step: Step) -> int:
         cond = next(c for c in self.protocol.conditions if c.name == step.condition)

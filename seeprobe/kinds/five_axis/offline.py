@@ -91,13 +91,10 @@ def _read_data_dir(data_dir: Path, platform_path: Path, fix: tuple[str, ...]) ->
 
 
 def _per_image(images: list[str], frames: list[dict]) -> list[dict[str, Any]]:
-    rows = []
-    for name, f in zip(images, frames, strict=True):
-        row = {"image": name, "ok": f.get("status") == "ok", "reason": f.get("reason")}
-        if row["ok"]:
-            row["reprojection_rms_px"] = f["reprojection_rms_px"]
-        rows.append(row)
-    return rows
+    ok = [f.get("status") == "ok" for f in frames]
+    return [{"image": name, "ok": good, "reason": f.get("reason"),
+             **({"reprojection_rms_px": f["reprojection_rms_px"]} if good else {})}
+            for name, f, good in zip(images, frames, ok, strict=True)]
 
 
 def _refine_offline(d: _DataDir, cal, frames: list[dict], T: np.ndarray, cov: np.ndarray,
@@ -106,18 +103,18 @@ def _refine_offline(d: _DataDir, cal, frames: list[dict], T: np.ndarray, cov: np
     if not wanted:
         return None, "--no-refine-camera"
     corners = [f.get("corners_px") for f in frames]
-    if not all(corners[i] is not None for i in np.flatnonzero(use)):
+    ident, valid = np.flatnonzero(use), np.flatnonzero(val)
+    if not all(corners[i] is not None for i in ident):
         return None, "the detector gave no corners for every identification image"
     from seeprobe.devices.five_axis_sensor import per_coordinate_sigma
 
-    n = len(corners[int(np.flatnonzero(use)[0])])
-    cv = np.array([corners[i] for i in np.flatnonzero(val)], float) if val.any() and all(
-        corners[i] is not None for i in np.flatnonzero(val)) else None
+    n = len(corners[ident[0]])
+    cv = np.array([corners[i] for i in valid], float) if valid.size and all(
+        corners[i] is not None for i in valid) else None
     return refined_document(
-        d.platform, d.camera, cal, d.Q[use], np.array([corners[i] for i in np.flatnonzero(use)]),
-        np.array([per_coordinate_sigma(frames[i]["reprojection_rms_px"], n)
-                  for i in np.flatnonzero(use)]), cov[use], q_sigma,
-        Qv=d.Q[val], Tv=T[val], corners_v=cv)
+        d.platform, d.camera, cal, d.Q[use], np.array([corners[i] for i in ident]),
+        np.array([per_coordinate_sigma(frames[i]["reprojection_rms_px"], n) for i in ident]),
+        cov[use], q_sigma, Qv=d.Q[val], Tv=T[val], corners_v=cv)
 
 
 def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "gauss-newton",
