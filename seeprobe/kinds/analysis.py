@@ -133,8 +133,7 @@ def analyze_table_run(store, run, settings: AnalysisSettings) -> dict:
     if run.status != "completed":
         doc["warnings"].append(f"run {run.run_id} is {run.status}: analysed what is stored")
     try:  # the outlier policy and the excluded samples join the run's provenance
-        recorded = {"outlier_policy": doc["outlier_policy"], "alpha": doc["alpha"],
-                    "excluded": doc["excluded"], "metrics": doc["metrics"]}
+        recorded = {k: doc[k] for k in ("outlier_policy", "alpha", "excluded", "metrics")}
         store.update_provenance(run.run_id, lambda p: replace(p, analysis=recorded))
     except Exception as exc:  # a read-only store still gets its analysis
         doc["warnings"].append(f"run {run.run_id}: analysis not recorded in the store ({exc})")

@@ -244,14 +244,6 @@ class _FiveAxisExperiment(Experiment):
     def plan_steps(self, rig: Rig) -> list[Step]:
         """The kind's steps in run order, each with its moves (pure: reads the protocol)."""
 
-    def _camera_error(self) -> dict[str, float]:
-        """The camera file minus the true camera (zero with ``unmodelled_errors: false``)."""
-        p = self.protocol
-        if not p.device.unmodelled_errors:
-            return dict.fromkeys(INTRINSICS, 0.0)
-        ce = p.camera.calibration_error
-        return draw_camera_error(p.seed, ce.std, ce.offsets, self.rig.camera)
-
     # -- devices --------------------------------------------------------------------------
     def _controller_params(self) -> dict[str, Any]:
         """The simulated controller's noise, repeatability and backlash as declared."""
@@ -265,8 +257,10 @@ class _FiveAxisExperiment(Experiment):
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
                                              p.device.rig_errors.model_dump())
-        self.camera_error = self._camera_error()
-        self.true_camera = _true_camera(rig.camera, self.camera_error)
+        ce = p.camera.calibration_error  # the camera file minus the true camera
+        self.camera_error = (draw_camera_error(p.seed, ce.std, ce.offsets, rig.camera)
+                             if p.device.unmodelled_errors else dict.fromkeys(INTRINSICS, 0.0))
+        self.true_camera = rig.camera.shifted({k: -v for k, v in self.camera_error.items()})
         self.simulated = p.device.driver == "simulated"
         #: the axes the plan moves; the others are never sent, so a machine without them
         #: (a 3-axis XYZ controller) can run it. Checked against the controller at connect.
@@ -698,7 +692,3 @@ def _position_lost(events: Sequence[Mapping[str, str]]) -> str | None:
             lost = None
     return lost
 
-
-def _true_camera(camera: Any, file_minus_true: Mapping[str, float]) -> Any:
-    """The true camera: the file's intrinsics minus the calibration error."""
-    return camera.shifted({k: -v for k, v in file_minus_true.items()})
