@@ -73,13 +73,14 @@ def finish_batch(n_ok: int, n_total: int, *, strict: bool = False, what: str = "
     raise typer.Exit(1)
 
 
-def table(title: str, *columns: str, right: Container[str] | bool = ()):
+def table(title: str, *columns: str, right: Container[str] | bool = (),
+          no_wrap: Container[str] = ()):
     """A rich table titled ``title`` of ``columns``, right-aligned those in ``right``
-    (``True``: all)."""
+    (``True``: all), never wrapping those in ``no_wrap``."""
     from rich.table import Column, Table
 
-    return Table(*(Column(c, justify="right" if right is True or c in right else "left")
-                   for c in columns), title=title)
+    return Table(*(Column(c, justify="right" if right is True or c in right else "left",
+                          no_wrap=c in no_wrap) for c in columns), title=title)
 
 
 def fmt(value: Any, digits: int = 4, style: str = "g") -> str:

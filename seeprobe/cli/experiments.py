@@ -179,12 +179,8 @@ def _print_summary(db, run_id: str) -> None:
         console.print(grid)
         _print_next(console, run_id)
         return
-    grid = Table(title="Summary (mean ± std of the samples; no outlier removal)")
-    grid.add_column("group", no_wrap=True)
-    grid.add_column("n", justify="right")
-    grid.add_column("failed", justify="right")
-    for col in cols:
-        grid.add_column(col, justify="right", no_wrap=True)
+    grid = table("Summary (mean ± std of the samples; no outlier removal)", "group", "n",
+                 "failed", *cols, right=("n", "failed", *cols), no_wrap=("group", *cols))
     for g in summary["groups"]:
         grid.add_row(g["group"], str(g["n"]), str(g["failed"]),
                      *(f"{fmt(mean, 2, 'f')} ± {fmt(std, 2, 'f')}" for mean, std in g["mean_std"]))

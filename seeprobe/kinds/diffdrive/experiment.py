@@ -24,7 +24,7 @@ class DiffDriveExperiment(PlanarExperiment):
         p = self.protocol
         self.check_device()
         program = p.device.model_dump(include=set(_PROGRAM))
-        start = (p.start_pose.x_mm, p.start_pose.y_mm, p.start_pose.theta_deg)
+        start = p.start_pose.as_tuple()
         paths = {c.name: c.path_name() for c in p.conditions}
         steps = []
         for step in expand(p):
@@ -48,9 +48,8 @@ class DiffDriveExperiment(PlanarExperiment):
         # the end sample finds the same start whether or not the run was resumed between.
         start_step = replace(step, sample="start", sample_index=0)
         device_seq = step_seed(self.protocol.seed, start_step).spawn(2)[0]
-        nominal = (self.protocol.start_pose.x_mm, self.protocol.start_pose.y_mm,
-                   self.protocol.start_pose.theta_deg)
-        return self.robot.place(nominal, np.random.default_rng(device_seq))
+        return self.robot.place(self.protocol.start_pose.as_tuple(),
+                                np.random.default_rng(device_seq))
 
     def simulate(self, step: Step, device_seq: np.random.SeedSequence):
         """The robot's true pose at the sample (it stands still over the frames)."""

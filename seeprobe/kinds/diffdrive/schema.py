@@ -34,6 +34,9 @@ class Pose2D(StrictModel):
     y_mm: float
     theta_deg: float = 0.0
 
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.x_mm, self.y_mm, self.theta_deg)
+
 
 class DiffDriveCondition(ConditionBase):
     """A path: ``straight``, or an arc to the ``left``/``right`` at the device's turn rate."""
