@@ -61,11 +61,11 @@ def test_project_matches_pinhole_without_distortion():
 
 def test_parse_board_specs():
     b = parse_board("checkerboard:14x14:2")
-    assert isinstance(b, CheckerboardSpec) and b.is_symmetric and b.n_corners == 196
+    assert isinstance(b, CheckerboardSpec) and (b.cols, b.rows) == (14, 14) and b.n_corners == 196
     pts = b.object_points()
     assert np.allclose(pts[15], [2.0, 2.0, 0.0])  # k = j*cols + i
     c = parse_board("charuco:7x5:30:22:DICT_4X4_50")
-    assert isinstance(c, CharucoSpec) and (c.cols, c.rows) == (6, 4) and not c.is_symmetric
+    assert isinstance(c, CharucoSpec) and (c.cols, c.rows) == (6, 4)
     # OpenCV's chessboard corners are ours shifted by one square.
     cv_pts = np.asarray(c.cv_board().getChessboardCorners())
     assert np.allclose(cv_pts - [30, 30, 0], c.object_points())

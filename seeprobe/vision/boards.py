@@ -85,11 +85,6 @@ class CheckerboardSpec:
         return self.cols * self.rows
 
     @property
-    def is_symmetric(self) -> bool:
-        """Square boards have 8 labellings fitting an image equally well (DESIGN.md)."""
-        return self.cols == self.rows
-
-    @property
     def squares(self) -> tuple[int, int]:
         """Number of squares along x and y (inner corners + 1)."""
         return (self.cols + 1, self.rows + 1)
@@ -134,11 +129,6 @@ class CharucoSpec:
     @property
     def n_corners(self) -> int:
         return self.cols * self.rows
-
-    @property
-    def is_symmetric(self) -> bool:
-        """Never: the markers fix the labelling."""
-        return False
 
     def object_points(self) -> np.ndarray:
         """Inner corners (cols*rows, 3) in mm, index = ChArUco corner id ``j*cols + i``."""

@@ -82,10 +82,11 @@ class CalibrationResult:
     detector: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        camera = self.camera.to_dict()
         return {
             "rms_px": self.rms_px,
-            "camera_matrix": self.camera.to_dict()["camera_matrix"],
-            "dist_coeffs": self.camera.to_dict()["dist_coeffs"],
+            "camera_matrix": camera["camera_matrix"],
+            "dist_coeffs": camera["dist_coeffs"],
             "image_size": list(self.camera.image_size),
             "images_used": self.images_used,
             "images_rejected": [r.to_dict() for r in self.images_rejected],

@@ -351,8 +351,7 @@ class CameraModel:
 
 
 #: Columns of ``cv2.projectPoints``' Jacobian for each of :data:`STD_KEYS` (after rvec, tvec).
-_JAC_COLUMN = {"fx": 6, "fy": 7, "cx": 8, "cy": 9, "k1": 10, "k2": 11, "p1": 12, "p2": 13,
-               "k3": 14}
+_JAC_COLUMN = {k: 6 + i for i, k in enumerate(STD_KEYS)}
 
 
 def intrinsics_jacobian_columns(jacobian: np.ndarray, names: tuple[str, ...]) -> np.ndarray:

@@ -371,7 +371,6 @@ def board_symmetries(board) -> list[tuple[str, np.ndarray, np.ndarray]]:
         return [ident]
     c = board.centre_mm
     out = []
-    names = {0: "rot0", 1: "rot90", 2: "rot180", 3: "rot270"}
     for flip in (False, True):
         for quarter in range(4):
             a = quarter * np.pi / 2
@@ -386,7 +385,7 @@ def board_symmetries(board) -> list[tuple[str, np.ndarray, np.ndarray]]:
             S = np.eye(4)
             S[:3, :3] = A
             S[:3, 3] = c - A @ c
-            name = names[quarter] + ("-flipped" if flip else "")
+            name = f"rot{90 * quarter}" + ("-flipped" if flip else "")
             out.append((name, ij[:, 1] * board.cols + ij[:, 0], S))
     out.sort(key=lambda s: s[0] != "rot0")
     out[0] = ("identity", out[0][1], out[0][2])
