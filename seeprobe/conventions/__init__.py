@@ -12,7 +12,7 @@ from typing import Any
 #: errors, at start-up) does not load scipy for the pose helpers (PEP 562).
 _LAZY = {"circular_mean_deg": "angles", "unwrap_about_deg": "angles", "wrap_deg": "angles",
          "DeviceFault": "errors", "InputError": "errors", "RuntimeFault": "errors",
-         "jsonable": "jsonclean", "Devices": "provenance", "Provenance": "provenance",
+         "at_path": "jsonclean", "jsonable": "jsonclean", "Devices": "provenance", "Provenance": "provenance",
          "POSE_COLUMNS": "pose", "ROTATION_COLUMNS": "pose", "TRANSLATION_COLUMNS": "pose",
          "pose_from_values": "pose", "pose_values": "pose",
          "UNITS": "units", "is_angle": "units", "unit_of": "units",

@@ -1,10 +1,27 @@
-"""Strict JSON from result objects: NaN and infinities become ``null``."""
+"""Strict JSON from result objects (NaN and infinities become ``null``), and reading a
+value at a path of keys."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
+
+
+def at_path(doc: Any, path: Iterable[str]) -> Any:
+    """The value at ``path`` in nested mappings, or None where a key or a mapping is missing.
+
+    Examples
+    --------
+    >>> at_path({"a": {"b": 1}}, ["a", "b"]), at_path({"a": 1}, ["a", "b"]), at_path(None, ["a"])
+    (1, None, None)
+    """
+    for key in path:
+        if not isinstance(doc, dict) or key not in doc:
+            return None
+        doc = doc[key]
+    return doc
 
 
 def jsonable(obj: Any) -> Any:

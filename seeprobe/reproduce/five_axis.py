@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from seeprobe.conventions import at_path
 from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
 from seeprobe.reproduce.spec import ANALYSIS_DIR, StudySpec, load_spec
 
@@ -38,21 +38,12 @@ CALIBRATION_PATHS = {
 }
 
 
-def _get(doc: dict | None, path: tuple[str, ...]) -> Any:
-    node: Any = doc
-    for key in path:
-        if not isinstance(node, dict) or key not in node:
-            return None
-        node = node[key]
-    return node
-
-
-def two_step_part(calibration: dict | None) -> dict | None:
-    """The paper's two-step method's part of a calibration document (the document itself
-    when the camera was not refined)."""
+def _methods(calibration: dict | None) -> tuple[dict | None, dict | None]:
+    """``(two-step, refined)`` parts of a calibration document: the paper's method (the
+    document itself when the camera was not refined) and the refined one (or None)."""
     if isinstance(calibration, dict) and isinstance(calibration.get("two_step"), dict):
-        return calibration["two_step"]
-    return calibration
+        return calibration["two_step"], calibration
+    return calibration, None
 
 
 def _direction(published: float, recomputed: float) -> str:
@@ -99,40 +90,39 @@ def five_axis_rows(
     calibration_reason, distance_reason : why a None input is missing (goes into the notes).
     """
     rows = _internal_rows(spec)
-    paper_method = two_step_part(calibration)
-    refined = calibration if paper_method is not calibration else None
+    paper_method, refined = _methods(calibration)
     for id, path in CALIBRATION_PATHS.items():
         pub = spec[id]
         quantity = f"{pub.quantity} ({pub.source}) [simulated platform, two-step method]"
-        value = _get(paper_method, path)
+        value = at_path(paper_method, path)
         if value is None:
             why = calibration_reason or f"the calibration JSON has no {'.'.join(path)}"
             rows.append(Row(id, quantity, pub.value, None, None, "not recomputable", why))
             continue
         note = f"tolerance from: {pub.extra.get('tolerance_source', 'not stated')}"
-        other = _get(refined, path)
+        other = at_path(refined, path)
         if other is not None:
             note += f"; the refined method (camera identified with the geometry) on the same" \
                     f" data: {float(other):.4g}"
         true_path = ("validation_true",) + path[1:]
-        if path[2:3] == ("after",) and _get(paper_method, true_path) is not None:
+        if path[2:3] == ("after",) and at_path(paper_method, true_path) is not None:
             note += (f"; against the simulated truth, camera placement removed: two-step "
-                     f"{float(_get(paper_method, true_path)):.4g}"
-                     + (f", refined {float(_get(refined, true_path)):.4g}"
-                        if _get(refined, true_path) is not None else ""))
+                     f"{float(at_path(paper_method, true_path)):.4g}"
+                     + (f", refined {float(at_path(refined, true_path)):.4g}"
+                        if at_path(refined, true_path) is not None else ""))
         rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance, note=note,
                             why_differs=_direction(pub.value, float(value))))
     for axis in ("X", "Y", "Z"):
         id = f"single_axis.{axis}.max_abs_um"
         pub = spec[id]
         quantity = f"{pub.quantity} ({pub.source}) [simulated platform]"
-        entry = _get(distance_check, (axis,))
-        value = _get(entry, ("max_abs_um",)) if isinstance(entry, dict) else None
+        entry = at_path(distance_check, (axis,))
+        value = at_path(entry, ("max_abs_um",))
         if value is None:
             why = distance_reason or f"the distance-check JSON has no {axis}.max_abs_um"
             rows.append(Row(id, quantity, pub.value, None, None, "not recomputable", why))
             continue
-        mean_abs = _get(entry, ("mean_abs_um",))
+        mean_abs = at_path(entry, ("mean_abs_um",))
         rows.append(compare(id, quantity, pub.value, float(value), pub.tolerance,
                             note=(f"mean |d_e| {float(mean_abs):.2f} um; " if mean_abs is not None
                                   else "") + "10 steps of 1 mm, d_e = d_m - d_a"
@@ -168,11 +158,10 @@ def run_platform_protocol(protocol: Path, overrides: list[str] | tuple[str, ...]
         return api.analyze_run(store, outcome.run_id)
 
 
-def reproduce_five_axis(spec: StudySpec | None = None, *,
-                        overrides: list[str] | tuple[str, ...] | None = None,
+def reproduce_five_axis(*, overrides: list[str] | tuple[str, ...] | None = None,
                         simulate: bool = True, figures: bool = True) -> ReproductionResult:
     """Audit the paper's numbers; simulate its platform unless ``simulate`` is false."""
-    spec = spec or load_spec("five-axis")
+    spec = load_spec("five-axis")
     params = spec.raw.get("parameters") or {}
     ov = list(params.get("overrides") or []) if overrides is None else list(overrides)
 
@@ -236,7 +225,7 @@ def _methods_finding(calibration: dict, spec: StudySpec) -> str:
         pl = part.get("camera_placement") or {}
 
         def g(node: dict, *keys: str) -> float:
-            x = _get(node, keys)
+            x = at_path(node, keys)
             return float("nan") if x is None else float(x)
         return (f"camera-relative {g(v, 'position_error_um', 'before', 'mean'):.2f} -> "
                 f"{g(v, 'position_error_um', 'after', 'mean'):.2f} um and "
@@ -246,8 +235,7 @@ def _methods_finding(calibration: dict, spec: StudySpec) -> str:
                 f"{g(vt, 'position_error_um', 'mean'):.2f} um / "
                 f"{g(vt, 'orientation_error_deg', 'mean'):.4f} deg (placement "
                 f"{g(pl, 'rotation_mrad'):.3f} mrad, {g(pl, 'offset_um'):.0f} um)")
-    two = two_step_part(calibration)
-    refined = calibration if two is not calibration else None
+    two, refined = _methods(calibration)
     hypothesis = (spec.raw.get("simulation_conditions") or {}).get("hypothesis")
     return ("Two-step method (the paper's): " + fmt(two) + ". Camera refined with the geometry,"
             " same data: " + fmt(refined) + "."
@@ -285,7 +273,7 @@ def _figures(calibration: dict, spec: StudySpec) -> list:
         labels = ["before mean", "before max", "after mean", "after max"]
         paper = [float(spec.value(f"{what}.{w}.{s}")) for w in ("before", "after")
                  for s in ("mean", "max")]
-        sim = [_get(v, (key, w, s)) for w in ("before", "after") for s in ("mean", "max")]
+        sim = [at_path(v, (key, w, s)) for w in ("before", "after") for s in ("mean", "max")]
         x = np.arange(4)
         ax.bar(x - 0.2, paper, 0.4, label="paper")
         ax.bar(x + 0.2, [np.nan if s is None else s for s in sim], 0.4,

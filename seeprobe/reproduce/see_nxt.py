@@ -196,10 +196,6 @@ def icc_end_pose(
 
 
 # ----------------------------------------------------------------------------- the audit itself
-def _fmt(v: float, digits: int = 2) -> str:
-    return f"{v:.{digits}f}"
-
-
 class _Rows:
     """Collects rows against the spec (looks every published value up by id)."""
 
@@ -241,14 +237,12 @@ def _sheet_missing_trials(u: np.ndarray, v: np.ndarray, sheet: pd.DataFrame) -> 
     return missing
 
 
-def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
-                      *, figures: bool = True) -> ReproductionResult:
+def reproduce_see_nxt(data_dir: str | Path, *, figures: bool = True) -> ReproductionResult:
     """Audit Table 2, Figs. 16-18 and the chi-squared values of section 2.4.
 
     Parameters
     ----------
     data_dir : folder with start/forward/left/right.txt and Results.xlsx.
-    spec : the parsed ``analysis/see-nxt.yaml`` (loaded when None).
     figures : build the matplotlib figures for the PDF.
 
     Raises
@@ -256,7 +250,7 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
     seeprobe.reproduce.nxt_data.NxtDataError
         When the folder or one of its files is missing or malformed (the CLI: exit 2).
     """
-    spec = spec or load_spec("see-nxt")
+    spec = load_spec("see-nxt")
     params = spec.raw.get("parameters") or {}
     policy = str(params.get("outliers", "chebyshev:0.1,0.01"))
     runs, sheet = load_nxt_data(data_dir)
@@ -281,12 +275,15 @@ def reproduce_see_nxt(data_dir: str | Path, spec: StudySpec | None = None,
 
 
 def _condition_data(runs: pd.DataFrame, sheet: dict, policy: str) -> dict[str, dict]:
-    """Per Table 2 column: the runs, the sheet's rows, and their statistics."""
+    """Per Table 2 column: the runs (``x``, ``y``, ``theta``: u, v, heading), the sheet's rows
+    (``seed``: the same variables as Table 2 reads them), and their statistics."""
     data: dict[str, dict] = {}
     for col, (condition, _fig) in ARCS.items():
         u, v, th, trials = _per_condition(runs, condition)
         sh = sheet[condition]
-        data[col] = {"u": u, "v": v, "theta": th, "trials": trials, "sheet": sh,
+        data[col] = {"x": u, "y": v, "theta": th, "trials": trials, "sheet": sh,
+                     "seed": {"x": sh["u_back_px"].to_numpy(), "y": sh["v_back_px"].to_numpy(),
+                              "theta": _seed_heading_ccw(sh)},
                      "missing": _sheet_missing_trials(u, v, sh),
                      "correct": pose_statistics(u, v, th),
                      "chebyshev": pose_statistics(_excluded(u, policy), _excluded(v, policy),
@@ -298,7 +295,7 @@ def _run_count_rows(out: _Rows, data: dict) -> None:
     """How many runs each trajectory holds, in the files and in the sheet."""
     for col in ARCS:
         d = data[col]
-        n_txt, n_sheet = d["u"].size, len(d["sheet"])
+        n_txt, n_sheet = d["x"].size, len(d["sheet"])
         miss = d["missing"]
         out.compare(f"runs.{col}", n_txt,
                     note=f"{n_txt} runs in {'forward' if col == 'forward' else col}.txt,"
@@ -313,10 +310,8 @@ def _table2_rows(out: _Rows, data: dict, policy: str) -> None:
              "var_x": "x", "var_y": "y", "var_theta": "theta"}
     for col in ARCS:
         d = data[col]
-        sh = d["sheet"]
-        seed_cols = {"x": sh["u_back_px"].to_numpy(), "y": sh["v_back_px"].to_numpy(),
-                     "theta": _seed_heading_ccw(sh)}
-        n_sh = len(sh)
+        seed_cols = d["seed"]
+        n_sh = len(d["sheet"])
         for q, var in names.items():
             id = f"table2.{col}.{q}"
             correct = getattr(d["correct"], q)
@@ -328,18 +323,18 @@ def _table2_rows(out: _Rows, data: dict, policy: str) -> None:
             why = None
             if kind == "mean":
                 why = (f"the seed's value is the sum of the sheet's {n_sh} rows divided by"
-                       f" {n_sh - 1} ({_fmt(seed)}), not the mean of the {d['u'].size} runs")
+                       f" {n_sh - 1} ({seed:.2f}), not the mean of the {d['x'].size} runs")
             else:
                 why = (f"the seed's value is numpy's ddof=0 variance of the sheet's {n_sh} rows"
-                       f" ({_fmt(seed)} {unit}^2, printed as '± ... mm'), not the sample"
-                       f" variance (ddof=1) of the {d['u'].size} runs; a variance is in"
+                       f" ({seed:.2f} {unit}^2, printed as '± ... mm'), not the sample"
+                       f" variance (ddof=1) of the {d['x'].size} runs; a variance is in"
                        f" {unit}^2, not {unit}, and not a '±' interval")
             out.compare(id, correct, why=why,
                         note=f"{kind} of {d['correct'].n[var]} runs")
             n_kept = d["chebyshev"].n[var]
             out.compare(id, cheb, suffix="chebyshev",
-                        note=f"{policy} (seeprobe.stats): {d['u'].size - n_kept} of"
-                             f" {d['u'].size} runs excluded",
+                        note=f"{policy} (seeprobe.stats): {d['x'].size - n_kept} of"
+                             f" {d['x'].size} runs excluded",
                         why="outlier exclusion does not explain it either")
             out.compare(id, seed, suffix="seed",
                         note=(f"sum/(n-1) of the sheet's {n_sh} rows, truncated" if kind == "mean"
@@ -366,7 +361,7 @@ def _forward_heading_rows(out: _Rows, data: dict, spec: StudySpec, policy: str) 
               f" 1 trims at k = {1 / math.sqrt(pol.p1):.2f} and never gives the point back; the"
               f" two-stage rule done right (stage-2 limits, k = {1 / math.sqrt(pol.p2):.0f})"
               f" flags {flagged.tolist() or 'none'}. The sheet's 19 rows summed and"
-              f" divided by 18 give {seed_mean(_seed_heading_ccw(f['sheet'])):.4f}, which also"
+              f" divided by 18 give {seed_mean(f['seed']['theta']):.4f}, which also"
               " prints as 14.45 and is the one rule that explains every Table 2 mean")))
     return (
         f"Forward Mean_Theta 14.45 deg: all 21 runs give {np.mean(f['theta']):.2f} deg; leaving"
@@ -381,12 +376,9 @@ def _scale_rows(out: _Rows, data: dict, spec: StudySpec) -> str:
     scales_txt = []
     for col, (_condition, _fig) in ARCS.items():
         d = data[col]
-        sh = d["sheet"]
-        n_sh = len(sh)
-        for var, q, sheet_values, txt_values in (
-                ("x", "mean_x", sh["u_back_px"].to_numpy(), d["u"]),
-                ("y", "mean_y", sh["v_back_px"].to_numpy(), d["v"]),
-                ("theta", "mean_theta", _seed_heading_ccw(sh), d["theta"])):
+        n_sh = len(d["sheet"])
+        for var, sheet_values in d["seed"].items():
+            q, txt_values = f"mean_{var}", d[var]
             pub = float(spec.value(f"table2.{col}.{q}"))
             implied = pub / float(np.mean(sheet_values))
             implied_txt = pub / float(np.mean(txt_values))
@@ -508,13 +500,12 @@ def _figure_rows(out: _Rows, data: dict, spec: StudySpec, true_pose: dict,
                             " pose, which the authors drew by hand on the sheet (steps 1-4)")
         c = d["correct"]
         achieved = {"x": c.mean_x, "y": c.mean_y, "theta": sign * c.mean_theta}
-        sh = d["sheet"]
-        seed_theta = (sh["theta_sheet_deg"].to_numpy() if sign < 0 else _seed_heading_ccw(sh))
-        seed_ach = {"x": seed_mean(sh["u_back_px"]), "y": seed_mean(sh["v_back_px"]),
-                    "theta": seed_mean(seed_theta)}
+        seed_cols = ({**d["seed"], "theta": d["sheet"]["theta_sheet_deg"].to_numpy()}
+                     if sign < 0 else d["seed"])
+        seed_ach = {var: seed_mean(x) for var, x in seed_cols.items()}
         for var in ("x", "y", "theta"):
             out.compare(f"{fig}.achieved_{var}", achieved[var],
-                        note=f"mean of all {d['u'].size} runs{signed}",
+                        note=f"mean of all {d['x'].size} runs{signed}",
                         why="the figure repeats Table 2's sum/(n-1) of the sheet's rows")
             digits = 3 if (fig == "fig16" and var == "theta") else 2
             out.compare(f"{fig}.achieved_{var}", seed_truncate(seed_ach[var], digits),
@@ -530,22 +521,20 @@ def _figure_rows(out: _Rows, data: dict, spec: StudySpec, true_pose: dict,
             rid = f"{fig}.difference_{var}.internal"
             quantity = (f"{spec[f'{fig}.difference_{var}'].quantity}: the figure's own achieved"
                         f" - true ({spec[f'{fig}.difference_{var}'].source})")
+            verdict, note = "inconsistent", None
             if tol.holds(pub_diff, internal):
-                out.add(Row(rid, quantity, pub_diff, internal, internal - pub_diff, "reproduced"))
+                verdict = "reproduced"
             elif tol.holds(pub_diff, -internal):
-                out.add(Row(rid, quantity, pub_diff, internal, internal - pub_diff,
-                            "inconsistent", note=f"printed as true - achieved"
-                            f" ({pub_true:g} - {pub_ach:g} = {-internal:.3f}) while the other"
-                            " rows print achieved - true (or its magnitude): mixed signs"))
+                note = (f"printed as true - achieved ({pub_true:g} - {pub_ach:g} ="
+                        f" {-internal:.3f}) while the other rows print achieved - true (or its"
+                        " magnitude): mixed signs")
             elif tol.holds(pub_diff, abs(internal)):
-                out.add(Row(rid, quantity, pub_diff, internal, internal - pub_diff,
-                            "inconsistent", note=f"printed as a magnitude; achieved - true ="
-                            f" {internal:.2f} (the sign, which says where the robot stopped,"
-                            " is dropped)"))
+                note = (f"printed as a magnitude; achieved - true = {internal:.2f} (the sign,"
+                        " which says where the robot stopped, is dropped)")
             else:
-                out.add(Row(rid, quantity, pub_diff, internal, internal - pub_diff,
-                            "inconsistent", note=f"arithmetic: |{pub_ach:g} - {pub_true:g}| ="
-                            f" {abs(internal):.2f}, not {pub_diff:g}"))
+                note = (f"arithmetic: |{pub_ach:g} - {pub_true:g}| = {abs(internal):.2f}, not"
+                        f" {pub_diff:g}")
+            out.add(Row(rid, quantity, pub_diff, internal, internal - pub_diff, verdict, note))
             correct_diff = achieved[var] - true_vals[var]
             out.compare(f"{fig}.difference_{var}", correct_diff,
                         note="achieved mean of all runs - ICC true pose" + signed,
@@ -565,19 +554,18 @@ def _chi_squared_rows(out: _Rows, data: dict, spec: StudySpec, params: dict,
         sh = d["sheet"]
         if var.startswith("pca"):
             j = int(var[-1]) - 1
-            res = pca(np.column_stack([d["u"], d["v"]]), ("x_px", "y_px"))
-            centred = np.column_stack([d["u"], d["v"]]) - np.array(res.mean)
+            res = pca(np.column_stack([d["x"], d["y"]]), ("x_px", "y_px"))
+            centred = np.column_stack([d["x"], d["y"]]) - np.array(res.mean)
             x_all = centred @ np.array(res.components[j])
-            xy_ex = np.column_stack([_excluded(d["u"], policy), _excluded(d["v"], policy)])
+            xy_ex = np.column_stack([_excluded(d["x"], policy), _excluded(d["y"], policy)])
             xy_ex = xy_ex[np.all(np.isfinite(xy_ex), axis=1)]
             res_ex = pca(xy_ex, ("x_px", "y_px"))
             x_ex = (xy_ex - np.array(res_ex.mean)) @ np.array(res_ex.components[j])
             seed_x = seed_pca_scores(sh[["u_back_px", "v_back_px"]].to_numpy())[:, j]
         else:
-            x_all = {"x": d["u"], "y": d["v"], "theta": d["theta"]}[var]
+            x_all = d[var]
             x_ex = _excluded(x_all, policy, angle=var == "theta")
-            seed_x = {"x": sh["u_back_px"].to_numpy(), "y": sh["v_back_px"].to_numpy(),
-                      "theta": sh["theta_sheet_deg"].to_numpy()}[var]
+            seed_x = sh["theta_sheet_deg"].to_numpy() if var == "theta" else d["seed"][var]
         for suffix, values in (("", x_all), ("chebyshev", x_ex)):
             t = chi2_normality(values, bins=bins)
             n = int(np.isfinite(values).sum())
@@ -638,10 +626,10 @@ def _figures(data: dict, true_pose: dict, spec: StudySpec, start_u: float, start
     colours = {"forward": "tab:blue", "right": "tab:red", "left": "tab:green"}
     for col, (_c, figname) in ARCS.items():
         d = data[col]
-        ax.plot(d["u"], d["v"], ".", color=colours[col], ms=5, label=f"{col}: runs")
+        ax.plot(d["x"], d["y"], ".", color=colours[col], ms=5, label=f"{col}: runs")
         if d["missing"]:
             m = np.array(d["missing"]) - 1
-            ax.plot(d["u"][m], d["v"][m], "o", mfc="none", mec="k", ms=8,
+            ax.plot(d["x"][m], d["y"][m], "o", mfc="none", mec="k", ms=8,
                     label="runs not in the sheet" if col == "forward" else None)
         c = d["correct"]
         ax.plot(c.mean_x, c.mean_y, "+", color=colours[col], ms=14, mew=2)

@@ -120,7 +120,6 @@ def _fmt_p(p: float) -> str:
 
 # ---------------------------------------------------------------------------- the simulation
 def run_simulated_arm(protocol: Path, overrides: list[str] | tuple[str, ...] = (),
-                      store_path: Path | None = None
                       ) -> tuple[pd.DataFrame, pd.DataFrame, str, dict]:
     """Run a youBot protocol in-process.
 
@@ -137,24 +136,19 @@ def run_simulated_arm(protocol: Path, overrides: list[str] | tuple[str, ...] = (
     from seeprobe.store import Store, frames_table, samples_table
 
     loaded = api.load_protocol(protocol, list(overrides))
-    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp:
-        store = Store(store_path or Path(tmp) / "youbot.sqlite")
-        try:
-            outcome = api.runner(loaded, store).start()
-            if outcome.status != "completed":
-                raise RuntimeError(f"simulated run {outcome.run_id} ended {outcome.status}")
-            analysis = loaded.model.analysis  # type: ignore[attr-defined]
-            settings = {"outliers": str(analysis.outliers), "alpha": float(analysis.alpha),
-                        "seed": int(loaded.model.seed)}  # type: ignore[attr-defined]
-            return (samples_table(store, outcome.run_id), frames_table(store, outcome.run_id),
-                    outcome.run_id, settings)
-        finally:
-            close = getattr(store, "close", None)
-            if close:
-                close()
+    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp, \
+            Store(Path(tmp) / "youbot.sqlite") as store:
+        outcome = api.runner(loaded, store).start()
+        if outcome.status != "completed":
+            raise RuntimeError(f"simulated run {outcome.run_id} ended {outcome.status}")
+        analysis = loaded.model.analysis  # type: ignore[attr-defined]
+        settings = {"outliers": str(analysis.outliers), "alpha": float(analysis.alpha),
+                    "seed": int(loaded.model.seed)}  # type: ignore[attr-defined]
+        return (samples_table(store, outcome.run_id), frames_table(store, outcome.run_id),
+                outcome.run_id, settings)
 
 
-def _table9(frames: pd.DataFrame, condition: str, seed: int, draws: int = 500) -> dict:
+def _table9(frames: pd.DataFrame, condition: str, seed: int) -> dict:
     """Std of the 50-frame means against std of one random frame per sample (Table 9)."""
     part = frames[(frames["condition"] == condition) & (frames["status"] == "ok")]
     rng = np.random.default_rng(seed)
@@ -163,7 +157,7 @@ def _table9(frames: pd.DataFrame, condition: str, seed: int, draws: int = 500) -
         groups = [g[col].to_numpy(float) for _, g in part.groupby("trial", sort=True)]
         means = np.array([g.mean() for g in groups])
         within = math.sqrt(float(np.mean([np.var(g, ddof=1) for g in groups])))
-        picks = np.array([[g[rng.integers(g.size)] for g in groups] for _ in range(draws)])
+        picks = np.array([[g[rng.integers(g.size)] for g in groups] for _ in range(500)])
         single = np.std(picks, axis=1, ddof=1)
         out[var] = {"mean50": float(np.std(means, ddof=1)), "single_first": float(single[0]),
                     "single_median": float(np.median(single)),
@@ -175,20 +169,19 @@ def _table9(frames: pd.DataFrame, condition: str, seed: int, draws: int = 500) -
 
 
 # ---------------------------------------------------------------------------------- the audit
-def reproduce_see_youbot(spec: StudySpec | None = None, *, simulate: bool = True,
+def reproduce_see_youbot(*, simulate: bool = True,
                          overrides: list[str] | tuple[str, ...] | None = None,
                          figures: bool = True) -> ReproductionResult:
     """Audit Figs. 37-39 and Tables 3-9; run and analyse the simulated arm when ``simulate``.
 
     Parameters
     ----------
-    spec : the parsed ``analysis/see-youbot.yaml`` (loaded when None).
     simulate : run ``protocols/youbot-pick-place.yaml`` on the simulated arm.
     overrides : ``--set`` style overrides for that run (e.g. ``["repeats=6"]`` in tests);
         None takes the YAML's ``parameters.simulation.overrides``.
     figures : build the matplotlib figures for the PDF.
     """
-    spec = spec or load_spec("see-youbot")
+    spec = load_spec("see-youbot")
     params = spec.raw.get("parameters") or {}
     n = int(params.get("n_per_group", 20))
     rows, checks, welch_finding = _welch_rows(spec, n)
@@ -225,14 +218,10 @@ def _welch_rows(spec: StudySpec, n: int) -> tuple[list[Row], dict[str, PValueChe
                          f" (df {c.df_max:g}, Student) .. {_fmt_p(c.p_max)} (df {c.df_min:g});"
                          f" printed '{pub.printed}' means [{_fmt_p(c.printed_low)},"
                          f" {_fmt_p(c.printed_high)}]")
-                quantity = f"{pub.quantity} ({pub.source})"
-                if c.consistent:
-                    rows.append(Row(id, quantity, pub.value, student, student - float(pub.value),
-                                    "reproduced", where))
-                else:
-                    rows.append(Row(id, quantity, pub.value, student, student - float(pub.value),
-                                    "inconsistent", "no df in the range gives the printed p; "
-                                    + where))
+                verdict, note = (("reproduced", where) if c.consistent else
+                                 ("inconsistent", "no df in the range gives the printed p; " + where))
+                rows.append(Row(id, f"{pub.quantity} ({pub.source})", pub.value, student,
+                                student - float(pub.value), verdict, note))
     bad = [k for k, c in checks.items() if not c.consistent]
     finding = (
         f"Figs. 37-39: {len(checks) - len(bad)} of {len(checks)} printed p-values are"
@@ -372,9 +361,8 @@ def _simulated_arm(spec: StudySpec, params: dict, overrides, figures: bool,
 
 
 def _decision_row(id: str, quantity: str, published: str, recomputed: str, note: str) -> Row:
-    if published == recomputed:
-        return Row(id, quantity, published, recomputed, None, "reproduced", note)
-    return Row(id, quantity, published, recomputed, None, "differs", note)
+    verdict = "reproduced" if published == recomputed else "differs"
+    return Row(id, quantity, published, recomputed, None, verdict, note)
 
 
 def _simulated(samples: pd.DataFrame, frames: pd.DataFrame, run_id: str, spec: StudySpec,

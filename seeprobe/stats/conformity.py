@@ -21,6 +21,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from seeprobe.conventions import at_path
+
 RESULTS = ("pass", "conditional", "fail", "not evaluated")
 
 
@@ -104,14 +106,6 @@ def decide(value: float | None, lo: float | None, hi: float | None, U: float | N
     return "conditional", applied
 
 
-def _walk(node: Any, path: list[str]) -> Any:
-    for part in path:
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
-
-
 def resolve(scope_doc: dict, statistic: str) -> tuple[bool, float | None, float | None]:
     """``(found, value, U)`` of ``statistic`` in one group's (axis', pose's) document.
 
@@ -130,17 +124,17 @@ def resolve(scope_doc: dict, statistic: str) -> tuple[bool, float | None, float 
     path = statistic.split(".")
     candidates = [path] if len(path) > 1 else [path, ["iso9283", *path]]
     for p in candidates:
-        node = _walk(scope_doc, p)
-        if node is None and _walk(scope_doc, p[:-1]) is None:
+        node = at_path(scope_doc, p)
+        if node is None and at_path(scope_doc, p[:-1]) is None:
             continue
-        parent = _walk(scope_doc, p[:-1]) if len(p) > 1 else scope_doc
+        parent = at_path(scope_doc, p[:-1]) if len(p) > 1 else scope_doc
         if not isinstance(parent, dict) or p[-1] not in parent:
             continue
         if isinstance(node, dict):
             return True, _finite(node.get("value")), _finite(node.get("U"))
         U = None  # noqa: N806
         if p[0] == "mean" and len(p) == 2:
-            U = _finite(_walk(scope_doc, ["uncertainty", p[1], "U"]))  # noqa: N806
+            U = _finite(at_path(scope_doc, ["uncertainty", p[1], "U"]))  # noqa: N806
         if U is None and isinstance(parent.get("U"), dict):
             U = _finite(parent["U"].get(p[-1]))  # noqa: N806
         if U is None:
