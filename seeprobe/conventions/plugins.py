@@ -9,8 +9,8 @@ process; every other entry point still loads.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import importlib.metadata as metadata
+import pkgutil
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -177,11 +177,7 @@ class Driver:
         if self.factory is None:
             raise ValueError(f"{self.role}.driver {self.name}: provided by the protocol's kind, "
                              "not made by a factory")
-        module, _, attribute = self.factory.partition(":")
-        target: Any = importlib.import_module(module)
-        for part in attribute.split("."):
-            target = getattr(target, part)
-        return target(*args, **kwargs)
+        return pkgutil.resolve_name(self.factory)(*args, **kwargs)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "type": "driver", "role": self.role,
@@ -192,9 +188,7 @@ class Driver:
 @cache
 def drivers() -> dict[tuple[str, str], Driver]:
     """Every driver by ``(role, name)``: seeprobe's own, then the other packages'."""
-    module, _, attribute = _BUILTIN_DRIVERS.partition(":")
-    return collect(DRIVER_GROUP, Driver,
-                   lambda: getattr(importlib.import_module(module), attribute),
+    return collect(DRIVER_GROUP, Driver, lambda: pkgutil.resolve_name(_BUILTIN_DRIVERS),
                    key=lambda d: (d.role, d.name), same=lambda a, b: a.factory == b.factory,
                    what=lambda d: f"{d.role} driver {d.name!r}")
 

@@ -47,11 +47,10 @@ E_Z = np.array([0.0, 0.0, 1.0])
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One entry of the error vector Φ: its name, unit at the interfaces, and group."""
+    """One entry of the error vector Φ: its name and unit at the interfaces."""
 
     name: str
     unit: str  # "mm" or "deg" (radians internally)
-    group: str  # "a-location", "c-location", "zero", "squareness", "camera-mount", "target-mount"
 
     @property
     def label(self) -> str:
@@ -64,22 +63,20 @@ class ParamSpec:
         return float(np.degrees(1.0)) if self.unit == "deg" else 1.0
 
 
-def _mount(prefix: str, group: str) -> list[ParamSpec]:
-    return [ParamSpec(f"{prefix}.t_{k}", "mm", group) for k in "xyz"] + [
-        ParamSpec(f"{prefix}.r_{k}", "deg", group) for k in "xyz"
-    ]
+def _mount(prefix: str) -> list[ParamSpec]:
+    return [ParamSpec(f"{prefix}.{q}_{k}", unit) for q, unit in (("t", "mm"), ("r", "deg"))
+            for k in "xyz"]
 
 
 PARAMETERS: tuple[ParamSpec, ...] = tuple(
-    [ParamSpec("E_Y0A", "mm", "a-location"), ParamSpec("E_Z0A", "mm", "a-location"),
-     ParamSpec("E_B0A", "deg", "a-location"), ParamSpec("E_C0A", "deg", "a-location"),
-     ParamSpec("E_X0C", "mm", "c-location"), ParamSpec("E_Y0C", "mm", "c-location"),
-     ParamSpec("E_A0C", "deg", "c-location"), ParamSpec("E_B0C", "deg", "c-location"),
-     ParamSpec("E_A0A", "deg", "zero"), ParamSpec("E_C0C", "deg", "zero"),
-     ParamSpec("E_C0Y", "deg", "squareness"), ParamSpec("E_A0Z", "deg", "squareness"),
-     ParamSpec("E_B0Z", "deg", "squareness")]
-    + _mount("T_Z_cam", "camera-mount")
-    + _mount("T_C_target", "target-mount")
+    # A-axis location, C relative to A, the zero offsets, the squareness of the linear axes
+    [ParamSpec("E_Y0A", "mm"), ParamSpec("E_Z0A", "mm"), ParamSpec("E_B0A", "deg"),
+     ParamSpec("E_C0A", "deg"),
+     ParamSpec("E_X0C", "mm"), ParamSpec("E_Y0C", "mm"), ParamSpec("E_A0C", "deg"),
+     ParamSpec("E_B0C", "deg"),
+     ParamSpec("E_A0A", "deg"), ParamSpec("E_C0C", "deg"),
+     ParamSpec("E_C0Y", "deg"), ParamSpec("E_A0Z", "deg"), ParamSpec("E_B0Z", "deg")]
+    + _mount("T_Z_cam") + _mount("T_C_target")
 )
 N_PARAMS = len(PARAMETERS)
 NAMES = tuple(p.name for p in PARAMETERS)

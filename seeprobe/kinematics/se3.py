@@ -61,14 +61,10 @@ def rot_about_line(u: np.ndarray, p: np.ndarray, theta_rad: np.ndarray) -> np.nd
     return make_T(R, p - np.einsum("...ij,j->...i", R, p))
 
 
-def rotvec_deg_to_R(rotvec_deg: np.ndarray) -> np.ndarray:
-    """Rotation matrix from a rotation vector in degrees."""
-    return Rotation.from_rotvec(np.asarray(rotvec_deg, dtype=float), degrees=True).as_matrix()
-
-
 def pose_from_t_rotvec(t_mm: np.ndarray, rotvec_deg: np.ndarray) -> np.ndarray:
     """4x4 transform from a translation (mm) and a rotation vector (degrees)."""
-    return make_T(rotvec_deg_to_R(rotvec_deg), np.asarray(t_mm, dtype=float))
+    R = Rotation.from_rotvec(np.asarray(rotvec_deg, dtype=float), degrees=True).as_matrix()
+    return make_T(R, np.asarray(t_mm, dtype=float))
 
 
 #: central-difference steps of the pose parameters ``[t (mm) x3, δ (rad) x3]``
