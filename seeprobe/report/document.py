@@ -7,6 +7,7 @@ lines and text in figures stay sharp at any zoom and remain searchable.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import os
@@ -54,26 +55,16 @@ PAGE_WIDTH, PAGE_HEIGHT = A4
 MARGIN = 18 * mm
 TEXT_WIDTH = PAGE_WIDTH - 2 * MARGIN
 
-_FONTS_REGISTERED = False
 
-
+@functools.cache  # once per process
 def register_fonts() -> None:
     """Register the DejaVu fonts shipped with matplotlib (Greek letters, ±, arrows, µ)."""
-    global _FONTS_REGISTERED
-    if _FONTS_REGISTERED:
-        return
     font_dir = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-    for name, file in (
-        (FONT, "DejaVuSans.ttf"),
-        (FONT_BOLD, "DejaVuSans-Bold.ttf"),
-        (FONT_ITALIC, "DejaVuSans-Oblique.ttf"),
-        ("DejaVuSans-BoldOblique", "DejaVuSans-BoldOblique.ttf"),
-    ):
-        pdfmetrics.registerFont(TTFont(name, str(font_dir / file)))
+    for name in (FONT, FONT_BOLD, FONT_ITALIC, "DejaVuSans-BoldOblique"):  # NAME.ttf
+        pdfmetrics.registerFont(TTFont(name, str(font_dir / f"{name}.ttf")))
     pdfmetrics.registerFontFamily(
         FONT, normal=FONT, bold=FONT_BOLD, italic=FONT_ITALIC, boldItalic="DejaVuSans-BoldOblique"
     )
-    _FONTS_REGISTERED = True
 
 
 def _styles() -> StyleSheet1:
@@ -221,15 +212,14 @@ def _numbered_canvas(header_left: str, header_right: str, footer_left: str) -> t
             self.setStrokeColor(colors.HexColor("#999999"))
             self.setLineWidth(0.4)
             self.setFillColor(colors.HexColor("#444444"))
+            self.setFont(FONT, 7.5)
             if page > 1:
                 top = PAGE_HEIGHT - MARGIN + 6 * mm
-                self.setFont(FONT, 7.5)
                 self.drawString(MARGIN, top, header_left[:110])
                 self.drawRightString(PAGE_WIDTH - MARGIN, top, header_right)
                 self.line(MARGIN, top - 2 * mm, PAGE_WIDTH - MARGIN, top - 2 * mm)
             bottom = MARGIN - 9 * mm
             self.line(MARGIN, bottom + 4 * mm, PAGE_WIDTH - MARGIN, bottom + 4 * mm)
-            self.setFont(FONT, 7.5)
             self.drawString(MARGIN, bottom, footer_left)
             self.drawRightString(PAGE_WIDTH - MARGIN, bottom, f"Page {page} of {total}")
             self.restoreState()
@@ -283,10 +273,9 @@ class ReportDocument:
             self._pending = []
 
     # -- text ---------------------------------------------------------------------------
-    def title_block(self, title: str, subtitle: str | None = None) -> None:
-        self.story.append(Paragraph(safe_text(title), self.styles["title"]))
-        if subtitle:
-            self.story.append(Paragraph(safe_text(subtitle), self.styles["subtitle"]))
+    def title_block(self, title: str, subtitle: str) -> None:
+        self.story += [Paragraph(safe_text(title), self.styles["title"]),
+                       Paragraph(safe_text(subtitle), self.styles["subtitle"])]
 
     def heading(self, text: str, level: int = 1) -> None:
         """A section heading; level 1 starts on a fresh page when little room is left."""
@@ -297,13 +286,10 @@ class ReportDocument:
         style = self.styles["h1" if level == 1 else "h2"]
         self._pending.append(_Heading(safe_text(text), style, text, level - 1))
 
-    def paragraph(self, text: str, style: str = "body", *, markup: bool = False,
-                  intro: bool = False) -> None:
-        """A paragraph; ``markup=True`` keeps reportlab tags (``<b>``), else text is escaped.
-
-        ``intro=True`` keeps it with the next figure or table (like a heading).
-        """
-        par = Paragraph(text if markup else safe_text(text), self.styles[style])
+    def paragraph(self, text: str, style: str = "body", *, intro: bool = False) -> None:
+        """A paragraph of plain text; ``intro=True`` keeps it with the next figure or table
+        (like a heading)."""
+        par = Paragraph(safe_text(text), self.styles[style])
         if intro:
             self._pending.append(par)
         else:
@@ -372,13 +358,8 @@ class ReportDocument:
             return Paragraph(markup, style)
 
         data = [[para(h, head, widths[j]) for j, h in enumerate(header)]]
-        for row in rows:
-            cells = []
-            for j, value in enumerate(row):
-                style = head if (first_col_bold and j == 0) else cell
-                cells.append(value if isinstance(value, Flowable)
-                             else para("" if value is None else value, style, widths[j]))
-            data.append(cells)
+        data += [[para("" if value is None else value, head if first_col_bold and j == 0
+                       else cell, widths[j]) for j, value in enumerate(row)] for row in rows]
         heights = None if row_height_mm is None else [None] + [row_height_mm * mm] * len(rows)
         table = Table(data, colWidths=widths, rowHeights=heights, repeatRows=1, hAlign="LEFT")
         style = [
@@ -544,8 +525,7 @@ def _column_needs(header: list[str], rows: list[list[Any]], bold_first: bool
     pad = 6.5  # left + right cell padding and a little air
     mins, naturals = [], []
     for j, head in enumerate(header):
-        cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
-                 for r in rows]
+        cells = ["" if j >= len(r) or r[j] is None else str(r[j]) for r in rows]
 
         cell_font = FONT_BOLD if (bold_first and j == 0) else FONT
 
