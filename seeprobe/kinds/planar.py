@@ -100,9 +100,8 @@ class PlanarExperiment(Experiment):
                                          p.camera.model_dump(), Path(self.base_dir).resolve(),
                                          p.seed)
         self._pending: dict[tuple, tuple[tuple, list[Any]]] = {}
-        self._order = [s.key for s in steps]
-        self._position = {k: i for i, k in enumerate(self._order)}
-        self._steps_by_key = {s.key: s for s in steps}
+        self._ahead = list(steps)  # the look-ahead window's order
+        self._index = {s.key: i for i, s in enumerate(steps)}
         if self.manual is None:
             self._executor.warm(self._context)
 
@@ -122,15 +121,15 @@ class PlanarExperiment(Experiment):
         if self._executor.backend == "inline" or self.manual is not None:
             return
         queued = sum(len(handles) for _, handles in self._pending.values())
-        for k2 in self._order[self._position.get(key, len(self._order)):]:
-            if queued >= 4 * self._executor.workers and k2 != key:
+        for step in self._ahead[self._index.get(key, len(self._ahead)):]:
+            if queued >= 4 * self._executor.workers and step.key != key:
                 break
-            if k2 in self._pending:
+            if step.key in self._pending:
                 continue
-            step = self._steps_by_key[k2]
             device_seq, sensor_seq = step_seed(self.protocol.seed, step).spawn(2)
             poses = _as_poses(self.simulate(step, device_seq)[0])
-            self._pending[k2] = ((poses, _seed_key(sensor_seq)), self._submit(poses, sensor_seq))
+            self._pending[step.key] = ((poses, _seed_key(sensor_seq)),
+                                       self._submit(poses, sensor_seq))
             queued += len(poses)
 
     def measure_frames(self, step: Step, poses: list[Pose],
@@ -154,8 +153,6 @@ class PlanarExperiment(Experiment):
         sheet with the robot at the sample's true pose, rendered by this run's sensor (its
         true rig, drawn from the run seed) with the seed of the sample's first frame -- for
         a robot that stands still over its frames (the NXT), that frame byte for byte."""
-        if not self.renders():
-            raise ValueError("sample_image needs the simulated camera (measurement: camera)")
         pose = (record.truth["x_mm"], record.truth["y_mm"], record.truth["theta_deg"])
         sensor_seq = step_seed(self.protocol.seed, step).spawn(2)[1]  # as in measure
         return self.sensor.render_frame(pose, np.random.default_rng(frame_seed(sensor_seq, 0)))
@@ -191,19 +188,35 @@ class PlanarExperiment(Experiment):
         cond = next(c for c in self.protocol.conditions if c.name == step.condition)
         return self.protocol.repeats_of(cond)
 
-    def measure_manually(self, step: Step, prompt: str,
-                         extra: dict[str, Any] | None = None) -> SampleRecord | None:
-        """Prompt the operator and measure real frames; ``None`` when there is no operator
-        session or the session asks for the simulated model (a rehearsal)."""
-        if self.manual is None:
-            return None
-        outcome, frames, info = self.manual.run(step, prompt)
-        info.update(extra or {})
-        if outcome == "skipped":
-            return self.sample_record(step, self.manual.skipped_frames(), extra=info)
-        if outcome == "measured":
-            return self.sample_record(step, frames, extra=info)
+    @abstractmethod
+    def prompt(self, step: Step) -> str:
+        """What the operator is asked to do for ``step`` in a manual trial."""
+
+    def sample_extra(self, step: Step) -> dict[str, Any] | None:
+        """What the kind records with each sample besides its frames (nothing by default)."""
         return None
+
+    def measure(self, step: Step, seq: np.random.SeedSequence) -> SampleRecord:
+        """A manual trial: prompt the operator and measure real frames (unless the session
+        asks for the simulated model: a rehearsal). Else the simulated step: its frames
+        measured at the true poses (rendered on the executor in camera mode)."""
+        extra = self.sample_extra(step)
+        if self.manual is not None:
+            outcome, frames, info = self.manual.run(step, self.prompt(step))
+            info.update(extra or {})
+            if outcome == "skipped":
+                return self.sample_record(step, self.manual.skipped_frames(), extra=info)
+            if outcome == "measured":
+                return self.sample_record(step, frames, extra=info)
+        device_seq, sensor_seq = seq.spawn(2)
+        poses, truth = self.simulate(step, device_seq)
+        if self.renders():
+            frames = self.measure_frames(step, poses, sensor_seq)
+        else:  # one frame at a time from one stream: the sensor's n frames at one pose
+            sensor_rng = np.random.default_rng(sensor_seq)
+            frames = [f for pose in poses for f in self.sensor.measure(pose, 1, sensor_rng)]
+        return self.sample_record(step, frames, extra=extra, truth=dict(
+            zip(("x_mm", "y_mm", "theta_deg"), truth, strict=True)))
 
 
 def _as_poses(poses: list) -> list[Pose]:
