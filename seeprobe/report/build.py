@@ -85,8 +85,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
         table = normalise_table(table)
     if frames is not None:
         frames = normalise_table(frames)
-    protocol_title = (run or {}).get("title")
-    doc_title = title or protocol_title or kind_title
+    doc_title = title or (run or {}).get("title") or kind_title
     reference = (run or {}).get("run_id") or (Path(source).name if source else "")
     doc = ReportDocument(doc_title, reference=f"run {reference}" if run else reference,
                          generator=f"seeprobe {__version__}", progress=progress)
@@ -103,7 +102,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
     add_conclusion(doc, analysis, simulated)
     if warnings:
         doc.heading("Warnings of the analysis", level=2)
-        doc.bullets([str(w) for w in warnings], "warning")
+        doc.bullets(warnings, "warning")
     add_measurement_conditions(doc, run, origin)
 
     _add_result_sections(doc, analysis, table, frames, kind_sections, map_sheet_mm)

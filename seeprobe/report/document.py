@@ -426,9 +426,8 @@ class ReportDocument:
         for page_no, x0, y0, width, height, pdf_bytes in self._placements:
             fig_page = PdfReader(io.BytesIO(pdf_bytes)).pages[0]
             box = fig_page.mediabox
-            sx = width / float(box.width)
-            sy = height / float(box.height)
-            transform = Transformation().scale(sx, sy).translate(x0, y0)
+            transform = Transformation().scale(width / float(box.width),
+                                               height / float(box.height)).translate(x0, y0)
             writer.pages[page_no - 1].merge_transformed_page(fig_page, transform)
         stamp = datetime.now(UTC).strftime("D:%Y%m%d%H%M%S+00'00'")
         writer.add_metadata({"/Title": self.title, "/Author": "seeprobe",
@@ -453,8 +452,7 @@ def current_umask() -> int:
 
 def write_atomically(path: Path, writer: PdfWriter) -> None:
     """Write ``writer`` to a temporary file beside ``path``, fsync it, then ``os.replace``."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600: colleagues could not read
         with os.fdopen(fd, "wb") as fh:

@@ -110,13 +110,11 @@ def pose_map(groups: Sequence[PoseGroup], *,
     ``map_sheet_mm`` = (x0, y0, width, height) of the sheet in the map frame, drawn below."""
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.8))
-        xs = np.concatenate([g.x_mm[np.isfinite(g.x_mm)] for g in groups] or [np.zeros(1)])
-        ys = np.concatenate([g.y_mm[np.isfinite(g.y_mm)] for g in groups] or [np.zeros(1)])
-        nominal = [(g.nominal_x_mm, g.nominal_y_mm) for g in groups
-                   if g.nominal_x_mm is not None and g.nominal_y_mm is not None]
-        if nominal:
-            xs = np.concatenate([xs, [p[0] for p in nominal]])
-            ys = np.concatenate([ys, [p[1] for p in nominal]])
+        nominal = np.array([(g.nominal_x_mm, g.nominal_y_mm) for g in groups if
+                            g.nominal_x_mm is not None and g.nominal_y_mm is not None],
+                           float).reshape(-1, 2)
+        xs = np.concatenate([*(g.x_mm[np.isfinite(g.x_mm)] for g in groups), nominal[:, 0]])
+        ys = np.concatenate([*(g.y_mm[np.isfinite(g.y_mm)] for g in groups), nominal[:, 1]])
         span = max(np.ptp(xs), np.ptp(ys), 1e-9)
         arrow = 0.045 * span
         for i, g in enumerate(groups):
@@ -147,8 +145,8 @@ def pose_map(groups: Sequence[PoseGroup], *,
             labels.append("excluded (outlier)")
         _legend_outside(ax, handles, labels)
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(f"{groups[0].labels[0]} ({groups[0].units[0]})" if groups else "x (mm)")
-        ax.set_ylabel(f"{groups[0].labels[1]} ({groups[0].units[1]})" if groups else "y (mm)")
+        ax.set_xlabel(f"{groups[0].labels[0]} ({groups[0].units[0]})")
+        ax.set_ylabel(f"{groups[0].labels[1]} ({groups[0].units[1]})")
         if map_sheet_mm:  # the sheet the robot works on, as in the seed's Figs. 11-15
             from matplotlib.patches import Rectangle
 
@@ -227,17 +225,17 @@ def pose_panels(groups: Sequence[PoseGroup]) -> plt.Figure:
             if g.nominal_x_mm is not None and g.nominal_y_mm is not None:
                 dx = g.nominal_x_mm - np.mean(x)
                 dy = g.nominal_y_mm - np.mean(y)
-                if math.hypot(dx, dy) <= 1.5 * spread:
+                distance = math.hypot(dx, dy)
+                if distance <= 1.5 * spread:
                     ax.scatter([g.nominal_x_mm], [g.nominal_y_mm], marker="+", s=60,
                                color="black", linewidths=1.1, zorder=6)
                 else:  # the nominal pose would squeeze the scatter to a dot: point at it
-                    ax.annotate("", xy=(0.5 + 0.42 * dx / math.hypot(dx, dy),
-                                        0.5 + 0.42 * dy / math.hypot(dx, dy)),
+                    ax.annotate("", xy=(0.5 + 0.42 * dx / distance, 0.5 + 0.42 * dy / distance),
                                 xytext=(0.5, 0.5), xycoords="axes fraction",
                                 textcoords="axes fraction", annotation_clip=False,
                                 arrowprops=dict(arrowstyle="-|>", color="black", lw=0.9,
                                                 mutation_scale=9), zorder=7)
-                    title += f"\nnominal {math.hypot(dx, dy):.0f} {g.units[0]} away (arrow)"
+                    title += f"\nnominal {distance:.0f} {g.units[0]} away (arrow)"
             ax.set_title(title)
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_xlabel(f"{g.labels[0]} ({g.units[0]})")
@@ -391,9 +389,11 @@ def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = Non
 
     with plt.rc_context(RC):
         fig, ax = plt.subplots(figsize=(TEXT_WIDTH_IN, 3.0))
+        ys = []  # the y range is the data's (deviations far from 0 would sit in a sliver)
         if points is not None:
             pt, pd_, pv = (np.asarray(points[0], float), np.asarray(points[1]).astype(str),
                            np.asarray(points[2], float))
+            ys.append(pv)
         for d, color, marker, name in (("up", COLORS[0], "^", "↑"), ("down", COLORS[1], "v", "↓")):
             if points is not None:
                 sel = pd_ == d
@@ -403,12 +403,8 @@ def iso230_deviation_plot(targets: Sequence[dict], *, points: tuple | None = Non
             ax.plot(t, mean, color=color, lw=1.1, marker=marker, ms=3.5, label=f"x̄{name}")
             ax.plot(t, mean + 2 * s, color=color, lw=0.6, ls="--")
             ax.plot(t, mean - 2 * s, color=color, lw=0.6, ls="--", label=f"x̄{name} ± 2s")
-        # the y range is the data's (deviations far from 0 would sit in a sliver otherwise)
-        ys = [col(f"mean_{d}_mm") + k * 2 * col(f"s_{d}_mm") for d in ("up", "down")
-              for k in (-1, 1)]
-        if points is not None:
-            ys.append(pv)
-        ys = np.concatenate([np.ravel(y) for y in ys])
+            ys += [mean + 2 * s, mean - 2 * s]
+        ys = np.concatenate(ys)
         ys = ys[np.isfinite(ys)]
         if ys.size:
             lo, hi = float(ys.min()), float(ys.max())

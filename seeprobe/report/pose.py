@@ -127,7 +127,7 @@ def pose_groups(groups: dict[str, pd.DataFrame], analysis: dict) -> list[figures
 def _test_cell(result: Any, stat_symbol: str, notes: list[str]) -> str:
     """``"W = 0.964, p = 0.62"``; a test not done refers to its reason in ``notes``."""
     if not isinstance(result, dict):
-        return "—" if result is None else str(result)
+        return "—"
     if result.get("note") and not is_finite_number(result.get("statistic")):
         note = str(result["note"])
         if note not in notes:
@@ -181,9 +181,9 @@ def condition_table_rows(doc: dict, rows: pd.DataFrame, columns: list[str],
 
     row("Mean − nominal", deviation)
     row("Seed accuracy |d − x̄|/|d| (1, seed's definition)",
-        lambda c: format_number(acc.get(c), 3) if c in acc else "—")
+        lambda c: format_number(acc.get(c), 3))
     row("Seed precision 1/s (1/unit, seed's definition)",
-        lambda c: format_number(prec.get(c), 3) if c in prec else "—")
+        lambda c: format_number(prec.get(c), 3))
     row("Shapiro–Wilk", lambda c: _test_cell(dig(norm, c, "shapiro"), "W", notes))
     row("Anderson–Darling", lambda c: _test_cell(dig(norm, c, "anderson"), "A²", notes))
     row("χ² goodness of fit (bins merged to expected ≥ 5)",

@@ -75,15 +75,15 @@ _CONFIG_ROOTS = ("devices", "device", "camera", "sensor", "resumes")
 
 
 def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
-                    ) -> tuple[list[list[str]], list[tuple[str, str]]]:
+                    ) -> tuple[list[list[str]], list[list[str]]]:
     """The provenance as ``(rows, configuration)``.
 
     ``rows`` are ``[field, value]``: run fields, software versions (one row) and the other
-    provenance entries, labelled; ``configuration`` are ``(key, value)`` pairs of
+    provenance entries, labelled; ``configuration`` are ``[key, value]`` rows of
     the device and camera configuration read back when the run opened its devices.
     """
     rows: list[list[str]] = []
-    config: list[tuple[str, str]] = []
+    config: list[list[str]] = []
     if run:
         rows += [[label, _text(run[key])] for key, label in _RUN_FIELDS
                  if run.get(key) is not None]
@@ -102,7 +102,7 @@ def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
                 for prefix, abbreviation in _ABBREVIATIONS:
                     if short.startswith(prefix):
                         short = abbreviation + short[len(prefix):]
-                config.append((short, _text(value, 2000)))
+                config.append([short, _text(value, 2000)])
             elif root in _SHOWN_ELSEWHERE:
                 continue  # measurement conditions and analysis settings have their own tables
             elif key == "user" and value is None:
@@ -110,8 +110,7 @@ def provenance_rows(run: dict | None, extra: dict[str, Any] | None = None
             else:
                 label = _PROVENANCE_LABELS.get(key) or humanize_key(key.replace(".", " "))
                 rows.append([label, _text(value, 2000)])
-    for key, value in (extra or {}).items():
-        rows.append([key, _text(value)])
+    rows += [[key, _text(value)] for key, value in (extra or {}).items()]
     return rows, config
 
 
@@ -128,6 +127,6 @@ def add_provenance_appendix(doc: ReportDocument, *, run: dict | None,
         doc.key_value_table(["Provenance field", "Value"], rows,
                             "Provenance of the measurements (as recorded by the run store)", 0.3)
     if config:
-        doc.table(["Setting", "Value"], [list(r) for r in config],
+        doc.table(["Setting", "Value"], config,
                   "Device and camera configuration read back when the run opened its devices",
                   col_widths=[0.4, 0.6])
