@@ -28,12 +28,6 @@ from seeprobe.kinematics.calibration import (
 from seeprobe.kinematics.planning import validation_errors
 from seeprobe.kinematics.platform_file import Platform, load_platform, parse_platform
 
-#: the paper's validation figures (section 5, Figs. 12-13), ids of analysis/five-axis.yaml
-_PAPER_IDS = {("position_error_um", w, m): f"position.{w}.{m}"
-              for w in ("before", "after") for m in ("mean", "max")} | {
-    ("orientation_error_deg", w, m): f"orientation.{w}.{m}"
-    for w in ("before", "after") for m in ("mean", "max")}
-
 
 def paper_validation() -> dict[str, Any]:
     """The paper's before/after validation errors and reductions, as published
@@ -41,9 +35,11 @@ def paper_validation() -> dict[str, Any]:
     values = published_values("five-axis")
     if not values:
         return {}
-    out: dict[str, Any] = {}
-    for (quantity, when, stat), id_ in _PAPER_IDS.items():
-        out.setdefault(quantity, {}).setdefault(when, {})[stat] = values.get(id_)
+    # section 5, Figs. 12-13: ids "position.before.mean" ... of analysis/five-axis.yaml
+    out: dict[str, Any] = {
+        quantity: {when: {stat: values.get(f"{quantity.split('_')[0]}.{when}.{stat}")
+                          for stat in ("mean", "max")} for when in ("before", "after")}
+        for quantity in ("position_error_um", "orientation_error_deg")}
     out["reduction_pct"] = {k: values.get(f"reduction.{k}") for k in ("position", "orientation")}
     return out
 
@@ -146,9 +142,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     except IdentificationError as exc:
         raise InputError(f"run {run.run_id}: {len(ident)} identification poses measured: "
                         f"{exc}") from None
-    out = cal.to_dict()
-    out["method"] = "two-step"
-    out["warnings"] = pose_set_warnings(cal.result)
+    out = two_step_document(cal)
     sim = (run.provenance.devices or Devices()).simulation or {}
     if truth is not None:
         out["coverage"] = coverage(cal.parameters)
@@ -160,17 +154,27 @@ def _analyze_calibration(run, ok: list) -> dict:
                                      _true_poses(valid) if truth is not None else None))
     refined, why = _refine_run(run, platform, cal, ident, valid, q_sigma, truth, sim,
                                proto.get("refine_camera", True))
+    if refined is not None and truth is not None:
+        refined.update(coverage=coverage(refined["parameters"]), truth_note=out["truth_note"],
+                       simulated_conditions=out["simulated_conditions"])
+    return with_refined(out, refined, why)
+
+
+def two_step_document(cal) -> dict[str, Any]:
+    """The calibration document of the two-step method (PnP poses with the camera file,
+    then Φ), runs and DATA_DIR alike."""
+    return {**cal.to_dict(), "method": "two-step", "warnings": pose_set_warnings(cal.result)}
+
+
+def with_refined(two_step: dict[str, Any], refined: dict[str, Any] | None, why: Any
+                 ) -> dict[str, Any]:
+    """The refined camera's calibration document keeping the two-step one's figures under
+    ``two_step``; without one, the two-step document saying ``why`` not."""
     if refined is None:
-        out["camera_refinement"] = {"applied": False, "reason": why}
-        return out
-    two_step = {k: out[k] for k in ("parameters", "coverage", "validation", "validation_true",
-                                    "camera_placement", "identification") if k in out}
-    if truth is not None:
-        refined["coverage"] = coverage(refined["parameters"])
-        refined["truth_note"] = out["truth_note"]
-        refined["simulated_conditions"] = out["simulated_conditions"]
-    refined["two_step"] = two_step
-    return refined
+        return {**two_step, "camera_refinement": {"applied": False, "reason": why}}
+    keep = ("parameters", "coverage", "validation", "validation_true", "camera_placement",
+            "identification")
+    return {**refined, "two_step": {k: two_step[k] for k in keep if k in two_step}}
 
 
 def _arrays(recs: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
