@@ -11,13 +11,10 @@ from seeprobe.kinematics import (
     IdentificationError,
     PlanningError,
     PlatformGeometry,
-    UnreachablePose,
     check_pose_set,
     forward,
     free_mask,
     identify,
-    inverse_closed_form,
-    inverse_numerical,
     plan_circle,
     plan_identification,
     pose_errors,
@@ -70,28 +67,9 @@ def test_a_tilt_moves_the_table_about_the_a_line():
     assert T_M_target_0.shape == (4, 4)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_inverse_kinematics_round_trip_for_any_phi(seed):
-    rng = np.random.default_rng(seed)
-    Q = np.column_stack([rng.uniform(-20, 20, (8, 3)), rng.uniform(-30, 30, 8), rng.uniform(-170, 170, 8)])
-    phi = _random_phi(rng, 0.5, 0.5)
-    T = forward(Q, GEOM, phi)
-    np.testing.assert_allclose(inverse_closed_form(T, GEOM, phi), Q, atol=1e-9)
-    Qn, res = inverse_numerical(T, GEOM, phi)
-    np.testing.assert_allclose(Qn, Q, atol=1e-7)
-    assert np.abs(res).max() < 1e-9
-
-
-def test_unreachable_orientation_is_refused():
-    T = forward([0, 0, 0, 10, 20], GEOM)[0]
-    T[:3, :3] = rot_axis_angle(np.array([0, 1.0, 0]), np.radians(20)) @ T[:3, :3]  # a B turn
-    with pytest.raises(UnreachablePose):
-        inverse_closed_form(T, GEOM)
-
-
 def test_planned_poses_hold_the_target_origin_at_focus():
     plan = plan_identification(GEOM, 30, focus_point_cam_mm=FOCUS, rng=np.random.default_rng(1))
-    np.testing.assert_allclose(plan.T_nominal[:, :3, 3], np.tile(FOCUS, (30, 1)), atol=1e-9)
+    np.testing.assert_allclose(forward(plan.Q, GEOM)[:, :3, 3], np.tile(FOCUS, (30, 1)), atol=1e-9)
     assert plan.rank == int(free_mask().sum())
     assert np.ptp(plan.Q[:, 3]) > 40 and np.ptp(plan.Q[:, 4]) > 300
 
@@ -159,8 +137,9 @@ def test_circle_without_tilt_turns_the_start_pose_about_camera_z():
     circle = plan_circle(
         GEOM, 12, focus_point_cam_mm=FOCUS, center_point_target_mm=[13, 13, 0], tilt_amplitude_deg=0.0
     )
-    T0 = circle.T_nominal[0]
-    for k, T in enumerate(circle.T_nominal):
+    T_nominal = forward(circle.Q, GEOM)
+    T0 = T_nominal[0]
+    for k, T in enumerate(T_nominal):
         Rz = np.eye(4)
         Rz[:3, :3] = rot_axis_angle(np.array([0, 0, 1.0]), np.radians(30.0 * k))
         np.testing.assert_allclose(T, Rz @ T0, atol=1e-9)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import sys
 from collections.abc import Callable, Container, Iterator
 from typing import Any
@@ -33,14 +34,10 @@ class Interrupted(Exception):
     exit_code = 130
 
 
-def to_json(obj: Any) -> str:
-    """Serialise a result (anything with ``to_dict``, dicts, lists, numpy) to JSON text."""
-    return json.dumps(jsonable(obj), indent=2, allow_nan=False)
-
-
 def emit_json(obj: Any) -> None:
-    """Print exactly one JSON document on stdout."""
-    sys.stdout.write(to_json(obj) + "\n")
+    """Print exactly one JSON document on stdout (a result: anything with ``to_dict``,
+    dicts, lists, numpy)."""
+    sys.stdout.write(json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n")
     sys.stdout.flush()
 
 
@@ -76,13 +73,28 @@ def finish_batch(n_ok: int, n_total: int, *, strict: bool = False, what: str = "
     raise typer.Exit(1)
 
 
-def table(title: str, *columns: str, right: Container[str] | bool = ()):
+def table(title: str, *columns: str, right: Container[str] | bool = (),
+          no_wrap: Container[str] = ()):
     """A rich table titled ``title`` of ``columns``, right-aligned those in ``right``
-    (``True``: all)."""
+    (``True``: all), never wrapping those in ``no_wrap``."""
     from rich.table import Column, Table
 
-    return Table(*(Column(c, justify="right" if right is True or c in right else "left")
-                   for c in columns), title=title)
+    return Table(*(Column(c, justify="right" if right is True or c in right else "left",
+                          no_wrap=c in no_wrap) for c in columns), title=title)
+
+
+def fmt(value: Any, digits: int = 4, style: str = "g") -> str:
+    """A number of a result as a table cell: a float with ``digits`` in ``style`` (``g``,
+    ``f``), anything else as text, ``—`` for a missing or non-finite value.
+
+    Examples
+    --------
+    >>> fmt(0.0123456), fmt(2.5, 2, "f"), fmt(7), fmt(None), fmt(float("nan"))
+    ('0.01235', '2.50', '7', '—', '—')
+    """
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—"
+    return f"{value:.{digits}{style}}" if isinstance(value, float) else str(value)
 
 
 def make_progress():

@@ -38,14 +38,6 @@ def protocol_section(protocol_yaml: str | None, name: str) -> dict:
     return section if isinstance(section, dict) else {}
 
 
-def check_settings(settings: AnalysisSettings) -> None:
-    """Refuse a bad ``--outliers``/``--alpha``/``--metric``/``--pairs`` for every kind, also
-    those whose analysis does not use them (refused, not silently ignored)."""
-    from seeprobe.stats.analysis import check_settings as stats_check
-
-    stats_check(settings.outliers, settings.alpha, settings.metrics, settings.pairs)
-
-
 def acceptance_of(protocol: dict) -> dict | None:
     """The protocol's ``acceptance`` section, validated and with defaults, or ``None``."""
     from pydantic import ValidationError
@@ -141,8 +133,7 @@ def analyze_table_run(store, run, settings: AnalysisSettings) -> dict:
     if run.status != "completed":
         doc["warnings"].append(f"run {run.run_id} is {run.status}: analysed what is stored")
     try:  # the outlier policy and the excluded samples join the run's provenance
-        recorded = {"outlier_policy": doc["outlier_policy"], "alpha": doc["alpha"],
-                    "excluded": doc["excluded"], "metrics": doc["metrics"]}
+        recorded = {k: doc[k] for k in ("outlier_policy", "alpha", "excluded", "metrics")}
         store.update_provenance(run.run_id, lambda p: replace(p, analysis=recorded))
     except Exception as exc:  # a read-only store still gets its analysis
         doc["warnings"].append(f"run {run.run_id}: analysis not recorded in the store ({exc})")

@@ -26,7 +26,7 @@ from seeprobe.report.formatting import (
     is_finite_number,
     printed_unit,
 )
-from seeprobe.report.pose import add_budget_table, add_pose_sections, value_columns
+from seeprobe.report.pose import add_pose_sections, value_columns
 from seeprobe.report.provenance import add_provenance_appendix, provenance_rows
 
 Progress = Callable[[str], None]
@@ -85,8 +85,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
         table = normalise_table(table)
     if frames is not None:
         frames = normalise_table(frames)
-    protocol_title = (run or {}).get("title")
-    doc_title = title or protocol_title or kind_title
+    doc_title = title or (run or {}).get("title") or kind_title
     reference = (run or {}).get("run_id") or (Path(source).name if source else "")
     doc = ReportDocument(doc_title, reference=f"run {reference}" if run else reference,
                          generator=f"seeprobe {__version__}", progress=progress)
@@ -103,7 +102,7 @@ def build_report(path: str | Path, *, analysis: dict, table: pd.DataFrame | None
     add_conclusion(doc, analysis, simulated)
     if warnings:
         doc.heading("Warnings of the analysis", level=2)
-        doc.bullets([str(w) for w in warnings], "warning")
+        doc.bullets(warnings, "warning")
     add_measurement_conditions(doc, run, origin)
 
     _add_result_sections(doc, analysis, table, frames, kind_sections, map_sheet_mm)
@@ -156,7 +155,7 @@ def _add_result_sections(doc: ReportDocument, analysis: dict, table: pd.DataFram
         doc.progress("ISO 230-2 section")
         add_iso230_section(doc, analysis["iso230_2"], table)
     if not analysis.get("conditions"):
-        add_no_budget_note(doc, analysis)
+        add_no_budget_note(doc)
 
 
 _PAIRS_TEXT = {"same-nominal": "same-nominal: pairs of groups commanded to the same nominal pose",
@@ -188,36 +187,20 @@ def _when(stamp: Any) -> str:
     return text.replace("T", " ")[:19]
 
 
-def add_no_budget_note(doc: ReportDocument, analysis: dict) -> None:
-    """Five-axis and ISO 230-2 analyses: a GUM budget is laid out where the analysis has
-    one; otherwise the report says that it states none (rather than leaving it out)."""
-    found = _budget_nodes(analysis)
+def add_no_budget_note(doc: ReportDocument) -> None:
+    """Five-axis and ISO 230-2 analyses (no groups, so no GUM budget, which only group
+    statistics state): the report says that it states none rather than leaving it out."""
     doc.heading("Uncertainty budget", level=2)
-    if not found:
-        doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
-                      "and ISO 9283 statistics, identified parameters with their standard "
-                      "deviations, distance errors) are reported with the spread they carry, "
-                      "not with an expanded uncertainty.", "note")
-        return
-    for path, node in found:
-        add_budget_table(doc, f"Uncertainty budget of {'.'.join(path)} (GUM)",
-                         {"uncertainty": {path[-1]: node}}, [path[-1]])
-
-
-def _budget_nodes(node: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], dict]]:
-    if not isinstance(node, dict):
-        return []
-    if isinstance(node.get("budget"), list):
-        return [(path, node)]
-    return [hit for k, v in node.items() for hit in _budget_nodes(v, (*path, str(k)))]
+    doc.paragraph("This analysis states no GUM uncertainty budget: its figures (ISO 230-2 "
+                  "and ISO 9283 statistics, identified parameters with their standard "
+                  "deviations, distance errors) are reported with the spread they carry, "
+                  "not with an expanded uncertainty.", "note")
 
 
 def _outlier_keys(analysis: dict) -> dict[tuple[str, int, str], str]:
     """``(condition, trial, sample)`` → the variables it was flagged on, for the appendix."""
     keys: dict[tuple[str, int, str], str] = {}
     for group, d in (analysis.get("conditions") or {}).items():
-        if not isinstance(d, dict):
-            continue
         condition = str(d.get("condition") or group.split("/")[0])
         for o in d.get("outliers") or []:
             if not isinstance(o, dict) or o.get("trial") is None:
@@ -269,12 +252,14 @@ def appendix_decimals(table: pd.DataFrame, columns: list[str]) -> dict[str, int]
             wanted[c] = int(min(max(decimals_for(ref, 2) + extra, 0), 7))
         else:
             wanted[c] = column_decimals(v, 4, 6)
-    by_group: dict[tuple[str, str | None], int] = {}
+
+    def group(c: str) -> tuple[bool, str | None]:
+        return c.startswith(("u_", "us_")), printed_unit(c)
+
+    by_group: dict[tuple[bool, str | None], int] = {}
     for c, d in wanted.items():
-        key = ("u" if c.startswith(("u_", "us_")) else "v", printed_unit(c))
-        by_group[key] = max(by_group.get(key, 0), d)
-    return {c: by_group["u" if c.startswith(("u_", "us_")) else "v", printed_unit(c)]
-            for c in columns}
+        by_group[group(c)] = max(by_group.get(group(c), 0), d)
+    return {c: by_group[group(c)] for c in columns}
 
 
 def appendix_columns(table: pd.DataFrame) -> tuple[list[str], list[str]]:

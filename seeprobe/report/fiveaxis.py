@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
 import numpy as np
@@ -20,6 +19,7 @@ from seeprobe.report.formatting import (
     format_value,
     humanize_key,
     is_finite_number,
+    label,
     split_unit,
     symbol,
 )
@@ -29,21 +29,12 @@ _VALIDATION_QUANTITIES = (("position_error_um", "position error ΔT (µm)"),
                           ("orientation_error_deg", "orientation error ΔR (°)"))
 _WHEN = ("before", "after")
 
-_ISO_NAME = re.compile(r"^E_([XYZABC])0[XYZABC]$")
-
 
 def parameter_unit(param: dict) -> tuple[str, str]:
-    """``(display name, unit)`` of an identified parameter (``E_B0A_deg`` → ``E_B0A``, °)."""
-    name = str(param.get("name", ""))
-    if param.get("unit"):
-        return name, str(param["unit"]).replace("deg", "°").replace("um", "µm")
-    stem, unit = split_unit(name)
-    if unit:
-        return stem, unit
-    m = _ISO_NAME.match(name)  # ISO 230-7: E_<error direction>0<axis>
-    if m:
-        return name, "mm" if m.group(1) in "XYZ" else "°"
-    return name, "1"  # dimensionless (distortion coefficients)
+    """``(display name, unit)`` of an identified parameter (``E_B0A_deg`` → ``E_B0A``, °);
+    a name without a unit suffix is dimensionless (distortion coefficients)."""
+    stem, unit = split_unit(str(param.get("name", "")))
+    return stem, unit or "1"
 
 
 def per_pose_errors(validation: dict, quantity: str) -> tuple[list, list] | None:
@@ -112,18 +103,17 @@ def _parameter_tables(doc: ReportDocument, params: list[dict]) -> None:
 def _identification_table(doc: ReportDocument, calibration: dict) -> None:
     """Method, convergence and identifiability of the fit."""
     source = {**(calibration.get("identification") or {}), **calibration}
-    ident = [(k, source.get(k)) for k in ("method", "iterations", "converged", "n_poses",
-                                          "n_parameters", "rank", "condition_number",
-                                          "observability_o1", "sigma0_squared")
-             if k in source and not isinstance(source.get(k), (dict, list))]
-    for key in ("residual_rms_before", "residual_rms_after"):
-        for sub, v in (source.get(key) or {}).items():
-            ident.append((f"{key.replace('_', ' ')} {sub}", v))
-    for key, v in (calibration.get("coverage") or {}).items():
-        ident.append((f"truth coverage {key}", v))
+    ident = [(humanize_key(k), source[k]) for k in (
+        "method", "iterations", "converged", "n_poses", "n_parameters", "rank",
+        "condition_number", "observability_o1", "sigma0_squared")
+        if k in source and not isinstance(source[k], (dict, list))]
+    ident += [(f"{key.replace('_', ' ')} {label(sub)}", v)
+              for key in ("residual_rms_before", "residual_rms_after")
+              for sub, v in (source.get(key) or {}).items()]
+    ident += [(f"simulated truth: {humanize_key(k)}", v)
+              for k, v in (calibration.get("coverage") or {}).items()]
     if ident:
-        rows = [[humanize_key(k) if " " not in k else _rms_label(k),
-                 format_number(v, 4) if not isinstance(v, str) else v] for k, v in ident]
+        rows = [[k, v if isinstance(v, str) else format_number(v, 4)] for k, v in ident]
         doc.key_value_table(["Identification quantity (unit)", "Value"], rows,
                             "Identification: method, convergence and identifiability of the "
                             "scaled identification Jacobian (rank, condition number, "
@@ -197,14 +187,6 @@ def _short(v: Any) -> str:
     return str(v)
 
 
-def _rms_label(key: str) -> str:
-    if key.startswith("truth coverage "):
-        return "simulated truth: " + humanize_key(key.removeprefix("truth coverage "))
-    head, sub = key.rsplit(" ", 1)
-    stem, unit = split_unit(sub)
-    return f"{head} {stem}" + (f" ({unit})" if unit else "")
-
-
 def validation_summary_rows(validation: dict) -> list[list[str]]:
     """This run's validation figures beside the paper's (``validation.paper`` of the
     document; "—" where it has none)."""
@@ -228,18 +210,14 @@ def validation_summary_rows(validation: dict) -> list[list[str]]:
 def add_distance_check_section(doc: ReportDocument, check: dict) -> None:
     """d_e per step per axis (the paper's Fig. 6) and its summary."""
     doc.heading("Single-axis distance checks")
-    series = {axis: v["d_e_um"] for axis, v in check.items()
-              if isinstance(v, dict) and isinstance(v.get("d_e_um"), list)}
-    if series:
-        bounds = {v.get("paper_bound_um") for v in check.values() if isinstance(v, dict)}
-        bounds.discard(None)
-        doc.figure(figures.distance_check_plot(series, bound_um=min(bounds, default=None)),
+    if check:
+        bounds = {v.get("paper_bound_um") for v in check.values()} - {None}
+        doc.figure(figures.distance_check_plot({axis: v["d_e_um"] for axis, v in check.items()},
+                                               bound_um=min(bounds, default=None)),
                    "Distance error d_e = d_m − d_a per 1 mm step (d_a from the encoders, d_m "
                    "from vision) for each axis; dotted: the paper's ±5 µm for X and Y (Fig. 6).")
     rows = []
     for axis, v in check.items():
-        if not isinstance(v, dict):
-            continue
         d_e = [x for x in v.get("d_e_um") or [] if is_finite_number(x)]
         s = float(np.std(d_e, ddof=1)) if len(d_e) > 1 else None
         rows.append([f"{axis}", format_number(len(d_e)),

@@ -17,7 +17,20 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["CheckerboardSpec", "CharucoSpec", "parse_board", "aruco_dictionary"]
+__all__ = ["CheckerboardSpec", "CharucoSpec", "parse_board", "aruco_dictionary",
+           "dictionary_name"]
+
+
+def dictionary_name(name: str) -> str:
+    """OpenCV's name of a predefined ArUco dictionary, ``DICT_`` optional in ``name``.
+
+    Examples
+    --------
+    >>> dictionary_name("4x4_50")
+    'DICT_4X4_50'
+    """
+    key = name.strip().upper()
+    return key if key.startswith("DICT_") else "DICT_" + key
 
 
 def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
@@ -28,10 +41,7 @@ def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
     ValueError
         If OpenCV has no such predefined dictionary.
     """
-    key = name.strip().upper()
-    if not key.startswith("DICT_"):
-        key = "DICT_" + key
-    value = getattr(cv2.aruco, key, None)
+    value = getattr(cv2.aruco, dictionary_name(name), None)
     if not isinstance(value, int):
         raise ValueError(f"unknown ArUco dictionary {name!r} (e.g. DICT_4X4_50, DICT_5X5_100)")
     return cv2.aruco.getPredefinedDictionary(value)
@@ -65,8 +75,6 @@ class CheckerboardSpec:
     rows: int
     pitch_mm: float
 
-    kind = "checkerboard"
-
     @property
     def pattern_size(self) -> tuple[int, int]:
         """``patternSize`` for ``cv2.findChessboardCorners``: (corners per row, rows)."""
@@ -75,11 +83,6 @@ class CheckerboardSpec:
     @property
     def n_corners(self) -> int:
         return self.cols * self.rows
-
-    @property
-    def is_symmetric(self) -> bool:
-        """Square boards have 8 labellings fitting an image equally well (DESIGN.md)."""
-        return self.cols == self.rows
 
     @property
     def squares(self) -> tuple[int, int]:
@@ -98,10 +101,6 @@ class CheckerboardSpec:
     def spec(self) -> str:
         return f"checkerboard:{self.cols}x{self.rows}:{self.pitch_mm:g}"
 
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "cols": self.cols, "rows": self.rows,
-                "pitch_mm": self.pitch_mm, "spec": self.spec()}
-
 
 @dataclass(frozen=True)
 class CharucoSpec:
@@ -112,8 +111,6 @@ class CharucoSpec:
     square_mm: float
     marker_mm: float
     dictionary: str
-
-    kind = "charuco"
 
     @property
     def cols(self) -> int:
@@ -133,11 +130,6 @@ class CharucoSpec:
     def n_corners(self) -> int:
         return self.cols * self.rows
 
-    @property
-    def is_symmetric(self) -> bool:
-        """Never: the markers fix the labelling."""
-        return False
-
     def object_points(self) -> np.ndarray:
         """Inner corners (cols*rows, 3) in mm, index = ChArUco corner id ``j*cols + i``."""
         return _grid_points(self.cols, self.rows, self.square_mm)
@@ -153,14 +145,17 @@ class CharucoSpec:
         return cv2.aruco.CharucoBoard((self.squares_x, self.squares_y), float(self.square_mm),
                                       float(self.marker_mm), aruco_dictionary(self.dictionary))
 
+    def detect_corners(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The board's corners in a grey uint8 image (``cv2.aruco.CharucoDetector``, its own
+        refinement): pixels (N, 2) and their ids (N,) (``object_points()`` indices)."""
+        corners, ids = cv2.aruco.CharucoDetector(self.cv_board()).detectBoard(gray)[:2]
+        if ids is None:
+            return np.zeros((0, 2)), np.zeros(0, int)
+        return corners.reshape(-1, 2).astype(np.float64), ids.ravel()
+
     def spec(self) -> str:
         return (f"charuco:{self.squares_x}x{self.squares_y}:{self.square_mm:g}:"
                 f"{self.marker_mm:g}:{self.dictionary}")
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "squares_x": self.squares_x, "squares_y": self.squares_y,
-                "square_mm": self.square_mm, "marker_mm": self.marker_mm,
-                "dictionary": self.dictionary, "spec": self.spec()}
 
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*$")
@@ -215,9 +210,7 @@ def parse_board(spec: str) -> CheckerboardSpec | CharucoSpec:
         if marker >= square:
             raise ValueError(f"board spec {spec!r}: MARKER_MM ({marker:g}) must be smaller "
                              f"than SQUARE_MM ({square:g})")
-        dictionary = parts[4].upper()
-        if not dictionary.startswith("DICT_"):
-            dictionary = "DICT_" + dictionary
+        dictionary = dictionary_name(parts[4])
         try:
             d = aruco_dictionary(dictionary)
         except ValueError as exc:

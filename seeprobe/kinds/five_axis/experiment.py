@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seeprobe.conventions import Devices, InputError, pose_values
+from seeprobe.conventions import POSE_COLUMNS, Devices, InputError, pose_values
 from seeprobe.devices.base import DeviceFault
 from seeprobe.devices.five_axis import (
     AXES,
@@ -68,7 +68,7 @@ from seeprobe.store import SampleRecord
 # -- image mode on the executor ------------------------------------------------------------
 def _measure_step(sensor: Any, T_true: np.ndarray, T_prior: np.ndarray,
                   seeds: list[np.random.SeedSequence]) -> list[dict]:
-    """One step's frames (an executor job; ``sensor`` is the job context)."""
+    """One step's frames (an executor job, ``sensor`` its context; or measured in place)."""
     return [sensor.measure(T_true, T_prior, np.random.default_rng(s)) for s in seeds]
 
 
@@ -244,21 +244,12 @@ class _FiveAxisExperiment(Experiment):
     def plan_steps(self, rig: Rig) -> list[Step]:
         """The kind's steps in run order, each with its moves (pure: reads the protocol)."""
 
-    def _camera_error(self) -> dict[str, float]:
-        """The camera file minus the true camera (zero with ``unmodelled_errors: false``)."""
-        p = self.protocol
-        if not p.device.unmodelled_errors:
-            return dict.fromkeys(INTRINSICS, 0.0)
-        ce = p.camera.calibration_error
-        return draw_camera_error(p.seed, ce.std, ce.offsets, self.rig.camera)
-
     # -- devices --------------------------------------------------------------------------
     def _controller_params(self) -> dict[str, Any]:
-        d = self.protocol.device
-        return dict(limits=dict(self.rig.geometry.limits), encoder_noise_um=d.encoder_noise_um,
-                    encoder_noise_deg=d.encoder_noise_deg, repeatability_um=d.repeatability_um,
-                    repeatability_deg=d.repeatability_deg, backlash_um=d.backlash_um,
-                    backlash_deg=d.backlash_deg)
+        """The simulated controller's noise, repeatability and backlash as declared."""
+        fields = set(SimulatedFiveAxis.__dataclass_fields__)
+        return {**self.protocol.device.model_dump(include=fields),
+                "limits": dict(self.rig.geometry.limits)}
 
     def open(self, steps: Sequence[Step], prior_events: Sequence[Mapping[str, str]] = ()
              ) -> Devices:
@@ -266,8 +257,10 @@ class _FiveAxisExperiment(Experiment):
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
                                              p.device.rig_errors.model_dump())
-        self.camera_error = self._camera_error()
-        self.true_camera = _true_camera(rig.camera, self.camera_error)
+        ce = p.camera.calibration_error  # the camera file minus the true camera
+        self.camera_error = (draw_camera_error(p.seed, ce.std, ce.offsets, rig.camera)
+                             if p.device.unmodelled_errors else dict.fromkeys(INTRINSICS, 0.0))
+        self.true_camera = rig.camera.shifted({k: -v for k, v in self.camera_error.items()})
         self.simulated = p.device.driver == "simulated"
         #: the axes the plan moves; the others are never sent, so a machine without them
         #: (a 3-axis XYZ controller) can run it. Checked against the controller at connect.
@@ -285,10 +278,10 @@ class _FiveAxisExperiment(Experiment):
             except ValueError as exc:
                 raise DeviceFault(str(exc)) from None
         self._events: list[tuple[str, str]] = []
-        if not self.simulated:
-            self._connect_hardware(prior_events)
-        else:
+        if self.simulated:
             self.controller.connect()
+        else:
+            self._connect_hardware(prior_events)
         u = self.world.unmodelled
         if p.measurement == "ideal":
             self.sensor = IdealPoseSensor()
@@ -440,8 +433,7 @@ class _FiveAxisExperiment(Experiment):
         if done is not None and done.ok:
             frames = done.value
         else:  # not prefetched, moved since, or the job failed: measure (or raise) here
-            frames = [self.sensor.measure(T_true, T_prior, np.random.default_rng(s))
-                      for s in seeds]
+            frames = _measure_step(self.sensor, T_true, T_prior, seeds)
         return self._record(step, reported, true, T_true, frames)
 
     def _poses(self, step: Step, reported: Mapping[str, float], true: Mapping[str, float]
@@ -456,8 +448,6 @@ class _FiveAxisExperiment(Experiment):
         """The full camera image of a stored simulated sample's first frame (``export
         --images``): the crop the run rendered and measured, byte for byte (the same true
         rig, pose and frame seed), in a full frame (:meth:`ImagePoseSensor.full_frame`)."""
-        if not isinstance(self.sensor, ImagePoseSensor):
-            raise ValueError("sample_image needs the camera-mode sensor (measurement: camera)")
         reported = {k: record.values[c] for c, k in zip(MOTOR_COLUMNS, AXES, strict=True)}
         true = {k: record.truth[c] for c, k in zip(MOTOR_COLUMNS, AXES, strict=True)}
         T_true, T_prior = self._poses(step, reported, true)
@@ -503,11 +493,9 @@ class _FiveAxisExperiment(Experiment):
         cov = np.mean([np.asarray(f["cov"]) for f in ok], axis=0) / len(ok)
         values = {**_motor_values(reported), **pose_values(T)}
         u = np.sqrt(np.diag(cov))
-        values.update({"u_t_x_mm": u[0], "u_t_y_mm": u[1], "u_t_z_mm": u[2],
-                       "u_rx_deg": np.degrees(u[3]), "u_ry_deg": np.degrees(u[4]),
-                       "u_rz_deg": np.degrees(u[5]),
-                       "reprojection_rms_px": float(np.mean([f["reprojection_rms_px"]
-                                                             for f in ok]))})
+        values.update({f"u_{c}": v for c, v in zip(POSE_COLUMNS, [*u[:3], *np.degrees(u[3:])],
+                                                     strict=True)})
+        values["reprojection_rms_px"] = float(np.mean([f["reprojection_rms_px"] for f in ok]))
         # systematic parts (camera calibration) are common to the frames: RMS, not / sqrt(n)
         values.update({k: float(np.sqrt(np.mean([f[k] ** 2 for f in ok])))
                        for k in ok[0] if k.startswith("us_")})
@@ -571,21 +559,18 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
         circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
-        return ([pose_step(rig, p.frames, "identification", 0, 1, f"pose-{i + 1:03d}", i, q,
-                           approach(q, d)) for i, q in enumerate(Q)]
-                + [pose_step(rig, p.frames, "validation", 1, 1, f"circle-{i + 1:03d}", i, q,
-                             approach(q, d)) for i, q in enumerate(circle)])
+        parts = (("identification", "pose", Q), ("validation", "circle", circle))
+        return [pose_step(rig, p.frames, name, ci, 1, f"{label}-{i + 1:03d}", i, q, approach(q, d))
+                for ci, (name, label, poses) in enumerate(parts) for i, q in enumerate(poses)]
 
 
 def _wrap_c(Q: np.ndarray, c_limits_deg: tuple[float, float], approach_deg: float) -> np.ndarray:
     """C by whole turns into the limits, leaving room for the approach from below."""
-    lo, hi = c_limits_deg
-    lo += approach_deg
+    lo, hi = c_limits_deg[0] + approach_deg, c_limits_deg[1]
     Q = Q.copy()
-    for i in range(Q.shape[0]):
-        for k in (360.0, -360.0):
-            if not lo <= Q[i, 4] <= hi and lo <= Q[i, 4] + k <= hi:
-                Q[i, 4] += k
+    for k in (360.0, -360.0):
+        c = Q[:, 4]
+        Q[~((lo <= c) & (c <= hi)) & (lo <= c + k) & (c + k <= hi), 4] += k
     return Q
 
 
@@ -707,7 +692,3 @@ def _position_lost(events: Sequence[Mapping[str, str]]) -> str | None:
             lost = None
     return lost
 
-
-def _true_camera(camera: Any, file_minus_true: Mapping[str, float]) -> Any:
-    """The true camera: the file's intrinsics minus the calibration error."""
-    return camera.shifted({k: -v for k, v in file_minus_true.items()})

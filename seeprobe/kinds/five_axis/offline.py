@@ -10,16 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from seeprobe.conventions import InputError, pose_from_values
-from seeprobe.kinds.five_axis.analysis import refined_document
+from seeprobe.conventions import POSE_COLUMNS, InputError, pose_from_values
+from seeprobe.kinds.five_axis.analysis import refined_document, two_step_document, with_refined
 from seeprobe.kinds.five_axis.inputs import board_of, camera_of, encoder_sigma, fixed_names, read_motors_csv
-from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask
-from seeprobe.kinematics.calibration import (
-    calibrate,
-    pose_set_warnings,
-    predicted_pose_std,
-    validation_document,
-)
+from seeprobe.kinematics import IdentificationError, check_pose_set, forward, free_mask, validation_errors
+from seeprobe.kinematics.calibration import calibrate, predicted_pose_std
 from seeprobe.kinematics.platform_file import calibration_section, load_platform, model_document
 
 
@@ -96,13 +91,10 @@ def _read_data_dir(data_dir: Path, platform_path: Path, fix: tuple[str, ...]) ->
 
 
 def _per_image(images: list[str], frames: list[dict]) -> list[dict[str, Any]]:
-    rows = []
-    for name, f in zip(images, frames, strict=True):
-        row = {"image": name, "ok": f.get("status") == "ok", "reason": f.get("reason")}
-        if row["ok"]:
-            row["reprojection_rms_px"] = f["reprojection_rms_px"]
-        rows.append(row)
-    return rows
+    ok = [f.get("status") == "ok" for f in frames]
+    return [{"image": name, "ok": good, "reason": f.get("reason"),
+             **({"reprojection_rms_px": f["reprojection_rms_px"]} if good else {})}
+            for name, f, good in zip(images, frames, ok, strict=True)]
 
 
 def _refine_offline(d: _DataDir, cal, frames: list[dict], T: np.ndarray, cov: np.ndarray,
@@ -111,18 +103,18 @@ def _refine_offline(d: _DataDir, cal, frames: list[dict], T: np.ndarray, cov: np
     if not wanted:
         return None, "--no-refine-camera"
     corners = [f.get("corners_px") for f in frames]
-    if not all(corners[i] is not None for i in np.flatnonzero(use)):
+    ident, valid = np.flatnonzero(use), np.flatnonzero(val)
+    if not all(corners[i] is not None for i in ident):
         return None, "the detector gave no corners for every identification image"
     from seeprobe.devices.five_axis_sensor import per_coordinate_sigma
 
-    n = len(corners[int(np.flatnonzero(use)[0])])
-    cv = np.array([corners[i] for i in np.flatnonzero(val)], float) if val.any() and all(
-        corners[i] is not None for i in np.flatnonzero(val)) else None
+    n = len(corners[ident[0]])
+    cv = np.array([corners[i] for i in valid], float) if valid.size and all(
+        corners[i] is not None for i in valid) else None
     return refined_document(
-        d.platform, d.camera, cal, d.Q[use], np.array([corners[i] for i in np.flatnonzero(use)]),
-        np.array([per_coordinate_sigma(frames[i]["reprojection_rms_px"], n)
-                  for i in np.flatnonzero(use)]), cov[use], q_sigma,
-        Qv=d.Q[val], Tv=T[val], corners_v=cv)
+        d.platform, d.camera, cal, d.Q[use], np.array([corners[i] for i in ident]),
+        np.array([per_coordinate_sigma(frames[i]["reprojection_rms_px"], n) for i in ident]),
+        cov[use], q_sigma, Qv=d.Q[val], Tv=T[val], corners_v=cv)
 
 
 def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "gauss-newton",
@@ -152,24 +144,18 @@ def calibrate_data_dir(data_dir: Path, platform_path: Path, *, method: str = "ga
                         method=method, fix=d.fixed, q_sigma=q_sigma)
     except IdentificationError as exc:
         raise InputError(f"{data_dir}: after {int((~ok).sum())} failed images: {exc}") from None
-    doc: dict[str, Any] = {"calibration": {**cal.to_dict(), "method": "two-step",
-                                           "warnings": pose_set_warnings(cal.result)},
+    doc: dict[str, Any] = {"calibration": two_step_document(cal),
                            "images": _per_image(d.images, frames)}
     if val.any():
-        doc["calibration"]["validation"] = validation_document(
-            d.platform.geometry, d.Q[val], T[val], cal.result.phi, d.platform.phi,
-            per_pose=True)
+        doc["calibration"]["validation"] = validation_errors(
+            T[val], d.Q[val], d.platform.geometry, d.platform.phi, cal.result.phi)
     refined, ref = _refine_offline(d, cal, frames, T, cov, use, val, q_sigma, refine_camera)
     counts = {"source": str(data_dir), "n_images": len(d.paths), "n_failed": int((~ok).sum())}
+    doc["calibration"] = with_refined(doc["calibration"], refined, ref)
     if refined is None:
-        doc["calibration"]["camera_refinement"] = {"applied": False, "reason": ref}
         section = calibration_section(cal.result, cal.parameters, **counts)
         camera_doc = d.camera.to_dict()
     else:
-        refined["two_step"] = {k: doc["calibration"][k] for k in
-                               ("parameters", "validation", "identification")
-                               if k in doc["calibration"]}
-        doc["calibration"] = refined
         section = calibration_section(ref.result, refined["parameters"], **counts,
                                       method="refined-camera")
         # the joint covariance: geometry and the refined intrinsics (reported units)
@@ -193,9 +179,7 @@ def predict_pose(model: Path, motors: Path) -> list[dict[str, Any]]:
     for i, (name, Ti) in enumerate(zip(images, T, strict=True)):
         row: dict[str, Any] = {"R": Ti[:3, :3].tolist(), "t_mm": Ti[:3, 3].tolist()}
         if std is not None:  # from the model's (joint) covariance: the prediction's own
-            row.update({f"u_{c}": float(v) for c, v in zip(
-                ("t_x_mm", "t_y_mm", "t_z_mm", "rx_deg", "ry_deg", "rz_deg"), std[i],
-                strict=True)})
+            row.update({f"u_{c}": float(v) for c, v in zip(POSE_COLUMNS, std[i], strict=True)})
         if name is not None:
             row = {"image": name, **row}
         out.append(row)
