@@ -12,8 +12,6 @@ from seeprobe.vision.synthetic import (
     PlanarLayer,
     RenderEffects,
     Texture,
-    _ray_grid,
-    _sample_jitter,
     aruco_marker_texture,
     charuco_texture,
     checkerboard_texture,
@@ -146,18 +144,6 @@ def test_ray_grid_is_exact(camera):
     px = camera.distort_normalized(np.column_stack([sc._xn[r, c], sc._yn[r, c]]))
     expect = np.column_stack([(c + 0.5) / 2 - 0.5, (r + 0.5) / 2 - 0.5])
     assert np.abs(px - expect).max() < 1e-3
-
-
-def test_jittered_ray_grid_is_where_the_jitter_says(camera):
-    xn, yn = _ray_grid(camera, 2, jitter=True)
-    rng = np.random.default_rng(1)
-    r = rng.integers(0, xn.shape[0], 500)
-    c = rng.integers(0, xn.shape[1], 500)
-    px = camera.distort_normalized(np.column_stack([xn[r, c], yn[r, c]]))
-    expect = np.column_stack([(c + 0.5) / 2 - 0.5, (r + 0.5) / 2 - 0.5])
-    jx = _sample_jitter(xn.shape[0], 2, 0.6180339887)[r]
-    jy = _sample_jitter(xn.shape[1], 2, 0.7548776662)[c]
-    assert np.abs(px - expect - np.column_stack([jx, jy])).max() < 1e-3
 
 
 def test_axis_aligned_edges_are_not_quantised():

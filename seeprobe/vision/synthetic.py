@@ -209,49 +209,31 @@ def look_at(eye_mm: Sequence[float], target_mm: Sequence[float],
 # -- renderer -----------------------------------------------------------------------------
 
 
-def _sample_jitter(n: int, supersample: int, golden: float) -> np.ndarray:
-    """Deterministic stratified jitter in [-0.5, 0.5) / s px (golden-ratio sequence)."""
-    return ((np.arange(n) * golden) % 1.0 - 0.5) / supersample
-
-
-def _ray_grid(camera: CameraModel, supersample: int,
-              jitter: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _ray_grid(camera: CameraModel, supersample: int) -> tuple[np.ndarray, np.ndarray]:
     """Normalised coordinates (x/z, y/z) of every sample position, float32 (H*s, W*s).
 
-    Samples sit on a regular s x s grid per pixel. With ``jitter`` they are stratified
-    instead: shifted inside their own 1/s sub-cell along x by an amount that depends on the
-    sample row and along y by one that depends on the column (decorrelates the sampling
-    phase of axis-aligned edges at the price of a little edge roughness). Layer boundaries
-    and texture edges are ramps at least one sample wide (see ``SyntheticCamera.paint``), so
-    the regular grid does not quantise edge positions.
+    Samples sit on a regular s x s grid per pixel (not jittered: layer boundaries and
+    texture edges are ramps at least one sample wide, see ``SyntheticCamera.paint``, so the
+    regular grid does not quantise edge positions).
 
-    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline (and a
-    first-order step to jittered positions): errors far below 1e-3 px.
+    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline: errors far
+    below 1e-3 px.
     """
     w, h = camera.image_size
     s = supersample
     us = (np.arange(w * s) + 0.5) / s - 0.5
     vs = (np.arange(h * s) + 0.5) / s - 0.5
-    jx = _sample_jitter(h * s, s, 0.6180339887)[:, None] * jitter  # x shift per sample row
-    jy = _sample_jitter(w * s, s, 0.7548776662)[None, :] * jitter  # y shift per sample column
     if not camera.has_distortion:
-        xn = ((us[None, :] + jx - camera.cx) / camera.fx).astype(np.float32)
-        yn = ((vs[:, None] + jy - camera.cy) / camera.fy).astype(np.float32)
-        return xn, yn
+        xn, yn = np.meshgrid((us - camera.cx) / camera.fx, (vs - camera.cy) / camera.fy)
+        return xn.astype(np.float32), yn.astype(np.float32)
     step = 8.0
     cu = np.linspace(-1.0, w, int(np.ceil((w + 1) / step)) + 1)
     cv = np.linspace(-1.0, h, int(np.ceil((h + 1) / step)) + 1)
     gu, gv = np.meshgrid(cu, cv)
     norm = camera.undistort_points(np.column_stack([gu.ravel(), gv.ravel()]))
-    out = []
-    for k in (0, 1):
-        spline = RectBivariateSpline(cv, cu, norm[:, k].reshape(gv.shape), kx=3, ky=3)
-        value = spline(vs, us)
-        if jitter:
-            value += spline(vs, us, dy=1) * jx  # d/du (the spline's second variable is u)
-            value += spline(vs, us, dx=1) * jy  # d/dv
-        out.append(value.astype(np.float32))
-    return out[0], out[1]
+    xn, yn = (RectBivariateSpline(cv, cu, norm[:, k].reshape(gv.shape), kx=3, ky=3)(vs, us)
+              .astype(np.float32) for k in (0, 1))
+    return xn, yn
 
 
 def _roi(camera: CameraModel, layer: PlanarLayer, s: int) -> tuple[int, int, int, int] | None:
@@ -381,11 +363,7 @@ class SyntheticCamera:
         if effects.focus_distance_mm is not None and effects.aperture_mm > 0:
             depth = canvas.depth_mm
             if s > 1:  # the nearest surface in each pixel sets its blur
-                nearest = depth[0::s, 0::s].copy()
-                for i in range(s):
-                    for j in range(s):
-                        np.minimum(nearest, depth[i::s, j::s], out=nearest)
-                depth = nearest
+                depth = depth.reshape(h, s, w, s).min(axis=(1, 3))
             grey = _depth_of_field(grey, depth, self.camera.fx, effects.focus_distance_mm,
                                    effects.aperture_mm)
         if effects.blur_sigma_px > 0:
