@@ -2,7 +2,7 @@
 
 19 views of a 7x7-inner-corner checkerboard, 640x480. Side by side in one run:
 
-- ``seeprobe``: :func:`seeprobe.vision.calibration.calibrate_images` (classic corners with
+- ``seeprobe``: :func:`seeprobe.api.calibrate_camera` (classic corners with
   an adaptive cornerSubPix window, ``cv2.calibrateCameraExtended``, warnings);
 - ``opencv``: ``cv2.calibrateCamera`` on exactly the same corners (the agreement check);
 - ``opencv-tutorial``: the OpenCV tutorial pipeline the study used (findChessboardCorners +
@@ -22,8 +22,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from seeprobe.api import calibrate_camera
 from seeprobe.vision.boards import parse_board
-from seeprobe.vision.calibration import calibrate_images, detect_board
+from seeprobe.vision.calibration import detect_board
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,7 +39,7 @@ def main() -> None:
     board = parse_board("checkerboard:7x7:25")
 
     t0 = time.perf_counter()
-    ours = calibrate_images(images, board)
+    ours = calibrate_camera(images, board.spec(), workers=1)
     t_ours = time.perf_counter() - t0
 
     views = [detect_board(p, board) for p in images]

@@ -41,10 +41,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from seeprobe.api import calibrate_camera
 from seeprobe.vision.boards import parse_board
 from seeprobe.vision.calibration import (
     BoardView,
-    calibrate_images,
     calibrate_views,
     detect_board,
 )
@@ -189,9 +189,9 @@ def real(images: list[Path], board) -> dict:
         if all(c is not None for c in cs):
             rms[k] = _calib_rms(cs, board, size)
     rms["cornerSubPix7"] = _calib_rms([_subpix(g, board, 7) for g in grays], board, size)
-    default = calibrate_images(images, board)
+    default = calibrate_camera(images, board.spec(), workers=1)
     rms["calibrate-camera --detector opencv"] = default.rms_px
-    robust_cal = calibrate_images(images, board, detector="robust")
+    robust_cal = calibrate_camera(images, board.spec(), detector="robust", workers=1)
     rms["calibrate-camera --detector robust"] = robust_cal.rms_px
     ours = ("robust", "calibrate-camera_default", "calibrate-camera --detector opencv",
             "calibrate-camera --detector robust", "pose --detector robust --json corners_px")

@@ -58,7 +58,7 @@ def real_sets() -> dict:
 
 def main() -> None:
     doc = {"source": "benchmarks/results/detector_real_like.json (real sets, through `seeprobe pose "
-                     "--json` and `calibrate_images`)", "real": real_sets()}
+                     "--json` and `calibrate_camera`)", "real": real_sets()}
     ch = _load("charuco_refinement")
     real_view = ch.get("real_single_view") or {}
     multi = ch.get("real_multi_view")

@@ -9,11 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
+from seeprobe.api import calibrate_camera
 from seeprobe.vision.boards import parse_board
 from seeprobe.vision.calibration import (
     BoardView,
     Rejection,
-    calibrate_images,
     calibrate_views,
     detect_board,
     distortion_effect_px,
@@ -113,7 +113,7 @@ def test_too_few_views_is_an_error():
 def test_webcam_set_agrees_with_opencv_and_warns_about_k3(webcam_dir):
     board = parse_board("checkerboard:7x7:25")
     images = sorted(webcam_dir.glob("*.jpg"))
-    result = calibrate_images(images, board)
+    result = calibrate_camera(images, board.spec(), workers=1)
     assert result.images_used == 19 and not result.images_rejected
     # The same corners through the plain OpenCV call.
     views = [detect_board(p, board) for p in images]
@@ -132,7 +132,7 @@ def test_webcam_set_agrees_with_opencv_and_warns_about_k3(webcam_dir):
     assert any(_k3_warning(w) for w in result.warnings) == (abs(k3) < 3 * s3)
     assert any("principal point cx" in w for w in result.warnings)
     # Fixing k3 removes that warning.
-    fixed = calibrate_images(images, board, fix_k3=True)
+    fixed = calibrate_camera(images, board.spec(), fix_k3=True, workers=1)
     assert fixed.camera.dist_coeffs[4] == 0.0
     assert not any("k3" in w for w in fixed.warnings)
 
@@ -401,7 +401,7 @@ def test_real_charuco_views_calibrate_at_opencvs_published_rms():
     published = fs.getNode("avg_reprojection_error").real()
     assert published == pytest.approx(0.182, abs=1e-3)
     board = parse_board("charuco:5x7:40:20:DICT_6X6_250")
-    result = calibrate_images(images, board)
+    result = calibrate_camera(images, board.spec(), workers=1)
     assert result.images_used == 4 and result.converged
     assert result.rms_px <= 0.195 and result.rms_px <= 1.07 * published
     resub = []

@@ -727,9 +727,8 @@ class SystematicPart(_StepResult):
 
 
 def detect_map_markers(detector: cv2.aruco.ArucoDetector, gray: np.ndarray,
-                       wanted: Sequence[int], marker_bits: int,
-                       camera: CameraModel | None = None, refine_edges: bool = True
-                       ) -> MarkerDetections:
+                       wanted: Sequence[int], marker_bits: int, camera: CameraModel | None,
+                       refine_edges: bool) -> MarkerDetections:
     """Detect the ``wanted`` markers and refine their corners (:func:`refine_markers`).
 
     An id seen twice is ambiguous (a reflection, a second print): neither is kept.

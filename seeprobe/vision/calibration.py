@@ -38,7 +38,7 @@ from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacob
 from seeprobe.vision.cbdetect import line_reach_px, read_gray
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
-           "calibrate_views", "calibrate_images", "calibrate_to_convergence",
+           "calibrate_views", "calibrate_to_convergence",
            "intrinsics_covariance", "distortion_effect_px", "subpix_blur_px",
            "subpix_windows"]
 
@@ -488,21 +488,3 @@ def calibrate_views(views: Sequence[BoardView], *, fix_k3: bool = False,
         board=board, flags=tuple(names), converged=converged, iterations=iterations,
         detector=", ".join(sorted({v.detector for v in views})))
 
-
-def calibrate_images(images: Sequence[str | Path], board: CheckerboardSpec | CharucoSpec,
-                     detector: str = "opencv", progress: Any = None,
-                     **kwargs: Any) -> CalibrationResult:
-    """Detect the board in every image (``detector``: see :func:`detect_board`), then
-    :func:`calibrate_views`.
-
-    ``progress(i, n, image, reason)`` is called after each image (``reason`` None when the
-    board was found), for a command line that shows how far it got.
-    """
-    views, rejected = [], []
-    for i, image in enumerate(images):
-        found = detect_board(image, board, detector=detector)
-        (views if isinstance(found, BoardView) else rejected).append(found)
-        if progress is not None:
-            progress(i + 1, len(images), image,
-                     None if isinstance(found, BoardView) else found.reason)
-    return calibrate_views(views, rejected=rejected, board=board.spec(), **kwargs)

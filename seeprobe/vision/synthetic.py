@@ -636,18 +636,16 @@ def overhead_camera_pose(aruco_map, camera: CameraModel, distance_mm: float,
 # -- a webcam's response and a calibration set's poses -------------------------------------
 
 
-def webcam_response(grey: np.ndarray, rng: np.random.Generator, gamma: float = 0.6,
-                    bloom: float = 0.3, noise_sigma: float = 1.5,
-                    jpeg_quality: int = 75) -> np.ndarray:
-    """What a cheap webcam does to a rendered uint8 image: blooming of the whites (their
-    excess over 70 % spread by a 2.5 px Gaussian), a gamma curve, sensor noise (grey levels)
-    and JPEG compression (8x8 blocking). Returns uint8 grey.
+def webcam_response(grey: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """What a cheap webcam does to a rendered uint8 image: blooming of the whites (0.3 of
+    their excess over 70 % spread by a 2.5 px Gaussian), a gamma curve (0.6), sensor noise
+    (1.5 grey levels) and JPEG compression (quality 75: 8x8 blocking). Returns uint8 grey.
     """
     g = np.asarray(grey, np.float32) / 255.0
-    g = g + np.float32(bloom) * cv2.GaussianBlur(np.clip(g - 0.7, 0, 1), (0, 0), 2.5)
-    g = np.clip(g, 0, 1) ** np.float32(gamma)
-    g = np.clip(g * 255 + rng.normal(0, noise_sigma, g.shape), 0, 255).astype(np.uint8)
-    ok, buf = cv2.imencode(".jpg", g, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    g = g + np.float32(0.3) * cv2.GaussianBlur(np.clip(g - 0.7, 0, 1), (0, 0), 2.5)
+    g = np.clip(g, 0, 1) ** np.float32(0.6)
+    g = np.clip(g * 255 + rng.normal(0, 1.5, g.shape), 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", g, [cv2.IMWRITE_JPEG_QUALITY, 75])
     return cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
 
 
