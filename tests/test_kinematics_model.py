@@ -11,10 +11,12 @@ from seeprobe.kinematics import (
     IdentificationError,
     PlanningError,
     PlatformGeometry,
+    UnreachablePose,
     check_pose_set,
     forward,
     free_mask,
     identify,
+    inverse_closed_form,
     plan_circle,
     plan_identification,
     pose_errors,
@@ -65,6 +67,22 @@ def test_a_tilt_moves_the_table_about_the_a_line():
     expected = rot_about_line([1, 0, 0], [0, 0, -60], np.radians(90))
     np.testing.assert_allclose(T[:3, 3], expected[:3, :3] @ board_origin_C + expected[:3, 3])
     assert T_M_target_0.shape == (4, 4)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_inverse_kinematics_round_trip_for_any_phi(seed):
+    rng = np.random.default_rng(seed)
+    Q = np.column_stack([rng.uniform(-20, 20, (8, 3)), rng.uniform(-30, 30, 8), rng.uniform(-170, 170, 8)])
+    phi = _random_phi(rng, 0.5, 0.5)
+    T = forward(Q, GEOM, phi)
+    np.testing.assert_allclose(inverse_closed_form(T, GEOM, phi), Q, atol=1e-9)
+
+
+def test_unreachable_orientation_is_refused():
+    T = forward([0, 0, 0, 10, 20], GEOM)[0]
+    T[:3, :3] = rot_axis_angle(np.array([0, 1.0, 0]), np.radians(20)) @ T[:3, :3]  # a B turn
+    with pytest.raises(UnreachablePose):
+        inverse_closed_form(T, GEOM)
 
 
 def test_planned_poses_hold_the_target_origin_at_focus():

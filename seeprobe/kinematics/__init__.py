@@ -1,5 +1,5 @@
 """Kinematics of the five-axis platform: SE(3) helpers, the model ``S = F(Q, Φ)`` with ISO
-230-7 named errors, identification (Eq. 15–20) and pose planning
+230-7 named errors, inverse kinematics, identification (Eq. 15–20) and pose planning
 (Eq. 13–14), validation errors (Eq. 21–22). Imports no other seeprobe package (but conventions)."""
 
 from seeprobe.kinematics.identification import (
@@ -14,7 +14,12 @@ from seeprobe.kinematics.identification import (
     parameter_table,
     residuals,
 )
-from seeprobe.kinematics.inverse import plan_focus_poses, position_map
+from seeprobe.kinematics.inverse import (
+    UnreachablePose,
+    inverse_closed_form,
+    plan_focus_poses,
+    position_map,
+)
 from seeprobe.kinematics.model import (
     MERGED_INTO,
     MOTOR_COLUMNS,
@@ -38,8 +43,8 @@ from seeprobe.kinematics.se3 import pose_errors, pose_residual
 
 __all__ = ["IdentificationError", "IdentificationResult", "Identifiability", "MERGED_INTO",
            "MOTOR_COLUMNS", "NAMES", "PARAMETERS", "PlanningError", "PlatformGeometry", "PosePlan",
-           "check_pose_set", "default_status", "forward", "free_mask",
-           "identifiability", "identify", "jacobian",
+           "UnreachablePose", "check_pose_set", "default_status", "forward", "free_mask",
+           "identifiability", "identify", "inverse_closed_form", "jacobian",
            "limit_violations", "parameter_table", "phi_from_report", "phi_to_report", "plan_circle",
            "plan_focus_poses", "plan_identification", "pose_errors", "pose_residual",
            "position_map", "residuals", "validation_errors"]

@@ -1,14 +1,32 @@
-"""The inverse kinematics the pose planning needs (Eq. 13–14): with A and C given, a point of
-the target in the camera frame is linear in x, y, z, so holding it at the focus point is a
-3x3 linear solve per pose.
+"""Inverse kinematics ``Q = I(S, Φ)`` (Eq. 10) and the pose planning of Eq. 13–14.
+
+The closed form splits the pose into orientation, which only A and C change (two successive
+Paden–Kahan sub-problems), and position, which is then linear in x, y, z (Eq. 13–14). It is
+exact for nominal Φ and for any Φ whose orientation is reachable (a 5-axis platform reaches
+only a 2-parameter family of orientations).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from seeprobe.conventions import wrap_deg
 from seeprobe.kinematics.model import PlatformGeometry, T_M_cam, T_M_target, chain
-from seeprobe.kinematics.se3 import inv_T
+from seeprobe.kinematics.se3 import inv_T, rot_axis_angle
+
+
+class UnreachablePose(ValueError):
+    """A requested pose that the platform's axes cannot produce."""
+
+
+def _subproblem1(omega: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    """Angle turning ``p`` onto ``q`` about unit ``omega`` and the mismatch (rad) left over."""
+    pp = p - omega * (omega @ p)
+    qq = q - omega * (omega @ q)
+    theta = float(np.arctan2(omega @ np.cross(pp, qq), pp @ qq))
+    # how far q is from the cone p sweeps about omega
+    mismatch = float(np.linalg.norm(rot_axis_angle(omega, theta) @ p - q))
+    return theta, mismatch
 
 
 def position_map(a_deg: float, c_deg: float, geometry: PlatformGeometry,
@@ -50,4 +68,41 @@ def plan_focus_poses(a_deg: np.ndarray, c_deg: np.ndarray, geometry: PlatformGeo
         M, u = position_map(a, c, geometry, point_target_mm)
         out[i, :3] = np.linalg.solve(M, focus - u)
         out[i, 3:] = (a, c)
+    return out
+
+
+def inverse_closed_form(T_cam_target: np.ndarray, geometry: PlatformGeometry,
+                        phi: np.ndarray | None = None) -> np.ndarray:
+    """``Q = I(S, Φ)`` in closed form for one or more poses ``(N, 4, 4)`` or ``(4, 4)``.
+
+    Raises
+    ------
+    UnreachablePose : when the orientation is not one the A and C axes can produce.
+    """
+    T = np.asarray(T_cam_target, float).reshape(-1, 4, 4)
+    ch = chain(geometry, phi)
+    R_cam = ch.T_Z_cam[:3, :3]
+    R_ct = ch.T_C_target[:3, :3]
+    out = np.zeros((T.shape[0], 5))
+    for i, Ti in enumerate(T):
+        W = R_cam @ Ti[:3, :3] @ R_ct.T  # = Rot(u_a, a)·Rot(u_c, c)
+        a_rad, miss_a = _subproblem1(ch.u_a, ch.u_c, W @ ch.u_c)
+        V = rot_axis_angle(ch.u_a, a_rad).T @ W  # = Rot(u_c, c)
+        v = np.cross(ch.u_c, [1.0, 0.0, 0.0])
+        if np.linalg.norm(v) < 1e-6:
+            v = np.cross(ch.u_c, [0.0, 1.0, 0.0])
+        v /= np.linalg.norm(v)
+        c_rad, miss_c = _subproblem1(ch.u_c, v, V @ v)
+        if np.degrees(max(miss_a, miss_c)) > 1e-6:
+            raise UnreachablePose(
+                f"pose {i + 1}: orientation not reachable by A and C "
+                f"(off by {np.degrees(max(miss_a, miss_c)):.4f} deg)"
+            )
+        a_deg = np.degrees(a_rad - ch.a0_rad)
+        c_deg = float(wrap_deg(np.degrees(c_rad - ch.c0_rad)))
+        q = np.array([[0.0, 0.0, 0.0, a_deg, c_deg]])
+        # T_M_Z = T_M_target · T_target_cam · T_cam_Z: its translation is D·[x, y, z]
+        T_M_Z = T_M_target(q, ch)[0] @ inv_T(Ti) @ inv_T(ch.T_Z_cam)
+        out[i, :3] = np.linalg.solve(ch.D, T_M_Z[:3, 3])
+        out[i, 3:] = (a_deg, c_deg)
     return out
