@@ -33,20 +33,16 @@ def frame_values(result: Any) -> dict[str, Any]:
     """A tracker result as a frame row: ``status``, ``reason`` and the unit-suffixed values."""
     d = result.to_dict()
     ok = bool(d.get("ok"))
-    row: dict[str, Any] = {"status": "ok" if ok else "failed",
-                           "reason": None if ok else d.get("error")}
-    for key in ("x_mm", "y_mm", "theta_deg", "u_x_mm", "u_y_mm", "u_theta_deg"):
-        value = d.get(key)
-        row[key] = float(value) if ok and value is not None else None
-    return row
+    return {"status": "ok" if ok else "failed", "reason": None if ok else d.get("error"),
+            **{k: float(d[k]) if ok and d.get(k) is not None else None
+               for k in ("x_mm", "y_mm", "theta_deg", "u_x_mm", "u_y_mm", "u_theta_deg")}}
 
 
 def check_manual_config(
-    camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str]
+    section: Mapping[str, Any], base_dir: str | os.PathLike[str]
 ) -> list[str]:
     """Problems (``field: message`` lines) of a manual run's camera section, found before any
     device is opened: a map is needed, a recorded source must exist."""
-    section = dict(camera_section)
     driver = section.get("driver", "synthetic")
     if driver not in CAPTURING_DRIVERS:
         return []
@@ -103,16 +99,15 @@ class ManualSession:
         self.operator = operator
         self.steps = list(steps) if steps is not None else None
         self.frames: FrameSource | None = None
-        section = dict(camera_section)
-        if section.get("driver") in CAPTURING_DRIVERS:
+        if camera_section.get("driver") in CAPTURING_DRIVERS:
             from seeprobe.vision.aruco_map import MapTracker, load_map
             from seeprobe.vision.camera_model import load_camera
 
             base = Path(base_dir)
-            calibration = section.get("calibration")
-            self.tracker = MapTracker(load_map(base / str(section["map"])),
+            calibration = camera_section.get("calibration")
+            self.tracker = MapTracker(load_map(base / str(camera_section["map"])),
                                       load_camera(base / str(calibration)) if calibration else None)
-            self.frames = make_frame_source(section, base)
+            self.frames = make_frame_source(camera_section, base)
 
     def run(self, step: Any, prompt: str) -> tuple[str, list[dict[str, Any]] | None, dict[str, Any]]:
         """Prompt, then (when the camera captures) capture ``step.frames`` frames and track
@@ -153,11 +148,8 @@ class ManualSession:
         images = self.frames.capture(int(step.frames))
         names = [p.name for p in getattr(self.frames, "last_files", [])][: len(images)]
         label = getattr(step, "label", None) or str(getattr(step, "key", ""))
-        rows = []
-        for i, img in enumerate(images):
-            name = names[i] if i < len(names) else f"{label}#{i}"
-            rows.append(frame_values(self.tracker.track(img, name)))
-        return rows, names
+        return [frame_values(self.tracker.track(img, names[i] if i < len(names) else f"{label}#{i}"))
+                for i, img in enumerate(images)], names
 
     @staticmethod
     def skipped_frames() -> list[dict[str, Any]]:
