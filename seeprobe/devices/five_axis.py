@@ -94,10 +94,9 @@ class UnmodelledErrors:
     target_flatness_um: float = 0.0
 
     @classmethod
-    def draw(cls, seed: int, sizes: Mapping[str, float] | None = None, **kw: float,
-             ) -> UnmodelledErrors:
+    def draw(cls, seed: int, sizes: Mapping[str, float] | None = None) -> UnmodelledErrors:
         """One draw of the rig's errors from the seed (own streams: never the step seeds)."""
-        s = {**RIG_ERROR_DEFAULTS, **(sizes or {}), **kw}
+        s = {**RIG_ERROR_DEFAULTS, **(sizes or {})}
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x0E77]))
         scale = s["scale_ppm"] * rng.choice([-1.0, 1.0], 3)
         phase = rng.uniform(0, 2 * np.pi, 3)

@@ -307,18 +307,17 @@ class GrblController:
         ValueError
             If ``port`` is missing (bad input, exit 2; the protocol schema checks the values).
         """
-        section = dict(device_section)
-        port = section.get("port")
+        port = device_section.get("port")
         if not port:
             raise ValueError(
                 "device.port: required for driver 'grbl' (e.g. --set device.port=/dev/ttyUSB0; "
                 "'seeprobe devices' lists the serial ports)"
             )
         optional = {
-            key: section[key]
+            key: device_section[key]
             for key in ("baud", "timeout_s", "homing", "feed_mm_min", "streaming",
                         "confirm_position")  # the protocol's DeviceBase fields
-            if section.get(key) is not None
+            if device_section.get(key) is not None
         }
         return cls(str(port), **optional)
 

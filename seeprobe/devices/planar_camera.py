@@ -337,7 +337,7 @@ def make_planar_sensor(measurement: str, camera: dict[str, Any], base_dir: Path,
         ``"camera.<field>: ..."`` for a missing map, an unsupported driver, a camera or map
         file that cannot be read, or a sheet that does not fit in the image.
     """
-    camera = dict(camera or {})
+    camera = camera or {}
     driver = camera.get("driver", "synthetic")
     if driver != "synthetic":
         raise ValueError(f"camera.driver: measurement {measurement!r} with simulated devices "

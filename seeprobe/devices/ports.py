@@ -31,9 +31,7 @@ def describe_bridge(vid: int | None, pid: int | None) -> str | None:
     >>> describe_bridge(0x2341, 0x0043), describe_bridge(None, None)
     ('Arduino (Grbl on an Uno/Mega)', None)
     """
-    if vid is None:
-        return None
-    return KNOWN_BRIDGES.get((vid, pid)) or KNOWN_BRIDGES.get((vid, None))
+    return KNOWN_BRIDGES.get((vid, pid)) or KNOWN_BRIDGES.get((vid, None))  # no vid: None
 
 
 def list_serial_ports(probe: bool = False, baud: int = 115200) -> list[dict[str, Any]]:
