@@ -157,12 +157,9 @@ def warm_job(ctx: Context | None) -> None:
 
 def one_thread_opencv() -> None:
     """A worker's set-up: two OpenCV thread pools per core only slow the renders down."""
-    try:
-        import cv2
+    import cv2  # a dependency; imported here, in the worker, not by seeprobe.execute
 
-        cv2.setNumThreads(1)
-    except ImportError:
-        pass
+    cv2.setNumThreads(1)
 
 
 def job_seeds(seed: np.random.SeedSequence | int | None, n: int

@@ -110,7 +110,5 @@ class LocalExecutor(Executor):
             # the workers ignore SIGINT; end the ones still rendering instead of waiting
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
-        else:
-            pool.shutdown(wait=True)
+        pool.shutdown(wait=True, cancel_futures=cancel)
         self._futures.clear()
