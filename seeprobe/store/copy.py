@@ -9,9 +9,10 @@ anything is written. So a rig can push its file to the lab's server again and ag
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
+from seeprobe.conventions import jsonable
 from seeprobe.store.db import RunDump, RunNotFound, RunStore, StoreError
 
 
@@ -30,8 +31,7 @@ class CopyResult:
     samples_copied: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {"copied": list(self.copied), "extended": list(self.extended),
-                "unchanged": list(self.unchanged), "samples_copied": self.samples_copied}
+        return jsonable(asdict(self))
 
 
 def _difference(a: RunDump, b: RunDump) -> str:
