@@ -215,10 +215,8 @@ def _format_errors(
     for err in exc.errors():
         path = _data_path(err["loc"], data)
         message = _MESSAGES.get(err["type"], err["msg"].removeprefix("Value error, "))
-        if err["type"] not in _MESSAGES and "input" in err:
-            shown = err["input"]
-            if not isinstance(shown, (dict, list)):
-                message = f"{message} (got {shown!r})"
+        if err["type"] not in _MESSAGES and not isinstance(err.get("input", {}), (dict, list)):
+            message = f"{message} (got {err['input']!r})"
         override = next((k for p, k in overridden.items() if path[: len(p)] == p), None)
         if override is not None:
             out.append(f"--set {override}: {message}")

@@ -27,8 +27,6 @@ CONNECTION_FIELDS = ("port", "baud", "timeout_s", "homing", "confirm_position")
 #: Optional top-level sections; when absent they are left out of the protocol hash.
 OPTIONAL_SECTIONS = ("environment", "operator", "acceptance")
 
-METRIC_NAMES = ALL_METRICS
-
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Repeats = Annotated[StrictInt, Field(ge=1, description="number of trials, an integer >= 1")]
@@ -93,7 +91,7 @@ class AnalysisSection(StrictModel):
 
     outliers: str = DEFAULT_POLICY
     alpha: Annotated[float, Field(gt=0, lt=1)] = 0.05
-    metrics: list[Literal[METRIC_NAMES]] = Field(default_factory=list)  # type: ignore[valid-type]
+    metrics: list[Literal[ALL_METRICS]] = Field(default_factory=list)  # type: ignore[valid-type]
     #: Welch pairs: every pair of conditions, or only conditions commanded to the same pose
     pairs: Literal["all", "same-nominal"] = "same-nominal"
 
