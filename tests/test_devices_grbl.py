@@ -148,10 +148,13 @@ def test_locked_controller_is_unlocked_with_dollar_x():
 def test_homing_when_the_protocol_asks():
     with GrblEmulator(homing_enabled=True) as e:
         e.position = {"X": 5.0, "Y": 5.0, "Z": 5.0}
-        with controller(e.port, homing=True) as c:
+        seen: list = []
+        c = controller(e.port, homing=True)
+        c.on_status = seen.append  # every status report, from the connect on
+        with c:
             assert c.homed and not c.unlocked_alarm
             assert c.position() == {"x": 0.0, "y": 0.0, "z": 0.0}
-            assert any(s.state == "Home" for s in c.status_trace)
+            assert any(s.state == "Home" for s in seen)
         assert "$H" in e.lines and "$X" not in e.lines
 
 
@@ -162,14 +165,16 @@ def test_homing_not_enabled_reports_error_5_meaning(emu):
 
 # ---------------------------------------------------------------- moving
 def test_move_waits_until_idle_and_reports_status_mid_move():
+    seen: list = []
     with GrblEmulator(time_scale=10.0) as e, controller(e.port, poll_interval_s=0.01) as c:
+        c.on_status = seen.append
         pos = c.move_to({"x": 10.0, "y": -5.0})
         assert pos == {"x": 10.0, "y": -5.0, "z": 0.0}
         assert e.machine_position() == {"X": 10.0, "Y": -5.0, "Z": 0.0}
-        running = [s for s in c.status_trace if s.state == "Run"]
+        running = [s for s in seen if s.state == "Run"]
         assert len(running) >= 3
         assert any(0.5 < s.work["x"] < 9.5 for s in running)  # a position between start and end
-        assert c.status_trace[-1].state == "Idle"
+        assert seen[-1].state == "Idle"
         assert "G1 X10.0000 Y-5.0000 F600" in e.lines and "G4 P0" in e.lines
 
 

@@ -13,8 +13,9 @@ What a rig expects from the driver, in order:
 4. per move stream ``G1 X.. Y.. F..`` and a ``G4 P0`` (its ``ok`` arrives only once the
    planner is empty, so a later ``Idle`` cannot be the one before the move started), either
    send-response or character-counting against the 128-byte receive buffer; poll ``?`` while
-   waiting, keep the status reports, and return the position of the first ``Idle`` report
-   after the last ``ok`` -- the motor values the experiments record;
+   waiting (each status report goes to :attr:`GrblController.on_status`), and return the
+   position of the first ``Idle`` report after the last ``ok`` -- the motor values the
+   experiments record;
 5. on ``error:N`` / ``ALARM:N`` / silence / a lost line stop safely (feed hold ``!``, wait until
    the hold has decelerated -- ``Hold:0`` -- then soft reset Ctrl-X where motion may still be
    queued) and raise :class:`DeviceFault` whose one-line message names the port, the meaning
@@ -167,7 +168,7 @@ def parse_status(report: str, axes: Sequence[str], *, wco: Mapping[str, float] |
         elif key == "Bf":
             blocks_text, _, rx_text = value.partition(",")
             blocks, rx = int(blocks_text), int(rx_text) if rx_text else None
-    offset = this_wco if this_wco is not None else (dict(wco) if wco is not None else None)
+    offset = this_wco if this_wco is not None else wco
     if offset is not None:
         if machine is not None and work is None:
             work = {a: machine[a] - offset.get(a, 0.0) for a in axes}
@@ -291,8 +292,6 @@ class GrblController:
         self._moved_since_home = False
         self.last_command: str | None = None
         self.last_status: GrblStatus | None = None
-        #: Status reports read during the last move (``move_to``/``move_path``/``home``).
-        self.status_trace: list[GrblStatus] = []
         #: Called with every status report (progress display, logging).
         self.on_status: Callable[[GrblStatus], None] | None = None
 
@@ -420,7 +419,6 @@ class GrblController:
         """
         if self.homed and not self._moved_since_home:
             return
-        self.status_trace = []
         silence_s = max(self.timeout_s, self.homing_timeout_s)
         self._stream(["$H"], poll=True, motion=True, silence_s=silence_s)
         self.homed = True
@@ -451,7 +449,6 @@ class GrblController:
             if move:
                 lines.append(format_move(move, self.feed_mm_min))
                 final.update(move)
-        self.status_trace = []
         self._moved_since_home = True
         self._stream([*lines, SYNC_LINE], poll=True, motion=True)
         status = self._wait_idle()
@@ -791,7 +788,6 @@ class GrblController:
             if status.wco is not None:
                 self._wco = status.wco
             self.last_status = status
-            self.status_trace.append(status)
             if self.on_status is not None:
                 self.on_status(status)
             self._check_held(status)
@@ -893,8 +889,7 @@ class GrblController:
 
     def _read_settings(self) -> None:
         for reply in self._stream(["$$"]):
-            match = _SETTING.match(reply)
-            if match:
+            if match := _SETTING.match(reply):
                 self.settings[int(match.group(1))] = float(match.group(2))
         self._inches = self.settings.get(setting_number("report_inches"), 0.0) == 1.0
 
