@@ -83,15 +83,15 @@ class UnmodelledErrors:
     """
 
     scale_ppm: np.ndarray  # (3,) signed scale error of x, y, z
-    periodic_um: float = 1.5
-    period_mm: float = 7.0
-    phase_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    straightness_um: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # [axis, dir]
-    angular_urad: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # [axis, about]
-    half_travel_mm: float = 50.0
-    drift_um: np.ndarray = field(default_factory=lambda: np.zeros(3))  # over the run, in M
-    target_scale_ppm: float = 0.0
-    target_flatness_um: float = 0.0
+    periodic_um: float
+    period_mm: float
+    phase_rad: np.ndarray  # (3,)
+    straightness_um: np.ndarray  # (3, 3) [axis, dir]
+    angular_urad: np.ndarray  # (3, 3) [axis, about]
+    half_travel_mm: float
+    drift_um: np.ndarray  # (3,) over the run, in M
+    target_scale_ppm: float
+    target_flatness_um: float
 
     @classmethod
     def draw(cls, seed: int, sizes: Mapping[str, float] | None = None) -> UnmodelledErrors:
