@@ -254,8 +254,7 @@ def _crop_camera(camera: CameraModel, u0: int, v0: int, w: int, h: int) -> Camer
     """The same camera seen through a crop at ``(u0, v0)``: its principal point shifted (its
     stated uncertainty kept: the crop is the same calibration)."""
     K = camera.camera_matrix.copy()
-    K[0, 2] -= u0
-    K[1, 2] -= v0
+    K[:2, 2] -= (u0, v0)
     return dataclasses.replace(camera, camera_matrix=K, image_size=(w, h))
 
 

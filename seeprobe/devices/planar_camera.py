@@ -97,7 +97,7 @@ class RigErrors:
             declared, corner_markers={i: (k * x, k * y) for i, (x, y) in
                                       declared.corner_markers.items()},
             corner_marker_length_mm=k * declared.corner_marker_length_mm,
-            sheet_size_mm=None if size is None else (k * size[0], k * size[1]),
+            sheet_size_mm=None if size is None else tuple(k * v for v in size),
             sheet_origin_mm=tuple(k * v for v in declared.sheet_origin_mm),
             robot=replace(robot, marker_height_mm=max(
                 robot.marker_height_mm + self.marker_height_mm, 0.0)))
@@ -344,9 +344,8 @@ def make_planar_sensor(measurement: str, camera: dict[str, Any], base_dir: Path,
                          f"renders its frames; use driver: synthetic (got {driver!r})")
     if not camera.get("map"):
         raise ValueError(f"camera.map: measurement {measurement!r} needs a MAP.yaml")
-    map_path = Path(base_dir) / camera["map"]
     try:
-        aruco_map = load_map(map_path)
+        aruco_map = load_map(Path(base_dir) / camera["map"])
     except ValueError as exc:
         raise ValueError(f"camera.map: {exc}") from None
     try:
