@@ -141,7 +141,7 @@ class RunOutcome:
     failed: int  # of which failed measurements
     planned: int
     recorded_now: int  # samples this session added
-    message: str = ""
+    message: str
 
     def to_dict(self) -> dict[str, Any]:
         """The ``run --json`` document (the message goes to stderr)."""
