@@ -225,12 +225,10 @@ def _spread(table: pd.DataFrame, column: str) -> float | None:
     """A column's typical uncertainty: its median ``u_`` column, else the median scatter
     within a condition and sample (never the spread between commanded poses)."""
     u = table.get(f"u_{column}")
-    if u is not None:
-        u = pd.to_numeric(u, errors="coerce")
-        if u.notna().any() and float(u.median()) > 0:
-            return float(u.median())
+    if u is not None and u.notna().any() and float(u.median()) > 0:
+        return float(u.median())
     keys = [c for c in ("condition", "sample") if c in table]
-    values = pd.to_numeric(table[column], errors="coerce")
+    values = table[column]
     s = values.groupby([table[k] for k in keys]).std() if keys else pd.Series([values.std()])
     s = s[s > 0]
     return float(s.median()) if len(s) else None
@@ -242,7 +240,7 @@ def appendix_decimals(table: pd.DataFrame, columns: list[str]) -> dict[str, int]
     (``u_``, ``us_``) to 2 significant digits of their median."""
     wanted: dict[str, int] = {}
     for c in columns:
-        v = pd.to_numeric(table[c], errors="coerce")
+        v = table[c]
         if c.startswith(("u_", "us_")):
             ref = float(v.abs().median()) if v.notna().any() else None
             extra = 0
@@ -331,7 +329,8 @@ def _add_table_appendix(doc: ReportDocument, table: pd.DataFrame,
 
 
 def normalise_table(table: pd.DataFrame) -> pd.DataFrame:
-    """Numbers as numbers (a CSV read as text): trials, cycles, frames, unit columns."""
+    """Numbers as numbers (a CSV read as text): trials, cycles, frames, unit columns; the
+    sections read the tables normalised."""
     table = table.copy()
     for c in table.columns:
         if c in ("trial", "cycle", "frame") or printed_unit(c) is not None:

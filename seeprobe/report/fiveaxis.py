@@ -302,21 +302,20 @@ def approach_points(table: pd.DataFrame | None, axis: str | None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Every approach as ``(target_mm, direction "up"/"down", deviation_um)``: from an ISO
     230-2 table (``target_mm, direction, actual_mm``), or from a five-axis run's rows of
-    the axis (sample ``tNN+``/``tNN-``, ``position_mm``, ``deviation_um``)."""
+    the axis (sample ``tNN+``/``tNN-``, ``position_mm``, ``deviation_um``); the table
+    normalised (``build.normalise_table``: unit columns are numbers)."""
     if table is None:
         return None
     if {"target_mm", "direction", "actual_mm"} <= set(table.columns):
         t = table if axis is None or "axis" not in table else table[
             table["axis"].astype(str) == str(axis)]
-        target = pd.to_numeric(t["target_mm"], errors="coerce").to_numpy(dtype=float)
-        actual = pd.to_numeric(t["actual_mm"], errors="coerce").to_numpy(dtype=float)
+        target, actual = t["target_mm"].to_numpy(dtype=float), t["actual_mm"].to_numpy(dtype=float)
         direction = t["direction"].astype(str).str.lower().replace(
             {"+": "up", "-": "down"}).to_numpy()
         return target, direction, (actual - target) * 1e3
     if {"position_mm", "deviation_um", "condition", "sample"} <= set(table.columns):
         t = table[table["condition"].astype(str) == str(axis)] if axis else table
-        dev = pd.to_numeric(t["deviation_um"], errors="coerce").to_numpy(dtype=float)
-        pos = pd.to_numeric(t["position_mm"], errors="coerce").to_numpy(dtype=float)
+        dev, pos = t["deviation_um"].to_numpy(dtype=float), t["position_mm"].to_numpy(dtype=float)
         sign = t["sample"].astype(str).str[-1].to_numpy()
         keep = np.isfinite(dev) & np.isfinite(pos) & np.isin(sign, ["+", "-"])
         if keep.any():

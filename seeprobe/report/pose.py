@@ -1,4 +1,8 @@
-"""Sections of a pose study (NXT runs, youBot placements): maps, distributions, tables."""
+"""Sections of a pose study (NXT runs, youBot placements): maps, distributions, tables.
+
+The measurement and frames tables arrive normalised (``build.normalise_table``: the unit
+columns are numbers).
+"""
 
 from __future__ import annotations
 
@@ -84,7 +88,7 @@ def _nominal(rows: pd.DataFrame, column: str) -> float | None:
     col = f"nominal_{column}"
     if col not in rows:
         return None
-    values = pd.to_numeric(rows[col], errors="coerce").dropna()
+    values = rows[col].dropna()
     return float(values.iloc[0]) if len(values) else None
 
 
@@ -108,9 +112,8 @@ def pose_groups(groups: dict[str, pd.DataFrame], analysis: dict) -> list[figures
     out = []
     for name, rows in groups.items():
         doc = dig(analysis, "conditions", name) or {}
-        x = pd.to_numeric(rows[xc], errors="coerce").to_numpy(dtype=float)
-        y = pd.to_numeric(rows[yc], errors="coerce").to_numpy(dtype=float)
-        theta = pd.to_numeric(rows[hc], errors="coerce").to_numpy(dtype=float) if hc else None
+        x, y = rows[xc].to_numpy(dtype=float), rows[yc].to_numpy(dtype=float)
+        theta = rows[hc].to_numpy(dtype=float) if hc else None
         out.append(figures.PoseGroup(
             name=name, x_mm=x, y_mm=y, theta_deg=theta,
             excluded=excluded_mask(rows, doc.get("outliers")),
@@ -566,7 +569,7 @@ def _distribution_section(doc: ReportDocument, c: _PoseContext) -> None:
             used = used_mask(rows, d.get("outliers"))
             variables = {}
             for c in columns:
-                v = pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float)[used]
+                v = rows[c].to_numpy(dtype=float)[used]
                 if is_angle(c):
                     centre = (d.get("mean") or {}).get(c)
                     v = unwrap_about_deg(v, centre if is_finite_number(centre) else circular_mean_deg(v))
@@ -630,7 +633,7 @@ def _frames_section(doc: ReportDocument, c: _PoseContext) -> None:
 def _frame_spreads(frames: pd.DataFrame, column: str) -> tuple[str, str, str]:
     """One column of a group's frames: s of the per-sample frame means, s of the first
     frames and the pooled within-sample s of frames."""
-    v = pd.to_numeric(frames[column], errors="coerce").to_numpy(dtype=float)
+    v = frames[column].to_numpy(dtype=float)
     if is_angle(column):
         v = unwrap_about_deg(v, circular_mean_deg(v))
     g = pd.Series(v, index=frames.index).groupby([frames["trial"], frames["sample"]])
