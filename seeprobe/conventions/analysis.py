@@ -4,7 +4,7 @@ the metric names, the outlier policies and their one parser."""
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 #: Metric names of ``--metric`` and a protocol's ``analysis.metrics``.
 ALL_METRICS = ("seed", "iso9283", "iso5725", "uncertainty", "pca", "hotelling", "iso230-2")
@@ -48,8 +48,7 @@ class OutlierPolicy:
         return f"{self.method}:{self.p1:g},{self.p2:g}"
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "p1": self.p1, "p2": self.p2, "alpha": self.alpha,
-                "text": self.text}
+        return {**asdict(self), "text": self.text}
 
 
 _NUM = r"([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)"

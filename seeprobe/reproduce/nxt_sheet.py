@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from seeprobe.reproduce.nxt_data import NxtDataError, load_nxt_runs
+from seeprobe.reproduce.nxt_data import NXT_FILES, NxtDataError, load_nxt_runs
 
 __all__ = ["EXPECTED_FILES", "SHEETS", "check_nxt_dir", "load_nxt_sheet", "load_nxt_data"]
 
@@ -82,8 +82,7 @@ def load_nxt_data(data_dir: str | Path) -> tuple[pd.DataFrame, dict[str, pd.Data
     """Check ``data_dir`` and read both the raw runs (long table) and the authors' sheet."""
     data_dir = check_nxt_dir(data_dir)
     runs = load_nxt_runs(data_dir)
-    for stem, condition in (("start", "start"), ("forward", "straight"), ("left", "left"),
-                            ("right", "right")):
+    for stem, (condition, _sample) in NXT_FILES.items():
         if not (runs["condition"] == condition).any():
             raise NxtDataError(f"{data_dir / (stem + '.txt')}: no runs ({_expected(data_dir)})")
     return runs, load_nxt_sheet(data_dir)

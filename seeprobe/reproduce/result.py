@@ -18,7 +18,7 @@ Every verdict but ``reproduced`` carries its reason in ``note``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from seeprobe.conventions import jsonable
@@ -123,9 +123,7 @@ class Row:
             raise ValueError(f"row {self.id}: verdict {self.verdict!r} needs a note")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "quantity": self.quantity, "published": jsonable(self.published),
-                "recomputed": jsonable(self.recomputed), "difference": jsonable(self.difference),
-                "verdict": self.verdict, "note": self.note}
+        return jsonable(asdict(self))
 
 
 def difference(published: Value, recomputed: Value) -> float | None:

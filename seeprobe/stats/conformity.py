@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from seeprobe.conventions import at_path
@@ -42,9 +42,7 @@ class LimitResult:
     note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"scope": self.scope, "statistic": self.statistic, "value": self.value,
-                "U": self.U, "min": self.min, "max": self.max, "rule": self.rule,
-                "declared_rule": self.declared_rule, "result": self.result, "note": self.note}
+        return asdict(self)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy import stats
@@ -133,9 +133,7 @@ class ISO5725Result:
     level: float
 
     def to_dict(self) -> dict:
-        return {"n": self.n, "bias": self.bias, "bias_ci": list(self.bias_ci),
-                "bias_significant": self.bias_significant, "s_r": self.s_r,
-                "r_limit": self.r_limit, "level": self.level}
+        return {**asdict(self), "bias_ci": list(self.bias_ci)}
 
 
 def iso5725(x, reference: float | None, level: float = 0.95) -> ISO5725Result:
@@ -183,9 +181,7 @@ class BudgetRow:
         return abs(self.sensitivity) * self.u
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "type": self.type, "u": self.u,
-                "sensitivity": self.sensitivity, "nu": self.nu, "averages": self.averages,
-                "contribution": self.contribution}
+        return {**asdict(self), "contribution": self.contribution}
 
 
 @dataclass(frozen=True)
