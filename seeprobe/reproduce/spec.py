@@ -7,7 +7,7 @@ published value up here by its id and never repeat it in code. Layout::
     title: ...
     seed: 001_191359af99f4f73f.txt
     data: {env: SEEPROBE_NXT_DATA, files: [...], published_at: ...}
-    computations: {correct: "...", seed: "..."}     # what each row suffix means
+    computations: {correct: "...", seed: "..."}     # what each row suffix means (for readers)
     published:
       table2.forward.mean_x:
         source: Table 2
@@ -51,7 +51,6 @@ class Published:
     value: float | str
     printed: str
     tolerance: Tolerance
-    computation: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -62,8 +61,6 @@ class StudySpec:
     study: str
     title: str
     path: Path
-    data: dict[str, Any]
-    computations: dict[str, str]
     published: dict[str, Published]
     raw: dict[str, Any]
 
@@ -93,15 +90,15 @@ def _number(text: Any) -> float | str:
         return str(text)
 
 
-def load_spec(study: str, analysis_dir: Path | None = None) -> StudySpec:
-    """Load and check ``<analysis_dir>/<study>.yaml``.
+def load_spec(study: str) -> StudySpec:
+    """Load and check ``analysis/<study>.yaml`` (:data:`ANALYSIS_DIR`).
 
     Raises
     ------
     SpecError
         When the file is missing, is not YAML, or a published entry lacks a field.
     """
-    path = (analysis_dir or ANALYSIS_DIR) / f"{study}.yaml"
+    path = ANALYSIS_DIR / f"{study}.yaml"
     if not path.is_file():
         raise SpecError(f"{path}: no analysis declared for study {study!r}")
     raw = load_yaml_text(path.read_text(encoding="utf-8"), str(path), SpecError)
@@ -121,14 +118,9 @@ def load_spec(study: str, analysis_dir: Path | None = None) -> StudySpec:
             raise SpecError(f"{where}.tolerance: {exc}") from None
         printed = entry.get("printed", entry["value"])
         extra = {k: v for k, v in entry.items()
-                 if k not in ("source", "quantity", "value", "printed", "tolerance",
-                              "computation")}
+                 if k not in ("source", "quantity", "value", "printed", "tolerance")}
         published[str(id)] = Published(
             id=str(id), source=str(entry["source"]), quantity=str(entry["quantity"]),
-            value=_number(entry["value"]), printed=str(printed), tolerance=tol,
-            computation=str(entry.get("computation", "")), extra=extra)
+            value=_number(entry["value"]), printed=str(printed), tolerance=tol, extra=extra)
     return StudySpec(study=str(raw.get("study", study)), title=str(raw.get("title", study)),
-                     path=path, data=dict(raw.get("data") or {}),
-                     computations={str(k): str(v) for k, v in
-                                   (raw.get("computations") or {}).items()},
-                     published=published, raw=raw)
+                     path=path, published=published, raw=raw)
