@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import cv2
@@ -160,7 +160,7 @@ class RenderEffects:
             raise ValueError("shadow_strength must be in [0, 1)")
 
     def to_dict(self) -> dict:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+        return asdict(self)
 
 
 @dataclass(eq=False)
@@ -209,49 +209,31 @@ def look_at(eye_mm: Sequence[float], target_mm: Sequence[float],
 # -- renderer -----------------------------------------------------------------------------
 
 
-def _sample_jitter(n: int, supersample: int, golden: float) -> np.ndarray:
-    """Deterministic stratified jitter in [-0.5, 0.5) / s px (golden-ratio sequence)."""
-    return ((np.arange(n) * golden) % 1.0 - 0.5) / supersample
-
-
-def _ray_grid(camera: CameraModel, supersample: int,
-              jitter: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _ray_grid(camera: CameraModel, supersample: int) -> tuple[np.ndarray, np.ndarray]:
     """Normalised coordinates (x/z, y/z) of every sample position, float32 (H*s, W*s).
 
-    Samples sit on a regular s x s grid per pixel. With ``jitter`` they are stratified
-    instead: shifted inside their own 1/s sub-cell along x by an amount that depends on the
-    sample row and along y by one that depends on the column (decorrelates the sampling
-    phase of axis-aligned edges at the price of a little edge roughness). Layer boundaries
-    and texture edges are ramps at least one sample wide (see ``SyntheticCamera.paint``), so
-    the regular grid does not quantise edge positions.
+    Samples sit on a regular s x s grid per pixel (not jittered: layer boundaries and
+    texture edges are ramps at least one sample wide, see ``SyntheticCamera.paint``, so the
+    regular grid does not quantise edge positions).
 
-    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline (and a
-    first-order step to jittered positions): errors far below 1e-3 px.
+    Exact undistortion on a coarse grid (every 8 px), then a bicubic spline: errors far
+    below 1e-3 px.
     """
     w, h = camera.image_size
     s = supersample
     us = (np.arange(w * s) + 0.5) / s - 0.5
     vs = (np.arange(h * s) + 0.5) / s - 0.5
-    jx = _sample_jitter(h * s, s, 0.6180339887)[:, None] * jitter  # x shift per sample row
-    jy = _sample_jitter(w * s, s, 0.7548776662)[None, :] * jitter  # y shift per sample column
     if not camera.has_distortion:
-        xn = ((us[None, :] + jx - camera.cx) / camera.fx).astype(np.float32)
-        yn = ((vs[:, None] + jy - camera.cy) / camera.fy).astype(np.float32)
-        return xn, yn
+        xn, yn = np.meshgrid((us - camera.cx) / camera.fx, (vs - camera.cy) / camera.fy)
+        return xn.astype(np.float32), yn.astype(np.float32)
     step = 8.0
     cu = np.linspace(-1.0, w, int(np.ceil((w + 1) / step)) + 1)
     cv = np.linspace(-1.0, h, int(np.ceil((h + 1) / step)) + 1)
     gu, gv = np.meshgrid(cu, cv)
     norm = camera.undistort_points(np.column_stack([gu.ravel(), gv.ravel()]))
-    out = []
-    for k in (0, 1):
-        spline = RectBivariateSpline(cv, cu, norm[:, k].reshape(gv.shape), kx=3, ky=3)
-        value = spline(vs, us)
-        if jitter:
-            value += spline(vs, us, dy=1) * jx  # d/du (the spline's second variable is u)
-            value += spline(vs, us, dx=1) * jy  # d/dv
-        out.append(value.astype(np.float32))
-    return out[0], out[1]
+    xn, yn = (RectBivariateSpline(cv, cu, norm[:, k].reshape(gv.shape), kx=3, ky=3)(vs, us)
+              .astype(np.float32) for k in (0, 1))
+    return xn, yn
 
 
 def _roi(camera: CameraModel, layer: PlanarLayer, s: int) -> tuple[int, int, int, int] | None:
@@ -381,11 +363,7 @@ class SyntheticCamera:
         if effects.focus_distance_mm is not None and effects.aperture_mm > 0:
             depth = canvas.depth_mm
             if s > 1:  # the nearest surface in each pixel sets its blur
-                nearest = depth[0::s, 0::s].copy()
-                for i in range(s):
-                    for j in range(s):
-                        np.minimum(nearest, depth[i::s, j::s], out=nearest)
-                depth = nearest
+                depth = depth.reshape(h, s, w, s).min(axis=(1, 3))
             grey = _depth_of_field(grey, depth, self.camera.fx, effects.focus_distance_mm,
                                    effects.aperture_mm)
         if effects.blur_sigma_px > 0:
@@ -658,18 +636,16 @@ def overhead_camera_pose(aruco_map, camera: CameraModel, distance_mm: float,
 # -- a webcam's response and a calibration set's poses -------------------------------------
 
 
-def webcam_response(grey: np.ndarray, rng: np.random.Generator, gamma: float = 0.6,
-                    bloom: float = 0.3, noise_sigma: float = 1.5,
-                    jpeg_quality: int = 75) -> np.ndarray:
-    """What a cheap webcam does to a rendered uint8 image: blooming of the whites (their
-    excess over 70 % spread by a 2.5 px Gaussian), a gamma curve, sensor noise (grey levels)
-    and JPEG compression (8x8 blocking). Returns uint8 grey.
+def webcam_response(grey: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """What a cheap webcam does to a rendered uint8 image: blooming of the whites (0.3 of
+    their excess over 70 % spread by a 2.5 px Gaussian), a gamma curve (0.6), sensor noise
+    (1.5 grey levels) and JPEG compression (quality 75: 8x8 blocking). Returns uint8 grey.
     """
     g = np.asarray(grey, np.float32) / 255.0
-    g = g + np.float32(bloom) * cv2.GaussianBlur(np.clip(g - 0.7, 0, 1), (0, 0), 2.5)
-    g = np.clip(g, 0, 1) ** np.float32(gamma)
-    g = np.clip(g * 255 + rng.normal(0, noise_sigma, g.shape), 0, 255).astype(np.uint8)
-    ok, buf = cv2.imencode(".jpg", g, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    g = g + np.float32(0.3) * cv2.GaussianBlur(np.clip(g - 0.7, 0, 1), (0, 0), 2.5)
+    g = np.clip(g, 0, 1) ** np.float32(0.6)
+    g = np.clip(g * 255 + rng.normal(0, 1.5, g.shape), 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", g, [cv2.IMWRITE_JPEG_QUALITY, 75])
     return cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
 
 

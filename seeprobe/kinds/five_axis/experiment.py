@@ -68,7 +68,7 @@ from seeprobe.store import SampleRecord
 # -- image mode on the executor ------------------------------------------------------------
 def _measure_step(sensor: Any, T_true: np.ndarray, T_prior: np.ndarray,
                   seeds: list[np.random.SeedSequence]) -> list[dict]:
-    """One step's frames (an executor job; ``sensor`` is the job context)."""
+    """One step's frames (an executor job, ``sensor`` its context; or measured in place)."""
     return [sensor.measure(T_true, T_prior, np.random.default_rng(s)) for s in seeds]
 
 
@@ -244,14 +244,6 @@ class _FiveAxisExperiment(Experiment):
     def plan_steps(self, rig: Rig) -> list[Step]:
         """The kind's steps in run order, each with its moves (pure: reads the protocol)."""
 
-    def _camera_error(self) -> dict[str, float]:
-        """The camera file minus the true camera (zero with ``unmodelled_errors: false``)."""
-        p = self.protocol
-        if not p.device.unmodelled_errors:
-            return dict.fromkeys(INTRINSICS, 0.0)
-        ce = p.camera.calibration_error
-        return draw_camera_error(p.seed, ce.std, ce.offsets, self.rig.camera)
-
     # -- devices --------------------------------------------------------------------------
     def _controller_params(self) -> dict[str, Any]:
         """The simulated controller's noise, repeatability and backlash as declared."""
@@ -265,8 +257,10 @@ class _FiveAxisExperiment(Experiment):
         self.rig = rig = load_rig(p, self.base_dir)
         self.world = PlatformWorld.from_seed(rig.geometry, p.seed, p.device.unmodelled_errors,
                                              p.device.rig_errors.model_dump())
-        self.camera_error = self._camera_error()
-        self.true_camera = _true_camera(rig.camera, self.camera_error)
+        ce = p.camera.calibration_error  # the camera file minus the true camera
+        self.camera_error = (draw_camera_error(p.seed, ce.std, ce.offsets, rig.camera)
+                             if p.device.unmodelled_errors else dict.fromkeys(INTRINSICS, 0.0))
+        self.true_camera = rig.camera.shifted({k: -v for k, v in self.camera_error.items()})
         self.simulated = p.device.driver == "simulated"
         #: the axes the plan moves; the others are never sent, so a machine without them
         #: (a 3-axis XYZ controller) can run it. Checked against the controller at connect.
@@ -439,8 +433,7 @@ class _FiveAxisExperiment(Experiment):
         if done is not None and done.ok:
             frames = done.value
         else:  # not prefetched, moved since, or the job failed: measure (or raise) here
-            frames = [self.sensor.measure(T_true, T_prior, np.random.default_rng(s))
-                      for s in seeds]
+            frames = _measure_step(self.sensor, T_true, T_prior, seeds)
         return self._record(step, reported, true, T_true, frames)
 
     def _poses(self, step: Step, reported: Mapping[str, float], true: Mapping[str, float]
@@ -566,10 +559,9 @@ class FiveAxisCalibration(_FiveAxisExperiment):
         except ValueError as exc:
             raise ProtocolError([f"identification: {exc}"]) from None
         circle = _wrap_c(circle, g.limits.get("c_deg", (-np.inf, np.inf)), d.approach_deg)
-        return ([pose_step(rig, p.frames, "identification", 0, 1, f"pose-{i + 1:03d}", i, q,
-                           approach(q, d)) for i, q in enumerate(Q)]
-                + [pose_step(rig, p.frames, "validation", 1, 1, f"circle-{i + 1:03d}", i, q,
-                             approach(q, d)) for i, q in enumerate(circle)])
+        parts = (("identification", "pose", Q), ("validation", "circle", circle))
+        return [pose_step(rig, p.frames, name, ci, 1, f"{label}-{i + 1:03d}", i, q, approach(q, d))
+                for ci, (name, label, poses) in enumerate(parts) for i, q in enumerate(poses)]
 
 
 def _wrap_c(Q: np.ndarray, c_limits_deg: tuple[float, float], approach_deg: float) -> np.ndarray:
@@ -700,7 +692,3 @@ def _position_lost(events: Sequence[Mapping[str, str]]) -> str | None:
             lost = None
     return lost
 
-
-def _true_camera(camera: Any, file_minus_true: Mapping[str, float]) -> Any:
-    """The true camera: the file's intrinsics minus the calibration error."""
-    return camera.shifted({k: -v for k, v in file_minus_true.items()})
