@@ -152,9 +152,7 @@ def _clean_help(text: str | None) -> str | None:
         return text
     text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", text).replace("``", "")
     summary, sep, rest = inspect.cleandoc(text).partition("\n\n")
-    if not summary.startswith("\b"):
-        summary = " ".join(summary.split())
-    return summary + sep + rest
+    return " ".join(summary.split()) + sep + rest
 
 
 def _argument_metavar(param: typer.core.TyperArgument) -> str:
@@ -166,14 +164,13 @@ def _argument_metavar(param: typer.core.TyperArgument) -> str:
 
 
 def _option_metavar(param: typer.core.TyperOption) -> str:
-    """An option's value as a usage line names it: N, X, PATH, TEXT, or its choices."""
+    """An option's value as a usage line names it: N, X, PATH or TEXT (no command takes a
+    choice: a value with a fixed set of forms is checked where it is parsed)."""
     if param.is_flag or param.count:
         return ""
     desc = getattr(param, "type_descriptor", None)
     if desc is None:
         return "TEXT"
-    if getattr(desc, "is_choice", False) and desc.choices:
-        return "|".join(str(getattr(c, "value", c)) for c in desc.choices)
     if getattr(desc, "is_path", False):
         return "PATH"
     annotation = getattr(desc, "annotation", str)

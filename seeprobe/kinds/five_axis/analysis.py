@@ -299,7 +299,7 @@ def _analyze_distance(ok: list, encoder_noise_um: float = 0.5) -> dict:
                 tm = np.array([cur.values[c] - prev.values[c] for c in TRANSLATION_COLUMNS])
                 d_a.append(float(np.linalg.norm(qa)))
                 d_m.append(float(np.linalg.norm(tm)))
-                g = tm / max(float(np.linalg.norm(tm)), 1e-12)
+                g = tm / max(d_m[-1], 1e-12)
                 C = sum(np.asarray((r.extra or {}).get("cov", np.zeros((6, 6))), float)[:3, :3]
                         for r in (prev, cur))
                 u_d_e.append(1e3 * float(np.sqrt(g @ C @ g + 2 * (encoder_noise_um * 1e-3) ** 2)))

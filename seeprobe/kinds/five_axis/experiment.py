@@ -180,11 +180,8 @@ def approach(q: np.ndarray, device: Any, moved: Sequence[str] = AXES,
     """The moves reaching ``q`` from one side (backlash always sits the same way): a
     pre-position ``approach_mm`` / ``approach_deg`` below it (above where ``direction`` says
     ``-1``), then ``q``."""
-    pre = q.copy()
-    for i, k in enumerate(AXES):
-        amount = device.approach_mm if k in "xyz" else device.approach_deg
-        sign = 1.0 if direction is None else float(direction.get(k, 1.0))
-        pre[i] -= sign * amount
+    amount = np.array([device.approach_mm] * 3 + [device.approach_deg] * 2)
+    pre = q - np.array([float((direction or {}).get(k, 1.0)) for k in AXES]) * amount
     if np.allclose(pre, q):
         return (only_moved(q, moved),)
     return (only_moved(pre, moved), only_moved(q, moved))
@@ -612,15 +609,14 @@ class FiveAxisRepeats(_FiveAxisExperiment):
                               point_target_mm=rig.board.centre_mm)[0]
         targets = self._targets()
         steps = []
+        order = ([(i, +1) for i in range(targets.size)]
+                 + [(i, -1) for i in reversed(range(targets.size))])
         for run in range(1, b.runs + 1):
-            order = [(i, +1) for i in range(targets.size)] + [
-                (i, -1) for i in reversed(range(targets.size))
-            ]
             for si, (i, direction) in enumerate(order):
                 q = q0.copy()
                 q[j] = targets[i]
                 sign = "+" if direction > 0 else "-"
-                moves = list(approach(q, self.protocol.device, AXES, {b.axis: float(direction)}))
+                moves = list(approach(q, self.protocol.device, direction={b.axis: float(direction)}))
                 if len(moves) == 2:  # the test axis overruns by overrun_mm, the others approach
                     moves[0] = {**moves[0], b.axis: float(targets[i] - direction * b.overrun_mm)}
                 steps.append(pose_step(rig, self.protocol.frames, f"{b.axis}-axis", ci, run,
