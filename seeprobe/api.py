@@ -701,7 +701,7 @@ def _prior_entry(entry, where: str):
         raise InputError(f"{where}: R: expected a 3x3 matrix, got shape {R.shape}")
     if t.shape != (3,):
         raise InputError(f"{where}: t_mm: expected 3 numbers, got shape {t.shape}")
-    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+    if not np.isfinite(np.append(R, t)).all():
         raise InputError(f"{where}: R and t_mm must be finite")
     if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-3 or np.linalg.det(R) < 0:
         raise InputError(f"{where}: R: not a rotation matrix (R^T R != I or det R < 0)")

@@ -33,11 +33,9 @@ def devices_cmd(
         grid = table("Serial ports (use as --set device.port=PORT)", "port", "description",
                      "vid:pid", "usually", *(("GRBL banner",) if probe else ()))
         for p in ports:
-            vidpid = f"{p['vid']}:{p['pid']}" if p["vid"] else ""
-            row = [p["port"], p["description"] or "", vidpid, p["usual_board"] or ""]
-            if probe:
-                row.append(p["grbl_banner"] or "no banner")
-            grid.add_row(*row)
+            grid.add_row(p["port"], p["description"] or "",
+                         f"{p['vid']}:{p['pid']}" if p["vid"] else "", p["usual_board"] or "",
+                         *([p["grbl_banner"] or "no banner"] if probe else []))
         console.print(grid)
     else:
         stderr_console.print("no serial ports found (is the controller plugged in and powered?)")

@@ -21,8 +21,8 @@ VERDICT_STYLE = {"reproduced": "green", "differs": "yellow", "not recomputable":
 
 def _print_table(result) -> None:
     """Every audited row (``--verbose``)."""
-    console = Console(stderr=False)
-    table = Table(title=f"{result.study}: published against recomputed", show_lines=False)
+    console = Console()
+    table = Table(title=f"{result.study}: published against recomputed")
     for col in ("id", "published", "recomputed", "verdict", "note"):
         table.add_column(col, overflow="fold")
     for r in result.rows:
@@ -33,7 +33,7 @@ def _print_table(result) -> None:
 
 def _print_summary(result, runs, output: Path | None) -> None:
     """The verdicts per section and the findings; the rows are in --verbose, --json, the PDF."""
-    console = Console(stderr=False)
+    console = Console()
     counts = ", ".join(f"{v} {k}" for k, v in result.counts().items() if v)
     console.print(f"[bold]{result.title or result.study}[/bold]", highlight=False)
     console.print(f"{len(result.rows)} published values audited: {counts}", highlight=False)

@@ -84,13 +84,17 @@ def _experiment(run: Any, experiment_class: type):
     return experiment, {s.key: s for s in steps}
 
 
-def save_frames_camera(camera: Any, out_dir: Path) -> Path:
-    """``out_dir/camera.yaml``: the declared camera the exported frames are measured with."""
+def save_frame_files(camera: Any, rows: list[dict[str, Any]], index: Path) -> Path:
+    """Beside the exported frames: ``camera.yaml`` (the declared camera they are measured
+    with, its path returned) and their CSV ``index``, one row a frame."""
+    import pandas as pd
+
     from seeprobe.vision.camera_model import save_camera
 
-    path = out_dir / "camera.yaml"
+    path = index.parent / "camera.yaml"
     save_camera(camera, path, comment="seeprobe export --images: the simulated camera the "
                                       "frames were made with")
+    pd.DataFrame(rows).to_csv(index, index=False)
     return path
 
 

@@ -166,16 +166,13 @@ class PlanarExperiment(Experiment):
         true pose) beside the images -- what ``seeprobe track`` reads."""
         import shutil
 
-        import pandas as pd
-
-        from seeprobe.kinds.export_images import save_frames_camera
+        from seeprobe.kinds.export_images import save_frame_files
 
         rows = [{"image": name, "condition": r.condition, "trial": r.trial, "sample": r.sample,
                  **{f"true_{k}": r.truth[k] for k in ("x_mm", "y_mm", "theta_deg")}}
                 for r, name in written]
-        camera = save_frames_camera(self.sensor.camera, out_dir)
+        camera = save_frame_files(self.sensor.camera, rows, out_dir / "frames.csv")
         shutil.copyfile(self.sensor.map.path, out_dir / "map.yaml")
-        pd.DataFrame(rows).to_csv(out_dir / "frames.csv", index=False)
         return {"images": len(rows), "camera": str(camera), "map": str(out_dir / "map.yaml"),
                 "index": str(out_dir / "frames.csv"),
                 "next": f"seeprobe track {out_dir}/*.png --map {out_dir}/map.yaml "

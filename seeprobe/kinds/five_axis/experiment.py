@@ -457,15 +457,12 @@ class _FiveAxisExperiment(Experiment):
                           ) -> dict[str, Any]:
         """``export --images``: ``camera.yaml`` and ``motors.csv`` (image, the reported motor
         values, role) beside the images -- the DATA_DIR of ``seeprobe calibrate-platform``."""
-        import pandas as pd
-
-        from seeprobe.kinds.export_images import save_frames_camera
+        from seeprobe.kinds.export_images import save_frame_files
 
         rows = [{"image": name, **{c: r.values[c] for c in MOTOR_COLUMNS},
                  "role": r.condition if r.condition == "identification" else "validation"}
                 for r, name in written]
-        camera = save_frames_camera(self.sensor.camera, out_dir)
-        pd.DataFrame(rows).to_csv(out_dir / "motors.csv", index=False)
+        camera = save_frame_files(self.sensor.camera, rows, out_dir / "motors.csv")
         platform = self.rig.platform.path
         return {"images": len(rows), "camera": str(camera), "motors": str(out_dir / "motors.csv"),
                 "platform": str(platform),
