@@ -161,24 +161,19 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
     return doc
 
 
-def _nxt_table(path: Path):
-    """The long table of a folder of the NXT study's raw marker files."""
+def read_source_table(path: Path):
+    """The measurement table of a table file (CSV, PSI ISO 230-2 ``.dat``) or of a folder
+    of raw NXT marker files."""
+    if not path.is_dir():
+        from seeprobe.stats.table import read_table  # scipy loads only when used
+
+        return read_table(path)
     from seeprobe.reproduce.nxt_data import NXT_FILES, load_nxt_runs
 
     if not any((path / f"{stem}.txt").is_file() for stem in NXT_FILES):
         raise InputError(f"{path}: is a directory, expected a table file, a run id or a"
                          " folder of raw NXT marker files (start/forward/left/right.txt)")
     return load_nxt_runs(path)
-
-
-def read_source_table(path: Path):
-    """The measurement table of a table file (CSV, PSI ISO 230-2 ``.dat``) or of a folder
-    of raw NXT marker files."""
-    if path.is_dir():
-        return _nxt_table(path)
-    from seeprobe.stats.table import read_table  # scipy loads only when used
-
-    return read_table(path)
 
 
 def _analyze_source_table(path: Path, table, *, metrics: Sequence[str] | None,
@@ -278,8 +273,8 @@ def default_report_path(source: str) -> Path:
     >>> default_report_path("data/table 1.csv").as_posix()
     'reports/table_1.pdf'
     """
-    stem = Path(source).stem if Path(source).suffix.lower() in TABLE_SUFFIXES \
-        or Path(source).is_file() else source
+    path = Path(source)
+    stem = path.stem if path.suffix.lower() in TABLE_SUFFIXES or path.is_file() else source
     return REPORTS_FOLDER / (re.sub(r"[^A-Za-z0-9._-]+", "_", stem) + ".pdf")
 
 

@@ -55,15 +55,15 @@ def print_summary(doc: dict, console: Console | None = None) -> None:
     if iso:
         cols = ("group", "n", "AP_P", "RP_l", "AP orientation", "RP orientation (±)")
         t = table("ISO 9283 pose accuracy AP and repeatability RP", *cols, right=cols[1:])
+        def turns(figures: dict) -> str:
+            return ", ".join(f"{k} {fmt(v, 3)}" for k, v in figures.items()) or "—"
+
         for name, r in iso.items():
             ap = next((v for k, v in r.items() if k.startswith("AP_P_")), None)
-            rp = next((v for k, v in r.items() if k.startswith("RP_l_")), None)
-            unit = next((k.removeprefix("RP_l_") for k in r if k.startswith("RP_l_")), "")
-            t.add_row(name, str(r["n"]), fmt(ap, 3) + f" {unit}", fmt(rp, 3) + f" {unit}",
-                      ", ".join(f"{k} {fmt(v, 3)}" for k, v in r["AP_orientation"].items())
-                      or "—",
-                      ", ".join(f"{k} {fmt(v, 3)}" for k, v in r["RP_orientation"].items())
-                      or "—")
+            rp_key = next((k for k in r if k.startswith("RP_l_")), "RP_l_")
+            unit = rp_key.removeprefix("RP_l_")
+            t.add_row(name, str(r["n"]), fmt(ap, 3) + f" {unit}", fmt(r.get(rp_key), 3) + f" {unit}",
+                      turns(r["AP_orientation"]), turns(r["RP_orientation"]))
         console.print(t)
     comps = doc.get("comparisons", [])
     print_conformity(doc.get("conformity"), console)
