@@ -43,17 +43,16 @@ def validate_cmd(protocols: Annotated[list[Path], typer.Argument(help="protocol 
             problems.extend(exc.problems)
             checked.append({"protocol": str(path), "ok": False, "problems": exc.problems})
     if json_:
-        if problems:
-            emit_json({"error": "; ".join(problems), "exit_code": 2, "protocols": checked})
-            raise typer.Exit(2)
-        emit_json(checked)
-        return
-    if problems:
+        emit_json({"error": "; ".join(problems), "exit_code": 2, "protocols": checked}
+                  if problems else checked)
+    elif problems:
         for line in problems:
             stderr_console.print(line, markup=False, highlight=False, soft_wrap=True)
+    else:
+        for item in checked:
+            typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
+    if problems:
         raise typer.Exit(2)
-    for item in checked:
-        typer.echo(f"{item['protocol']}: ok ({item['kind']}, {item['steps']} samples)")
 
 
 def _operator(loaded, yes: bool, bar: Progress):
