@@ -35,7 +35,7 @@ import numpy as np
 
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec
 from seeprobe.vision.camera_model import STD_KEYS, CameraModel, intrinsics_jacobian_columns
-from seeprobe.vision.cbdetect import line_reach_px, read_gray
+from seeprobe.vision.cbdetect import detect_checkerboard, line_reach_px, read_gray
 
 __all__ = ["BoardView", "Rejection", "CalibrationResult", "DETECTORS", "detect_board",
            "calibrate_views", "calibrate_to_convergence",
@@ -194,12 +194,10 @@ def _opencv_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
 
 
 def _robust_checkerboard(gray: np.ndarray, board: CheckerboardSpec):
-    """The noise-robust detector's corners (what ``pose --detector robust`` reports)."""
-    from seeprobe.vision.cbdetect import detect_checkerboard
-    from seeprobe.vision.target_pose import _board_order
-
+    """The noise-robust detector's corners (what ``pose --detector robust`` reports), in
+    board order (the detector's grid is rows x cols)."""
     det = detect_checkerboard(gray, board.pattern_size)
-    return (_board_order(det.corners_px, board) if det.ok else None), "cbdetect"
+    return (det.corners_px.reshape(-1, 2) if det.ok else None), "cbdetect"
 
 
 def detect_board(image: str | Path | np.ndarray, board: CheckerboardSpec | CharucoSpec,
