@@ -19,16 +19,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from seeprobe.conventions.jsonclean import jsonable
 from seeprobe.devices.base import DeviceFault
-from seeprobe.kinematics import NAMES, PARAMETERS, PlatformGeometry, forward, free_mask
-
-if TYPE_CHECKING:
-    from seeprobe.vision.camera_model import CameraModel
+from seeprobe.kinematics import PARAMETERS, PlatformGeometry, forward, free_mask
+from seeprobe.vision.camera_model import STD_KEYS, CameraModel
 
 AXES = ("x", "y", "z", "a", "c")
 LINEAR = ("x", "y", "z")
@@ -53,14 +51,8 @@ def draw_true_errors(seed: int) -> np.ndarray:
     the same basis as what is identified.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5A7E]))
-    phi = np.zeros(len(NAMES))
-    ident = free_mask()
-    for i, p in enumerate(PARAMETERS):
-        sigma = TRUE_ERROR_SIGMA.get(p.name, 0.0)
-        value = rng.normal(0.0, sigma)
-        if ident[i]:
-            phi[i] = value / p.to_report
-    return phi
+    drawn = [rng.normal(0.0, TRUE_ERROR_SIGMA.get(p.name, 0.0)) / p.to_report for p in PARAMETERS]
+    return np.where(free_mask(), drawn, 0.0)
 
 
 #: realistic sizes of the real-rig errors outside the model (ISO 230-1 component errors of a
@@ -150,7 +142,7 @@ class UnmodelledErrors:
 
 
 #: intrinsics a camera calibration error can affect, in CAMERA.yaml's ``std`` order
-INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+INTRINSICS = STD_KEYS
 
 
 def draw_camera_error(seed: int, std: Mapping[str, float] | None = None,
@@ -177,7 +169,7 @@ def draw_camera_error(seed: int, std: Mapping[str, float] | None = None,
         return {k: drawn.get(k, 0.0) for k in INTRINSICS}
     z = rng.standard_normal(len(INTRINSICS))
     if std is None:
-        std = (camera.std if camera is not None else None) or {}
+        std = getattr(camera, "std", None) or {}
     return {k: float(std.get(k, 0.0) or 0.0) * float(zk) for k, zk in zip(INTRINSICS, z, strict=True)}
 
 
