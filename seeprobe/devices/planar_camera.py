@@ -245,10 +245,8 @@ class CameraPlanarSensor:
 
     # -- internals -----------------------------------------------------------------------
     def _inside(self, px: np.ndarray, margin: float = 2.0) -> bool:
-        w, h = self.camera.image_size
-        return bool(np.all(np.isfinite(px)) and px[:, 0].min() >= margin
-                    and px[:, 1].min() >= margin and px[:, 0].max() <= w - 1 - margin
-                    and px[:, 1].max() <= h - 1 - margin)
+        return bool(np.all(np.isfinite(px)) and np.all(px >= margin)
+                    and np.all(px <= np.subtract(self.camera.image_size, 1 + margin)))
 
     def _project(self, points_mm: np.ndarray) -> np.ndarray:
         """Where the true camera images map points (N, 3) mm: pixels (N, 2)."""
@@ -263,12 +261,9 @@ class CameraPlanarSensor:
         if robot.front_marker is not None:
             centres[robot.front_marker] = origin_marker + R @ np.asarray(robot.front_offset)
         local = marker_corners_local(robot.marker_length_mm)
-        out = {}
-        for mid, c in centres.items():
-            xy = local @ R.T + c
-            pts = np.column_stack([xy, np.full(4, robot.marker_height_mm)])
-            out[mid] = self._project(pts)
-        return out
+        return {mid: self._project(np.column_stack([local @ R.T + c,
+                                                    np.full(4, robot.marker_height_mm)]))
+                for mid, c in centres.items()}
 
     def prepare(self) -> None:
         """Draw the static scene (the sheet) once; the frames draw only the robot on it."""

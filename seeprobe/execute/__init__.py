@@ -38,7 +38,7 @@ import numpy as np
 from seeprobe.conventions.errors import InputError
 
 __all__ = ["Context", "Executor", "ExecutorError", "Handle", "JobResult", "SCHEDULER_ENV",
-           "current_executor", "current_or_new", "default_workers", "job_seeds", "make_executor",
+           "current_or_new", "default_workers", "job_seeds", "make_executor",
            "use_executor"]
 
 #: The environment variable naming a Dask scheduler (``tcp://HOST:8786``) when
@@ -73,7 +73,7 @@ class Context:
 
     Examples
     --------
-    >>> ctx = Context(dict, (("a", 1),))
+    >>> ctx = Context(dict, ([("a", 1)],))
     >>> ctx.build()
     {'a': 1}
     """
@@ -185,20 +185,15 @@ def job_seeds(seed: np.random.SeedSequence | int | None, n: int
             for i in range(n)]
 
 
+@dataclass(frozen=True)
 class Handle:
-    """A submitted job; :meth:`result` waits for its :class:`JobResult`."""
+    """A submitted job: ``result()`` waits for its :class:`JobResult`, ``cancel()`` drops
+    it if it has not started; ``future`` is the backend's own (concurrent.futures or
+    distributed), for waiting on many."""
 
-    def __init__(self, get: Callable[[], JobResult], cancel: Callable[[], Any],
-                 future: Any = None) -> None:
-        self._get, self._cancel = get, cancel
-        #: the backend's own future (concurrent.futures or distributed), for waiting on many
-        self.future = future
-
-    def result(self) -> JobResult:
-        return self._get()
-
-    def cancel(self) -> None:
-        self._cancel()
+    result: Callable[[], JobResult]
+    cancel: Callable[[], Any]
+    future: Any = None
 
 
 class Executor(ABC):
@@ -244,9 +239,6 @@ class Executor(ABC):
             self.close(cancel=True)
             raise
         return out  # type: ignore[return-value]
-
-    def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "workers": self.workers}
 
     def warm(self, context: Context | None = None) -> None:  # noqa: B027 - in-process: nothing
         """Get the workers ready for jobs with ``context`` (started, the context built) in
@@ -317,7 +309,7 @@ _CURRENT: contextvars.ContextVar[Executor | None] = contextvars.ContextVar(
 
 @contextlib.contextmanager
 def use_executor(executor: Executor) -> Iterator[Executor]:
-    """Make ``executor`` the one :func:`current_executor` returns inside the block (the
+    """Make ``executor`` the one :func:`current_or_new` returns inside the block (the
     command line's ``--workers``/``--scheduler`` for the code deep in a run); it stays open
     (the caller closes it)."""
     token = _CURRENT.set(executor)
@@ -327,15 +319,10 @@ def use_executor(executor: Executor) -> Iterator[Executor]:
         _CURRENT.reset(token)
 
 
-def current_executor() -> Executor | None:
-    """The executor of the enclosing :func:`use_executor`, or ``None``."""
-    return _CURRENT.get()
-
-
 def current_or_new(workers: int | None = None) -> tuple[Executor, bool]:
     """``(executor, owned)``: the current executor (``owned`` false: leave it open), else a
     new local one of ``workers`` (default the CPU count) the caller closes."""
-    executor = current_executor()
+    executor = _CURRENT.get()
     if executor is not None:
         return executor, False
     return make_executor(workers), True
