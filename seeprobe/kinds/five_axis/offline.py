@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,12 +38,11 @@ def measure_images(paths: list[Path], priors: np.ndarray, camera, board, executo
     is that image's failure. ``on_image(done, total)`` as each result arrives."""
     from seeprobe.execute import Context, InlineExecutor
 
-    done = [0]
+    done = itertools.count(1)
 
     def progress(result) -> None:
-        done[0] += 1
         if on_image is not None:
-            on_image(done[0], len(paths))
+            on_image(next(done), len(paths))
 
     results = (executor or InlineExecutor()).map(
         _measure_file, [(str(p), T) for p, T in zip(paths, priors, strict=True)],
