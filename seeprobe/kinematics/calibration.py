@@ -197,13 +197,13 @@ def refined_calibration(geometry: PlatformGeometry, two_step: Calibration, Q: np
     appended to ``parameters``, plus ``camera_refinement``) and the
     :class:`~seeprobe.kinematics.camera_refine.CameraRefinement`.
     """
-    from seeprobe.kinematics.camera_refine import refine_camera, refined_parameter_table
+    from seeprobe.kinematics.camera_refine import refine_camera
 
     ref = refine_camera(Q, corners_px, sigma_px, obj_mm, geometry, camera_theta, camera_std,
                         two_step.result, q_sigma=q_sigma, pose_covariance=pose_covariance,
                         target_scale_std_ppm=target_scale_std_ppm)
-    table = refined_parameter_table(ref, geometry, status=two_step.status, truth=truth,
-                                    true_theta=true_theta)
+    table = (parameter_table(ref.result, geometry, status=two_step.status, truth=truth)
+             + ref.camera_rows(true_theta))  # the geometric rows, then the camera's
     ident = ref.identifiability
     doc = {
         "method": "refined-camera",

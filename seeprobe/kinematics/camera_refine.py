@@ -29,7 +29,6 @@ from seeprobe.kinematics.identification import (
     Identifiability,
     IdentificationResult,
     identifiability,
-    parameter_table,
 )
 from seeprobe.kinematics.model import N_PARAMS, NAMES, TO_REPORT, PlatformGeometry, forward
 from seeprobe.kinematics.se3 import POSE_STEPS, perturbed_poses
@@ -398,15 +397,6 @@ def _separability(J_data: np.ndarray, nf: int, est: np.ndarray, prior_std: np.nd
 def _label(k: int) -> str:
     """``camera.fx_px`` … ``camera.k1_1``, ``target.scale_ppm``."""
     return "target.scale_ppm" if k == 9 else f"camera.{SENSOR_PARAMS[k]}_{_UNITS[k]}"
-
-
-def refined_parameter_table(ref: CameraRefinement, geometry: PlatformGeometry, *,
-                            status: dict[str, str] | None = None,
-                            truth: np.ndarray | None = None,
-                            true_theta: np.ndarray | None = None) -> list[dict[str, Any]]:
-    """The geometric rows (as :func:`parameter_table`) followed by the camera rows."""
-    return (parameter_table(ref.result, geometry, status=status, truth=truth)
-            + ref.camera_rows(true_theta))
 
 
 def solve_poses(corners_px: np.ndarray, obj_mm: np.ndarray, theta: np.ndarray,

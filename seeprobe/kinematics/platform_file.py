@@ -20,7 +20,7 @@ any folder.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -193,9 +193,8 @@ def load_platform(path: str | Path) -> Platform:
     """Load PLATFORM.yaml or MODEL.yaml; raise :class:`PlatformFileError`."""
     path = Path(path)
     text = read_text(path, "platform file", PlatformFileError)
-    p = parse_platform(text, source=str(path), base_dir=path.resolve().parent)
-    return Platform(p.geometry, p.target, p.camera, p.focus_point_mm, p.phi, path, p.calibration,
-                    p.raw)
+    return replace(parse_platform(text, source=str(path), base_dir=path.resolve().parent),
+                   path=path)
 
 
 def model_document(platform: Platform, calibration: dict[str, Any],

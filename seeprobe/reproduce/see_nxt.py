@@ -137,10 +137,10 @@ def seed_pca_scores(xy: np.ndarray) -> np.ndarray:
     return np.sort(dev @ vecs[:, ::-1], axis=0)
 
 
-def seed_chi_squared(values: np.ndarray, bins: int, grid_points: int = 50) -> float:
+def seed_chi_squared(values: np.ndarray, bins: int) -> float:
     """The number the seed prints as 'chi-squared' (its Chi-Square.py), replicated.
 
-    The normal pdf (mu, sigma with ddof=0) is evaluated at ``grid_points`` points over
+    The normal pdf (mu, sigma with ddof=0) is evaluated at 50 points over
     mu +- 3 sigma; each point is given the histogram DENSITY (``bins`` equal bins) of the bin
     it falls in (zero outside); the result is sum((density - pdf)^2 / pdf). Densities are not
     counts, so this is no chi-squared statistic and has no chi-squared distribution. (The
@@ -149,7 +149,7 @@ def seed_chi_squared(values: np.ndarray, bins: int, grid_points: int = 50) -> fl
     """
     x = np.sort(np.asarray(values, dtype=float))
     mu, sigma = float(np.mean(x)), float(np.std(x))
-    grid = np.linspace(mu - 3 * sigma, mu + 3 * sigma, grid_points)
+    grid = np.linspace(mu - 3 * sigma, mu + 3 * sigma, 50)
     pdf = np.exp(-0.5 * ((grid - mu) / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi))
     density, edges = np.histogram(x, bins=bins, density=True)
     # bin index of each grid point: 0 left of the data, len(density)+1 right of it

@@ -63,17 +63,20 @@ def _finite(x: np.ndarray) -> np.ndarray:
     return x[np.isfinite(x)]
 
 
-def _constant(x: np.ndarray) -> bool:
-    return x.size > 0 and float(np.ptp(x)) <= 1e-12 * max(1.0, float(np.max(np.abs(x))))
+def _untestable(x: np.ndarray, min_n: int, few: str = "too few points") -> str | None:
+    """Why the finite values ``x`` cannot be tested (fewer than ``min_n``, or no spread)."""
+    if x.size < min_n:
+        return f"n = {x.size} < {min_n}: {few}"
+    if float(np.ptp(x)) <= 1e-12 * max(1.0, float(np.max(np.abs(x)))):
+        return "constant values: no spread to test"
+    return None
 
 
 def shapiro_wilk(x: np.ndarray) -> TestValue:
     """Shapiro-Wilk W and p-value (scipy.stats.shapiro); the first choice for n around 20."""
     x = _finite(x)
-    if x.size < MIN_N_SHAPIRO:
-        return _not_done(f"n = {x.size} < {MIN_N_SHAPIRO}: too few points")
-    if _constant(x):
-        return _not_done("constant values: no spread to test")
+    if why := _untestable(x, MIN_N_SHAPIRO):
+        return _not_done(why)
     r = stats.shapiro(x)
     return TestValue(float(r.statistic), float(r.pvalue))
 
@@ -86,10 +89,8 @@ def anderson_darling(x: np.ndarray) -> TestValue:
     whole range, unlike the table interpolation that clips at 0.15.
     """
     x = _finite(x)
-    if x.size < MIN_N_ANDERSON:
-        return _not_done(f"n = {x.size} < {MIN_N_ANDERSON}: too few points for the A^2 law")
-    if _constant(x):
-        return _not_done("constant values: no spread to test")
+    if why := _untestable(x, MIN_N_ANDERSON, "too few points for the A^2 law"):
+        return _not_done(why)
     statistic, pvalue = normal_ad(x)
     return TestValue(float(statistic), float(pvalue))
 
@@ -169,10 +170,8 @@ def chi2_normality(x: np.ndarray, bins: int | np.ndarray | None = None) -> TestV
     """
     x = _finite(x)
     n = x.size
-    if n < 3:
-        return _not_done(f"n = {n} < 3: too few points", bins=0)
-    if _constant(x):
-        return _not_done("constant values: no spread to test", bins=0)
+    if why := _untestable(x, 3):
+        return _not_done(why, bins=0)
     mu, sigma = float(np.mean(x)), float(np.std(x, ddof=1))
     # scipy.special.ndtr(i) directly: freezing stats.norm costs milliseconds per call
     if bins is None:
