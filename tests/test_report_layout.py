@@ -162,3 +162,21 @@ def test_reproduction_report_says_what_its_data_is_and_numbers_do_not_collide(tm
     assert "real measurements" in page1
     assert not any(re.match(r"Table \d+: Table \d", t) for t in info.tables)
     assert any("the study's Table 2" in t for t in info.tables)
+
+
+def test_plugin_document_api_keeps_markup_optional_subtitle_and_flowable_cells(tmp_path):
+    """docs/writing-a-kind.md offers ReportDocument to outside kinds: its documented calls work."""
+    from reportlab.platypus import Paragraph
+
+    from seeprobe.report.document import ReportDocument
+
+    doc = ReportDocument("Plugin kind")
+    doc.title_block("Plugin kind")  # no subtitle
+    doc.paragraph("<b>bold</b> & plain", markup=True)
+    doc.paragraph("a < b & c")  # escaped, not markup
+    doc.table(["what", "cell"], [["flowable", Paragraph("<i>own</i>", doc.styles["cell"])],
+                                 ["text", "1.0"]], "Mixed cells")
+    doc.save(tmp_path / "plugin.pdf")
+    text = "".join(p.extract_text() for p in PdfReader(tmp_path / "plugin.pdf").pages)
+    assert "bold & plain" in text and "<b>" not in text
+    assert "a < b & c" in text and "own" in text

@@ -273,9 +273,10 @@ class ReportDocument:
             self._pending = []
 
     # -- text ---------------------------------------------------------------------------
-    def title_block(self, title: str, subtitle: str) -> None:
-        self.story += [Paragraph(safe_text(title), self.styles["title"]),
-                       Paragraph(safe_text(subtitle), self.styles["subtitle"])]
+    def title_block(self, title: str, subtitle: str | None = None) -> None:
+        self.story.append(Paragraph(safe_text(title), self.styles["title"]))
+        if subtitle:
+            self.story.append(Paragraph(safe_text(subtitle), self.styles["subtitle"]))
 
     def heading(self, text: str, level: int = 1) -> None:
         """A section heading; level 1 starts on a fresh page when little room is left."""
@@ -286,10 +287,13 @@ class ReportDocument:
         style = self.styles["h1" if level == 1 else "h2"]
         self._pending.append(_Heading(safe_text(text), style, text, level - 1))
 
-    def paragraph(self, text: str, style: str = "body", *, intro: bool = False) -> None:
-        """A paragraph of plain text; ``intro=True`` keeps it with the next figure or table
-        (like a heading)."""
-        par = Paragraph(safe_text(text), self.styles[style])
+    def paragraph(self, text: str, style: str = "body", *, markup: bool = False,
+                  intro: bool = False) -> None:
+        """A paragraph; ``markup=True`` keeps reportlab tags (``<b>``), else text is escaped.
+
+        ``intro=True`` keeps it with the next figure or table (like a heading).
+        """
+        par = Paragraph(text if markup else safe_text(text), self.styles[style])
         if intro:
             self._pending.append(par)
         else:
@@ -337,7 +341,7 @@ class ReportDocument:
         """A table titled "Table N: title" above it; the header repeats when it splits.
 
         ``col_widths`` are fractions of the text width (normalised). Cells are wrapped
-        paragraphs. Returns the table number.
+        paragraphs; a reportlab ``Flowable`` cell is placed as it is. Returns the table number.
         """
         number = len(self.table_titles) + 1
         text = f"Table {number}: {title}"
@@ -358,7 +362,9 @@ class ReportDocument:
             return Paragraph(markup, style)
 
         data = [[para(h, head, widths[j]) for j, h in enumerate(header)]]
-        data += [[para("" if value is None else value, head if first_col_bold and j == 0
+        # a Flowable cell (an image, a plugin's own paragraph) goes in as it is
+        data += [[value if isinstance(value, Flowable) else
+                  para("" if value is None else value, head if first_col_bold and j == 0
                        else cell, widths[j]) for j, value in enumerate(row)] for row in rows]
         heights = None if row_height_mm is None else [None] + [row_height_mm * mm] * len(rows)
         table = Table(data, colWidths=widths, rowHeights=heights, repeatRows=1, hAlign="LEFT")
@@ -523,7 +529,8 @@ def _column_needs(header: list[str], rows: list[list[Any]], bold_first: bool
     pad = 6.5  # left + right cell padding and a little air
     mins, naturals = [], []
     for j, head in enumerate(header):
-        cells = ["" if j >= len(r) or r[j] is None else str(r[j]) for r in rows]
+        cells = ["" if j >= len(r) or isinstance(r[j], Flowable) or r[j] is None else str(r[j])
+                 for r in rows]
 
         cell_font = FONT_BOLD if (bold_first and j == 0) else FONT
 
