@@ -187,7 +187,5 @@ def iso230_2_table(table: pd.DataFrame) -> dict[str | None, ISO2302Result]:
     """
     if "axis" not in table.columns:
         return {None: iso230_2(table["target_mm"], table["direction"], table["actual_mm"])}
-    out: dict[str | None, ISO2302Result] = {}
-    for axis, part in table.groupby("axis", sort=False):
-        out[str(axis)] = iso230_2(part["target_mm"], part["direction"], part["actual_mm"])
-    return out
+    return {str(axis): iso230_2(part["target_mm"], part["direction"], part["actual_mm"])
+            for axis, part in table.groupby("axis", sort=False)}
