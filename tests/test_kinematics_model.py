@@ -18,6 +18,7 @@ from seeprobe.kinematics import (
     identify,
     inverse_closed_form,
     plan_circle,
+    plan_focus_poses,
     plan_identification,
     pose_errors,
     validation_errors,
@@ -76,6 +77,21 @@ def test_inverse_kinematics_round_trip_for_any_phi(seed):
     phi = _random_phi(rng, 0.5, 0.5)
     T = forward(Q, GEOM, phi)
     np.testing.assert_allclose(inverse_closed_form(T, GEOM, phi), Q, atol=1e-9)
+
+
+def test_inverse_kinematics_keeps_c_on_the_branch_of_its_reference_across_180_deg():
+    # a trajectory through C = 180 deg must not jump a full turn of the table
+    Q = np.array([[1.0, -2.0, 3.0, 10.0, c] for c in (170.0, 180.0, 190.0, 200.0)])
+    T = forward(Q, GEOM)
+    np.testing.assert_allclose(inverse_closed_form(T, GEOM, c_reference_deg=180.0), Q, atol=1e-9)
+    assert inverse_closed_form(T, GEOM)[2, 4] == pytest.approx(-170.0)  # default reference 0
+
+
+def test_focus_poses_on_the_identified_phi_hold_the_point_at_focus():
+    phi = _random_phi(np.random.default_rng(3), 0.5, 0.5)
+    Q = plan_focus_poses([0.0, 20.0, -15.0], [0.0, 90.0, -120.0], GEOM, FOCUS, phi=phi)
+    np.testing.assert_allclose(forward(Q, GEOM, phi)[:, :3, 3], np.tile(FOCUS, (3, 1)), atol=1e-9)
+    assert not np.allclose(forward(Q, GEOM)[:, :3, 3], FOCUS, atol=1e-3)  # phi matters
 
 
 def test_unreachable_orientation_is_refused():

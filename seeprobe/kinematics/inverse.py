@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from seeprobe.conventions import wrap_deg
+from seeprobe.conventions import unwrap_about_deg
 from seeprobe.kinematics.model import PlatformGeometry, T_M_cam, T_M_target, chain
 from seeprobe.kinematics.se3 import inv_T, rot_axis_angle
 
@@ -30,12 +30,13 @@ def _subproblem1(omega: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[float
 
 
 def position_map(a_deg: float, c_deg: float, geometry: PlatformGeometry,
+                 phi: np.ndarray | None = None,
                  point_target_mm: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 13: ``p_cam = M·[x, y, z] + u`` for a point of the target at fixed a, c.
 
     Returns ``(M, u)`` with ``p_cam`` the point's coordinates in the camera frame (mm).
     """
-    ch = chain(geometry)
+    ch = chain(geometry, phi)
     point = np.zeros(3) if point_target_mm is None else np.asarray(point_target_mm, float)
     q = np.array([[0.0, 0.0, 0.0, a_deg, c_deg]])
     T_cam_target = inv_T(T_M_cam(q, ch)) @ T_M_target(q, ch)
@@ -46,7 +47,7 @@ def position_map(a_deg: float, c_deg: float, geometry: PlatformGeometry,
 
 
 def plan_focus_poses(a_deg: np.ndarray, c_deg: np.ndarray, geometry: PlatformGeometry,
-                     focus_point_cam_mm: np.ndarray, *,
+                     focus_point_cam_mm: np.ndarray, *, phi: np.ndarray | None = None,
                      point_target_mm: np.ndarray | None = None) -> np.ndarray:
     """Eq. 14: motor values that hold a target point at the focus point while A and C vary.
 
@@ -65,14 +66,15 @@ def plan_focus_poses(a_deg: np.ndarray, c_deg: np.ndarray, geometry: PlatformGeo
     focus = np.asarray(focus_point_cam_mm, float)
     out = np.zeros((a_deg.size, 5))
     for i, (a, c) in enumerate(zip(a_deg, c_deg, strict=True)):
-        M, u = position_map(a, c, geometry, point_target_mm)
+        M, u = position_map(a, c, geometry, phi, point_target_mm)
         out[i, :3] = np.linalg.solve(M, focus - u)
         out[i, 3:] = (a, c)
     return out
 
 
 def inverse_closed_form(T_cam_target: np.ndarray, geometry: PlatformGeometry,
-                        phi: np.ndarray | None = None) -> np.ndarray:
+                        phi: np.ndarray | None = None, *, c_reference_deg: float = 0.0,
+                        tol_deg: float = 1e-6) -> np.ndarray:
     """``Q = I(S, Φ)`` in closed form for one or more poses ``(N, 4, 4)`` or ``(4, 4)``.
 
     Raises
@@ -93,13 +95,13 @@ def inverse_closed_form(T_cam_target: np.ndarray, geometry: PlatformGeometry,
             v = np.cross(ch.u_c, [0.0, 1.0, 0.0])
         v /= np.linalg.norm(v)
         c_rad, miss_c = _subproblem1(ch.u_c, v, V @ v)
-        if np.degrees(max(miss_a, miss_c)) > 1e-6:
+        if np.degrees(max(miss_a, miss_c)) > tol_deg:
             raise UnreachablePose(
                 f"pose {i + 1}: orientation not reachable by A and C "
                 f"(off by {np.degrees(max(miss_a, miss_c)):.4f} deg)"
             )
         a_deg = np.degrees(a_rad - ch.a0_rad)
-        c_deg = float(wrap_deg(np.degrees(c_rad - ch.c0_rad)))
+        c_deg = float(unwrap_about_deg(np.degrees(c_rad - ch.c0_rad), c_reference_deg))
         q = np.array([[0.0, 0.0, 0.0, a_deg, c_deg]])
         # T_M_Z = T_M_target · T_target_cam · T_cam_Z: its translation is D·[x, y, z]
         T_M_Z = T_M_target(q, ch)[0] @ inv_T(Ti) @ inv_T(ch.T_Z_cam)
