@@ -265,3 +265,25 @@ def test_rectangular_board_four_labellings(detector):
     # the guess is one of the 4 poses that fit: T S^-1 for a symmetry S of the rectangle
     fits = [T @ np.linalg.inv(S) for _, _, S in board_symmetries(board)]
     assert min(rot_err_deg(free.R, F[:3, :3]) for F in fits) < 0.05
+
+
+def test_declared_print_scale_covers_the_distance_error_of_a_misprinted_board():
+    """A board printed 1 + s too large (s ~ N(0, scale_std)) at T is measured at t / (1 + s):
+    the stated u of the distance holds that error (exact corners: the only error)."""
+    scale_std = 2e-3
+    rng = np.random.default_rng(11)
+    z = []
+    for _ in range(300):
+        s = rng.normal(0.0, scale_std)
+        T = board_pose(rng.normal(0, 0.3, 3), centre_mm=(*rng.uniform(-10, 10, 2), 200))
+        uv = CAM.project(BOARD.object_points() * (1 + s), T)
+        p = pose_from_corners(uv, CAM, BOARD, prior=(T[:3, :3], T[:3, 3]), scale_std=scale_std)
+        d, d_true = np.linalg.norm(p.t_mm), np.linalg.norm(T[:3, 3])
+        t_hat = p.t_mm / d
+        u_d = np.sqrt(t_hat @ p.covariance_combined[3:, 3:] @ t_hat)
+        z.append((d - d_true) / u_d)
+    z = np.abs(z)
+    assert 0.85 < np.sqrt(np.mean(z**2)) < 1.15  # a 2x wrong u fails
+    assert 0.92 < np.mean(z <= 2) < 0.98
+    assert not any("print scale" in n for n in p.not_included)
+    assert any("print scale" in n for n in pose_from_corners(uv, CAM, BOARD).not_included)

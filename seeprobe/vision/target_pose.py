@@ -24,8 +24,9 @@ The five-axis paper's measurement (seed 000, §3.2):
    systematic part ``G C G^T`` from the camera's intrinsics covariance ``C`` (CAMERA.yaml
    ``covariance:`` or ``std:``), ``G = -(J^T J)^-1 J^T J_K`` the sensitivity of the
    least-squares pose to the intrinsics (implicit-function theorem on the normal equations,
-   ``J_K`` from ``cv2.projectPoints``); common to every image of that camera and target (the
-   ``us_`` of the store). The target's print scale is listed under ``not_included``.
+   ``J_K`` from ``cv2.projectPoints``), plus the target's print scale when declared (``t``
+   scales with it); common to every image of that camera and target (the ``us_`` of the
+   store). An undeclared print scale is listed under ``not_included``.
 
 :func:`refine_pose_lm` is the one PnP solver of seeprobe (the ArUco map tracker and,
 through :func:`pose_from_corners`, the five-axis sensors call it; a camera
@@ -97,7 +98,7 @@ class TargetPose:
         Random part, on ``[rotvec_rad(3), t_mm(3)]`` (perturbation of the rotation vector of
         ``R``), from the reprojection residuals.
     covariance_systematic : ndarray (6, 6) or None
-        Systematic part (camera intrinsics), same parameters.
+        Systematic part (camera intrinsics, target print scale), same parameters.
     not_included : tuple of str
         Systematic sources not in ``covariance_systematic`` (none declared).
     detector : str
@@ -127,7 +128,9 @@ class TargetPose:
     @property
     def covariance_combined(self) -> np.ndarray | None:
         """Random plus systematic covariance (None when not ok)."""
-        return None if self.covariance is None else self.covariance + self.covariance_systematic
+        if self.covariance is None or self.covariance_systematic is None:
+            return self.covariance
+        return self.covariance + self.covariance_systematic
 
     @property
     def T_cam_target(self) -> np.ndarray | None:
@@ -322,23 +325,26 @@ def refine_pose_lm(
 
 
 def systematic_pose_covariance(object_points: np.ndarray, camera: CameraModel, R: np.ndarray,
-                               t: np.ndarray) -> np.ndarray:
+                               t: np.ndarray, scale_std: float = 0.0) -> np.ndarray:
     """Covariance on ``[rotvec_rad, t_mm]`` of a least-squares PnP pose from the camera's
-    intrinsics covariance.
+    intrinsics covariance and the target's relative print-scale std.
 
     ``G = -(J_p^T J_p)^-1 J_p^T J_K`` (the pose follows the intrinsics through the normal
-    equations), ``cov = G C_K G^T``. Zero where the camera states no uncertainty (all
-    parameters fixed).
+    equations), ``cov = G C_K G^T``; a target printed ``1 + s`` too large is seen at
+    ``t (1 + s)``, so scale adds ``scale_std^2 t t^T`` to the translation block. Zero where
+    nothing is declared.
     """
     names, C = camera.intrinsics_covariance()
-    if not names:
-        return np.zeros((6, 6))
-    rvec = cv2.Rodrigues(np.asarray(R, np.float64))[0].ravel()
-    X = np.ascontiguousarray(object_points, np.float64).reshape(-1, 1, 3)
-    _, jac = _project(np.concatenate([rvec, np.asarray(t, np.float64).ravel()]), X, camera,
-                      full=True)
-    G = -np.linalg.lstsq(jac[:, :6], intrinsics_jacobian_columns(jac, names), rcond=None)[0]
-    return G @ C @ G.T
+    t = np.asarray(t, np.float64).ravel()
+    cov = np.zeros((6, 6))
+    if names:
+        rvec = cv2.Rodrigues(np.asarray(R, np.float64))[0].ravel()
+        X = np.ascontiguousarray(object_points, np.float64).reshape(-1, 1, 3)
+        _, jac = _project(np.concatenate([rvec, t]), X, camera, full=True)
+        G = -np.linalg.lstsq(jac[:, :6], intrinsics_jacobian_columns(jac, names), rcond=None)[0]
+        cov += G @ C @ G.T
+    cov[3:, 3:] += scale_std**2 * np.outer(t, t)
+    return cov
 
 
 def _covariance(residuals: np.ndarray, J: np.ndarray) -> np.ndarray | None:
@@ -431,6 +437,7 @@ def pose_from_corners(
     ids: np.ndarray | None = None,
     detector: str = "robust",
     max_rms_px: float = MAX_RMS_PX,
+    scale_std: float = 0.0,
 ) -> TargetPose:
     """``T_cam_target`` from detected corners: DLT, LM, labelling, covariance.
 
@@ -449,6 +456,9 @@ def pose_from_corners(
         Recorded in the result.
     max_rms_px : float
         Poses with a larger RMS reprojection error are reported as not found.
+    scale_std : float
+        Relative standard uncertainty of the target's print scale (pitch); 0 = not declared
+        (then listed under ``not_included``).
     """
     board = parse_board(board) if isinstance(board, str) else board
     X_all = board.object_points()
@@ -510,11 +520,12 @@ def pose_from_corners(
     rg = cv2.Rodrigues(Rg)[0].ravel()
     proj, Jg = _project(np.concatenate([rg, tg]), X_used.reshape(-1, 1, 3), camera)
     cov = _covariance(ordered - proj, Jg)
-    cov_sys = systematic_pose_covariance(X_used, camera, Rg, tg)
+    cov_sys = systematic_pose_covariance(X_used, camera, Rg, tg, scale_std)
     missing = []
     if not camera.intrinsics_covariance()[0]:
         missing.append("camera intrinsics (the camera file states no std / covariance)")
-    missing.append("target print scale (no tolerance declared)")
+    if scale_std <= 0:
+        missing.append("target print scale (no tolerance declared)")
     if detector == "opencv":
         # no residual shows a corner bias common to the board; the random u cannot hold it
         missing.append(SB_BIAS_NOTE)
