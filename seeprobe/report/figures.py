@@ -55,8 +55,8 @@ def _grid_margins(fig: plt.Figure, height_in: float, *, suptitle: bool = False,
                   rows: int) -> None:
     """Fixed margins for a grid of panels (a constrained layout costs one extra draw).
 
-    The gap between rows holds the upper panel's (rotated) tick labels and x label and the
-    lower panel's two-line title: about 0.62 in plus 0.14 in per title line.
+    The 0.9 in gap between rows holds the upper panel's (rotated) tick labels and x label
+    and the lower panel's two-line title.
     """
     top_in = 0.4 + (0.2 if suptitle else 0)
     bottom_in = 0.5
@@ -256,9 +256,10 @@ def distribution_panels(group: str, variables: dict[str, np.ndarray],
         fig, axes = plt.subplots(2 * pairs, ncols, figsize=(TEXT_WIDTH_IN, height),
                                  squeeze=False, layout="none")
         _grid_margins(fig, height, suptitle=True, rows=2 * pairs)
-        # (histogram, Q-Q plot) below it, in reading order
-        cells = axes.reshape(pairs, 2, ncols).transpose(0, 2, 1).reshape(-1, 2)
-        for ax in cells[len(names):].flat:
+        # variable k sits in row pair k // ncols, column k % ncols: histogram above, Q-Q below
+        cells = [(axes[2 * (k // ncols), k % ncols], axes[2 * (k // ncols) + 1, k % ncols])
+                 for k in range(pairs * ncols)]
+        for ax in (ax for pair in cells[len(names):] for ax in pair):
             ax.set_visible(False)
         for name, (ax_h, ax_q) in zip(names, cells[:len(names)], strict=True):
             values = np.asarray(variables[name], dtype=float)
