@@ -219,3 +219,12 @@ def test_ill_conditioned_pose_set_is_warned(capsys, tmp_path):
                           "--set", "identification.poses=24", "--set", "validation.poses=0")
     assert doc["calibration"]["condition_number"] > 1e3
     assert any("ill-conditioned" in w for w in doc["warnings"])
+
+
+def test_identification_max_iterations_of_the_protocol_is_used(capsys, tmp_path):
+    doc = run_and_analyze(capsys, tmp_path / "m.sqlite", CAL, *FAST,
+                          "--set", "identification.poses=24", "--set", "validation.poses=0",
+                          "--set", "identification.refine_camera=false",
+                          "--set", "identification.max_iterations=1")
+    ident = doc["calibration"]["identification"]
+    assert ident["iterations"] == 1 and not ident["converged"]

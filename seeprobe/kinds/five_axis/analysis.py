@@ -138,7 +138,8 @@ def _analyze_calibration(run, ok: list) -> dict:
                              device.get("encoder_noise_deg", 0.0003))
     try:
         cal = calibrate(platform.geometry, Q, T, covariance=cov, method=method, fix=fix,
-                        truth=truth, q_sigma=q_sigma)
+                        truth=truth, q_sigma=q_sigma,
+                        max_iterations=int(proto.get("max_iterations", 50)))
     except IdentificationError as exc:
         raise InputError(f"run {run.run_id}: {len(ident)} identification poses measured: "
                         f"{exc}") from None
