@@ -276,3 +276,12 @@ def test_inline_platform_camera_without_dist_coeffs(capsys, tmp_path):
     message = failed(capsys, "calibrate-platform", str(data), "--platform", str(platform),
                      "--workers", "0")
     assert message.endswith(f"{platform}: camera: dist_coeffs: missing")
+
+
+@pytest.mark.parametrize("setting, field", [
+    ("device.streaming=bulk", "device.streaming"),
+    ("device.feed_mm_min=0", "device.feed_mm_min"),
+    ("conditions.straight.name=curvy", "conditions.curvy: path: missing"),
+])
+def test_bad_device_and_condition_settings_name_the_field(capsys, setting, field):
+    assert field in failed(capsys, "validate", NXT, "--set", setting)

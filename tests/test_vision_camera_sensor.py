@@ -165,3 +165,21 @@ def test_residual_factor_takes_undeclared_noise_not_a_declared_camera_error():
             r -= J @ np.linalg.lstsq(J, r, rcond=None)[0]  # what a least-squares fit leaves
             f.append(residual_noise_factor(r, J, C0, Cd, 1.0))
         assert abs(np.median(f) / expect - 1) < 0.2, (scale, np.median(f))
+
+
+def test_a_camera_file_without_a_size_keeps_its_stated_uncertainty(tmp_path):
+    """The protocol's image size fills in; the file's full covariance (the us_ columns) is
+    not dropped (it was, while its std survived)."""
+    from seeprobe.devices.planar_camera import _camera_model
+    from seeprobe.vision.camera_model import load_camera
+
+    (tmp_path / "cam.yaml").write_text(
+        "camera_matrix: [[2400.0, 0.0, 639.5], [0.0, 2400.0, 511.5], [0.0, 0.0, 1.0]]\n"
+        "dist_coeffs: [-0.05, 0.02, 0.0, 0.0, 0.0]\n"
+        "covariance: [[5.76, 4.0, 0.0], [4.0, 5.76, 0.0], [0.0, 0.0, 4.0]]\n"
+        "covariance_parameters: [fx, fy, cx]\n")
+    model = _camera_model({"calibration": "cam.yaml", "image_size": [1280, 1024]}, tmp_path)
+    names, C = model.intrinsics_covariance()
+    assert model.image_size == (1280, 1024) and tuple(names) == ("fx", "fy", "cx")
+    np.testing.assert_array_equal(C, load_camera(tmp_path / "cam.yaml").intrinsics_covariance()[1])
+    assert C[0, 1] == 4.0  # the correlation, not independent std

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from seeprobe.protocol.sections import (
     ConditionBase,
@@ -42,6 +42,13 @@ class DiffDriveCondition(ConditionBase):
     """A path: ``straight``, or an arc to the ``left``/``right`` at the device's turn rate."""
 
     path: Literal["straight", "left", "right"] | None = None
+
+    @model_validator(mode="after")
+    def _named_path(self) -> DiffDriveCondition:
+        if self.path is None and self.name not in ("straight", "left", "right"):
+            raise ValueError(f"path: missing: the name {self.name!r} is not a path "
+                             "(straight, left or right)")
+        return self
 
     def path_name(self) -> str:
         return self.path or self.name
