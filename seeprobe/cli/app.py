@@ -71,7 +71,9 @@ def _load_commands() -> None:
 
 def _decorated_command(node: ast.AST) -> str | None:
     """The command name of a function decorated ``@app.command("name")``, else None."""
-    for deco in node.decorator_list if isinstance(node, ast.FunctionDef) else ():
+    if not isinstance(node, ast.FunctionDef):
+        return None
+    for deco in node.decorator_list:
         if (isinstance(deco, ast.Call) and isinstance(deco.func, ast.Attribute)
                 and deco.func.attr == "command" and getattr(deco.func.value, "id", "") == "app"):
             return str(deco.args[0].value)
@@ -80,10 +82,15 @@ def _decorated_command(node: ast.AST) -> str | None:
 
 def _typer_helps(tree: ast.AST) -> dict[str, str]:
     """``{variable: help}`` of the module's ``X = typer.Typer(help="...")`` sub-apps."""
-    return {node.targets[0].id: str(kw.value.value) for node in ast.walk(tree)
-            if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)
-            and isinstance(node.value, ast.Call)
-            for kw in node.value.keywords if kw.arg == "help" and isinstance(kw.value, ast.Constant)}
+    out = {}
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)
+                and isinstance(node.value, ast.Call)):
+            continue
+        for kw in node.value.keywords:
+            if kw.arg == "help" and isinstance(kw.value, ast.Constant):
+                out[node.targets[0].id] = str(kw.value.value)
+    return out
 
 
 def _read_index(origins: dict[str, str]) -> dict[str, tuple[str, str]]:
@@ -112,7 +119,8 @@ def command_index() -> dict[str, tuple[str, str]]:
     ``__pycache__`` under the modules' sizes and modification times (parsing the sources is
     most of what ``seeprobe --help`` costs); a cache that cannot be written is skipped."""
     origins = {module: importlib.util.find_spec(module).origin for module in COMMAND_MODULES}
-    key = [[module, origin, os.stat(origin).st_mtime_ns, os.stat(origin).st_size]
+    stats = {module: os.stat(origin) for module, origin in origins.items()}
+    key = [[module, origin, stats[module].st_mtime_ns, stats[module].st_size]
            for module, origin in origins.items()]
     cache_file = os.path.join(os.path.dirname(__file__), "__pycache__", "command_index.json")
     try:
