@@ -18,7 +18,7 @@ errors, analysis and report building blocks).
 
 from __future__ import annotations
 
-import importlib
+import pkgutil
 from typing import Any
 
 #: public name -> "module:attribute"; imported on first use, so that a plugin's KINDS
@@ -77,8 +77,7 @@ def __getattr__(name: str) -> Any:
     ref = _EXPORTS.get(name)
     if ref is None:
         raise AttributeError(f"module 'seeprobe.plugin' has no attribute {name!r}")
-    module, _, attribute = ref.partition(":")
-    value = getattr(importlib.import_module(module), attribute)
+    value = pkgutil.resolve_name(ref)
     globals()[name] = value
     return value
 

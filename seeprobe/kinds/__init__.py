@@ -31,12 +31,6 @@ __all__ = ["ENTRY_POINT_GROUP", "Kind", "builtin_kinds", "get_kind", "kinds", "s
 ENTRY_POINT_GROUP = "seeprobe.kinds"
 
 
-def _resolve(ref: str) -> Any:
-    """The object a ``"package.module:attribute"`` reference names."""
-    module, _, attribute = ref.partition(":")
-    return getattr(importlib.import_module(module), attribute)
-
-
 @dataclass(frozen=True)
 class Kind:
     """One protocol kind and everything that binds it to its code.
@@ -70,15 +64,15 @@ class Kind:
 
     def experiment_class(self) -> type:
         """The experiment class (imported on first use)."""
-        return _resolve(self.experiment)
+        return pkgutil.resolve_name(self.experiment)
 
     def analysis_function(self):
         """``function(store, run, settings) -> dict`` (imported on first use)."""
-        return _resolve(self.analysis)
+        return pkgutil.resolve_name(self.analysis)
 
     def report_function(self):
         """``function(doc, analysis, table, say)``, or ``None``."""
-        return _resolve(self.report_sections) if self.report_sections else None
+        return pkgutil.resolve_name(self.report_sections) if self.report_sections else None
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "title": self.title, "package": self.package,
