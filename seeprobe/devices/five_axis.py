@@ -83,21 +83,20 @@ class UnmodelledErrors:
     """
 
     scale_ppm: np.ndarray  # (3,) signed scale error of x, y, z
-    periodic_um: float = 1.5
-    period_mm: float = 7.0
-    phase_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    straightness_um: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # [axis, dir]
-    angular_urad: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # [axis, about]
-    half_travel_mm: float = 50.0
-    drift_um: np.ndarray = field(default_factory=lambda: np.zeros(3))  # over the run, in M
-    target_scale_ppm: float = 0.0
-    target_flatness_um: float = 0.0
+    periodic_um: float
+    period_mm: float
+    phase_rad: np.ndarray  # (3,)
+    straightness_um: np.ndarray  # (3, 3) [axis, dir]
+    angular_urad: np.ndarray  # (3, 3) [axis, about]
+    half_travel_mm: float
+    drift_um: np.ndarray  # (3,) over the run, in M
+    target_scale_ppm: float
+    target_flatness_um: float
 
     @classmethod
-    def draw(cls, seed: int, sizes: Mapping[str, float] | None = None, **kw: float,
-             ) -> UnmodelledErrors:
+    def draw(cls, seed: int, sizes: Mapping[str, float] | None = None) -> UnmodelledErrors:
         """One draw of the rig's errors from the seed (own streams: never the step seeds)."""
-        s = {**RIG_ERROR_DEFAULTS, **(sizes or {}), **kw}
+        s = {**RIG_ERROR_DEFAULTS, **(sizes or {})}
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x0E77]))
         scale = s["scale_ppm"] * rng.choice([-1.0, 1.0], 3)
         phase = rng.uniform(0, 2 * np.pi, 3)
