@@ -161,3 +161,25 @@ def test_manual_run_from_a_recorded_video(recording, tmp_path, monkeypatch, caps
     assert code == 0, doc
     assert doc["samples"] == 12 and doc["failed"] == 0
     check_values(table(store, doc["run_id"], capsys), skipped=set())
+
+
+def recorded_camera(section: dict, base_dir: Path):
+    """A plugin's camera driver (the factory of a ``seeprobe.devices`` entry point)."""
+    from seeprobe.devices.cameras import FolderCamera
+
+    return FolderCamera(Path(section["source"]))
+
+
+def test_a_plugin_camera_captures_in_a_manual_run(recording, tmp_path, monkeypatch, capsys):
+    """A manual run with a plugin's camera measures its frames (not a rehearsal)."""
+    from seeprobe.conventions import plugins
+
+    builtin = plugins.drivers()
+    plugin = plugins.Driver("recorded", "camera", factory=f"{__name__}:recorded_camera")
+    monkeypatch.setattr(plugins, "drivers", lambda: {**builtin, ("camera", "recorded"): plugin})
+    args = [a.replace("camera.driver=folder", "camera.driver=recorded")
+            for a in manual_args(recording, tmp_path / "p.sqlite")]
+    code, doc = run(args, "\n" * 12, monkeypatch, capsys)
+    assert code == 0, doc
+    assert (doc["status"], doc["samples"], doc["failed"]) == ("completed", 12, 0)
+    check_values(table(tmp_path / "p.sqlite", doc["run_id"], capsys), skipped=set())

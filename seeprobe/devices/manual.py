@@ -23,8 +23,9 @@ import numpy as np
 from seeprobe.devices.base import FrameSource
 from seeprobe.devices.cameras import frames_before, make_frame_source
 
-#: camera drivers that deliver real frames (the others are rendered by the experiment)
-CAPTURING_DRIVERS = ("opencv", "folder", "video")
+#: the camera driver whose frames the experiment renders; every other one (opencv, folder,
+#: video, a plugin's) delivers real frames
+RENDERED_DRIVER = "synthetic"
 
 SKIPPED_REASON = "skipped by the operator"
 
@@ -44,7 +45,7 @@ def check_manual_config(
     """Problems (``field: message`` lines) of a manual run's camera section, found before any
     device is opened: a map is needed, a recorded source must exist."""
     driver = section.get("driver", "synthetic")
-    if driver not in CAPTURING_DRIVERS:
+    if driver == RENDERED_DRIVER:
         return []
     base = Path(base_dir)
     problems = []
@@ -79,8 +80,9 @@ class ManualSession:
 
     Parameters
     ----------
-    camera_section : the protocol's ``camera`` (``driver`` opencv/folder/video, ``source``,
-        ``map`` and optional ``calibration``, relative to ``base_dir``), checked by
+    camera_section : the protocol's ``camera`` (``driver`` opencv, folder, video or a
+        plugin's, ``source``, ``map`` and optional ``calibration``, relative to ``base_dir``),
+        checked by
         :func:`check_manual_config`.
     operator : :class:`seeprobe.devices.operator.Operator`
     steps : the run's plan (for replaying recorded frames in plan order)
@@ -99,7 +101,7 @@ class ManualSession:
         self.operator = operator
         self.steps = list(steps) if steps is not None else None
         self.frames: FrameSource | None = None
-        if camera_section.get("driver") in CAPTURING_DRIVERS:
+        if camera_section.get("driver", RENDERED_DRIVER) != RENDERED_DRIVER:
             from seeprobe.vision.aruco_map import MapTracker, load_map
             from seeprobe.vision.camera_model import load_camera
 
