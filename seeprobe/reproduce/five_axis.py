@@ -12,14 +12,13 @@ not available the rows say ``not recomputable`` with the reason.
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from seeprobe.conventions import at_path
 from seeprobe.reproduce.result import ReproductionResult, Row, Tolerance, compare, difference
-from seeprobe.reproduce.spec import ANALYSIS_DIR, StudySpec, load_spec
+from seeprobe.reproduce.spec import ANALYSIS_DIR, StudySpec, load_spec, simulated_run
 
 __all__ = ["five_axis_rows", "reproduce_five_axis", "run_platform_protocol"]
 
@@ -142,20 +141,16 @@ def run_platform_protocol(protocol: Path, overrides: list[str] | tuple[str, ...]
     Raises
     ------
     LookupError
-        When the protocol is not in the project or the simulated run does not complete.
+        When the protocol is not in the project.
+    RuntimeError
+        When the simulated run does not complete.
     """
     if not protocol.is_file():
         raise LookupError(f"{protocol.relative_to(ANALYSIS_DIR.parent)} is not in the project")
     from seeprobe import api
-    from seeprobe.store import Store
 
-    loaded = api.load_protocol(protocol, list(overrides))
-    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp, \
-            Store(Path(tmp) / "five-axis.sqlite") as store:
-        outcome = api.runner(loaded, store).start()
-        if outcome.status != "completed":
-            raise LookupError(f"simulated run {outcome.run_id} ended {outcome.status}")
-        return api.analyze_run(store, outcome.run_id)
+    with simulated_run(protocol, overrides, "five-axis") as (_, store, run_id):
+        return api.analyze_run(store, run_id)
 
 
 def reproduce_five_axis(*, overrides: list[str] | tuple[str, ...] | None = None,
@@ -171,7 +166,7 @@ def reproduce_five_axis(*, overrides: list[str] | tuple[str, ...] | None = None,
             return None, "not simulated (simulate=False)"
         try:
             doc = run_platform_protocol(ANALYSIS_DIR.parent / params[protocol_key], ov)
-        except LookupError as exc:
+        except (LookupError, RuntimeError) as exc:
             return None, f"not simulated: {exc}"
         part = doc.get(section)
         return part, None if part else f"the analysis JSON has no {section!r}"

@@ -18,7 +18,6 @@ from __future__ import annotations
 import itertools
 import math
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +27,7 @@ from scipy import stats as sps
 
 from seeprobe.conventions.studies import project_dir
 from seeprobe.reproduce.result import ReproductionResult, Row, compare
-from seeprobe.reproduce.spec import StudySpec, load_spec
+from seeprobe.reproduce.spec import StudySpec, load_spec, simulated_run
 from seeprobe.stats.analysis import analyze_table
 from seeprobe.stats.tests import holm
 
@@ -121,31 +120,18 @@ def _fmt_p(p: float) -> str:
 # ---------------------------------------------------------------------------- the simulation
 def run_simulated_arm(protocol: Path, overrides: list[str] | tuple[str, ...] = (),
                       ) -> tuple[pd.DataFrame, pd.DataFrame, str, dict]:
-    """Run a youBot protocol in-process.
+    """Run a youBot protocol in-process (:func:`~seeprobe.reproduce.spec.simulated_run`,
+    which names what it raises).
 
     Returns (samples table, frames table, run id, the protocol's analysis settings).
-
-    Raises
-    ------
-    seeprobe.protocol.ProtocolError
-        A protocol or override that does not validate.
-    RuntimeError
-        A run that did not complete.
     """
-    from seeprobe import api
-    from seeprobe.store import Store, frames_table, samples_table
+    from seeprobe.store import frames_table, samples_table
 
-    loaded = api.load_protocol(protocol, list(overrides))
-    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp, \
-            Store(Path(tmp) / "youbot.sqlite") as store:
-        outcome = api.runner(loaded, store).start()
-        if outcome.status != "completed":
-            raise RuntimeError(f"simulated run {outcome.run_id} ended {outcome.status}")
+    with simulated_run(protocol, overrides, "youbot") as (loaded, store, run_id):
         analysis = loaded.model.analysis  # type: ignore[attr-defined]
         settings = {"outliers": str(analysis.outliers), "alpha": float(analysis.alpha),
                     "seed": int(loaded.model.seed)}  # type: ignore[attr-defined]
-        return (samples_table(store, outcome.run_id), frames_table(store, outcome.run_id),
-                outcome.run_id, settings)
+        return samples_table(store, run_id), frames_table(store, run_id), run_id, settings
 
 
 def _table9(frames: pd.DataFrame, condition: str, seed: int) -> dict:

@@ -19,6 +19,9 @@ published value up here by its id and never repeat it in code. Layout::
 
 from __future__ import annotations
 
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -124,3 +127,28 @@ def load_spec(study: str) -> StudySpec:
             value=_number(entry["value"]), printed=str(printed), tolerance=tol, extra=extra)
     return StudySpec(study=str(raw.get("study", study)), title=str(raw.get("title", study)),
                      path=path, published=published, raw=raw)
+
+
+@contextmanager
+def simulated_run(protocol: Path, overrides: Sequence[str], name: str
+                  ) -> Iterator[tuple[Any, Any, str]]:
+    """Run ``protocol`` in-process into a temporary store ``name.sqlite`` that lives for
+    the ``with``; yields ``(loaded protocol, store, run id)``.
+
+    Raises
+    ------
+    seeprobe.protocol.ProtocolError
+        A protocol or override that does not validate.
+    RuntimeError
+        A run that did not complete.
+    """
+    from seeprobe import api
+    from seeprobe.store import Store
+
+    loaded = api.load_protocol(protocol, list(overrides))
+    with tempfile.TemporaryDirectory(prefix="seeprobe-reproduce-") as tmp, \
+            Store(Path(tmp) / f"{name}.sqlite") as store:
+        outcome = api.runner(loaded, store).start()
+        if outcome.status != "completed":
+            raise RuntimeError(f"simulated run {outcome.run_id} ended {outcome.status}")
+        yield loaded, store, outcome.run_id
