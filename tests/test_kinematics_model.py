@@ -178,3 +178,11 @@ def test_circle_without_tilt_turns_the_start_pose_about_camera_z():
         Rz[:3, :3] = rot_axis_angle(np.array([0, 0, 1.0]), np.radians(30.0 * k))
         np.testing.assert_allclose(T, Rz @ T0, atol=1e-9)
     assert np.allclose(inv_T(inv_T(T0)), T0)
+
+
+def test_inverse_kinematics_tolerance_is_in_degrees():
+    T = forward([0, 0, 0, 10, 20], GEOM)[0]
+    T[:3, :3] = rot_axis_angle(np.array([0, 1.0, 0]), np.radians(0.01)) @ T[:3, :3]  # 0.01° of B
+    with pytest.raises(UnreachablePose):
+        inverse_closed_form(T, GEOM)
+    np.testing.assert_allclose(inverse_closed_form(T, GEOM, tol_deg=0.05)[0, 3:], [10, 20], atol=0.02)

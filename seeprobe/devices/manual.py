@@ -40,22 +40,22 @@ def frame_values(result: Any) -> dict[str, Any]:
 
 
 def check_manual_config(
-    section: Mapping[str, Any], base_dir: str | os.PathLike[str]
+    camera_section: Mapping[str, Any], base_dir: str | os.PathLike[str]
 ) -> list[str]:
     """Problems (``field: message`` lines) of a manual run's camera section, found before any
     device is opened: a map is needed, a recorded source must exist."""
-    driver = section.get("driver", "synthetic")
+    driver = camera_section.get("driver", "synthetic")
     if driver == RENDERED_DRIVER:
         return []
     base = Path(base_dir)
     problems = []
-    if not section.get("map"):
+    if not camera_section.get("map"):
         problems.append("camera.map: required to measure manual trials (MAP.yaml of the markers)")
-    elif not (base / str(section["map"])).is_file():
-        problems.append(f"camera.map: {base / str(section['map'])} does not exist")
-    if section.get("calibration") and not (base / str(section["calibration"])).is_file():
-        problems.append(f"camera.calibration: {base / str(section['calibration'])} does not exist")
-    source = section.get("source")
+    elif not (base / str(camera_section["map"])).is_file():
+        problems.append(f"camera.map: {base / str(camera_section['map'])} does not exist")
+    if camera_section.get("calibration") and not (base / str(camera_section["calibration"])).is_file():
+        problems.append(f"camera.calibration: {base / str(camera_section['calibration'])} does not exist")
+    source = camera_section.get("source")
     if driver in ("folder", "video"):
         if source is None or str(source).strip() == "":
             problems.append(f"camera.source: required for camera.driver {driver}")
@@ -150,8 +150,11 @@ class ManualSession:
         images = self.frames.capture(int(step.frames))
         names = [p.name for p in getattr(self.frames, "last_files", [])][: len(images)]
         label = getattr(step, "label", None) or str(getattr(step, "key", ""))
-        return [frame_values(self.tracker.track(img, names[i] if i < len(names) else f"{label}#{i}"))
-                for i, img in enumerate(images)], names
+        rows = []
+        for i, image in enumerate(images):
+            name = names[i] if i < len(names) else f"{label}#{i}"  # a live camera has no files
+            rows.append(frame_values(self.tracker.track(image, name)))
+        return rows, names
 
     @staticmethod
     def skipped_frames() -> list[dict[str, Any]]:

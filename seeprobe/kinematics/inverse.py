@@ -32,7 +32,8 @@ def _subproblem1(omega: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[float
 def position_map(a_deg: float, c_deg: float, geometry: PlatformGeometry,
                  phi: np.ndarray | None = None,
                  point_target_mm: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 13: ``p_cam = M·[x, y, z] + u`` for a point of the target at fixed a, c.
+    """Eq. 13: ``p_cam = M·[x, y, z] + u`` for a point of the target at fixed a, c, on the
+    geometry with errors ``phi`` (default the nominal).
 
     Returns ``(M, u)`` with ``p_cam`` the point's coordinates in the camera frame (mm).
     """
@@ -55,6 +56,7 @@ def plan_focus_poses(a_deg: np.ndarray, c_deg: np.ndarray, geometry: PlatformGeo
     ----------
     a_deg, c_deg : the A and C values of each pose.
     focus_point_cam_mm : (x0, y0, z0), the camera's best-focus point in the camera frame.
+    phi : the geometric errors Φ (default none: the nominal geometry).
     point_target_mm : the point of the target held there (default its origin).
 
     Returns
@@ -76,6 +78,19 @@ def inverse_closed_form(T_cam_target: np.ndarray, geometry: PlatformGeometry,
                         phi: np.ndarray | None = None, *, c_reference_deg: float = 0.0,
                         tol_deg: float = 1e-6) -> np.ndarray:
     """``Q = I(S, Φ)`` in closed form for one or more poses ``(N, 4, 4)`` or ``(4, 4)``.
+
+    Parameters
+    ----------
+    T_cam_target : the wanted poses of the target in the camera frame (mm).
+    phi : the geometric errors Φ (default none: the nominal geometry); pass the identified Φ
+        to command the calibrated platform.
+    c_reference_deg : C is returned on the turn nearest this value (a trajectory through
+        ±180° passes its previous C here, so the table does not spin a full turn).
+    tol_deg : how far the orientation may be from one A and C can produce.
+
+    Returns
+    -------
+    Q : (N, 5) motor values (x, y, z mm; a, c deg).
 
     Raises
     ------

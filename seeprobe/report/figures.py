@@ -259,8 +259,9 @@ def distribution_panels(group: str, variables: dict[str, np.ndarray],
         # variable k sits in row pair k // ncols, column k % ncols: histogram above, Q-Q below
         cells = [(axes[2 * (k // ncols), k % ncols], axes[2 * (k // ncols) + 1, k % ncols])
                  for k in range(pairs * ncols)]
-        for ax in (ax for pair in cells[len(names):] for ax in pair):
-            ax.set_visible(False)
+        for unused in cells[len(names):]:
+            for ax in unused:
+                ax.set_visible(False)
         for name, (ax_h, ax_q) in zip(names, cells[:len(names)], strict=True):
             values = np.asarray(variables[name], dtype=float)
             values = values[np.isfinite(values)]

@@ -343,7 +343,8 @@ def systematic_pose_covariance(object_points: np.ndarray, camera: CameraModel, R
         _, jac = _project(np.concatenate([rvec, t]), X, camera, full=True)
         G = -np.linalg.lstsq(jac[:, :6], intrinsics_jacobian_columns(jac, names), rcond=None)[0]
         cov += G @ C @ G.T
-    cov[3:, 3:] += scale_std**2 * np.outer(t, t)
+    if scale_std > 0:
+        cov[3:, 3:] += scale_std**2 * np.outer(t, t)
     return cov
 
 

@@ -139,7 +139,7 @@ def _analyze_calibration(run, ok: list) -> dict:
     try:
         cal = calibrate(platform.geometry, Q, T, covariance=cov, method=method, fix=fix,
                         truth=truth, q_sigma=q_sigma,
-                        max_iterations=int(proto.get("max_iterations", 50)))
+                        max_iterations=proto.get("max_iterations", 50))
     except IdentificationError as exc:
         raise InputError(f"run {run.run_id}: {len(ident)} identification poses measured: "
                         f"{exc}") from None

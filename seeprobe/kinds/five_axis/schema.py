@@ -117,7 +117,8 @@ class Identification(StrictModel):
     a_range_deg: AngleRange | None = None
     c_range_deg: AngleRange | None = None
     fix: list[str] = Field(default_factory=list, description="parameters held at nominal")
-    max_iterations: Annotated[StrictInt, Field(ge=1)] = 50
+    max_iterations: Annotated[StrictInt, Field(ge=1)] = Field(
+        50, description="iterations of the two-step identification (Gauss-Newton / LM)")
     poses_file: str | None = Field(
         None, description="CSV of motor values (x_mm, y_mm, z_mm, a_deg, c_deg) instead of planning"
     )
