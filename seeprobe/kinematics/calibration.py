@@ -8,13 +8,16 @@ devices — the truth); :func:`refined_calibration` adds the camera refined with
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from seeprobe.kinematics.identification import IdentificationResult, free_mask, identify, parameter_table
 from seeprobe.kinematics.model import NAMES, PlatformGeometry, default_status, forward
 from seeprobe.kinematics.planning import error_stats
+
+if TYPE_CHECKING:
+    from seeprobe.kinematics.camera_refine import PoseSolver
 
 
 @dataclass(frozen=True)
@@ -187,7 +190,7 @@ def pose_set_warnings(result: IdentificationResult) -> list[str]:
 def refined_calibration(geometry: PlatformGeometry, two_step: Calibration, Q: np.ndarray,
                         corners_px: np.ndarray, sigma_px: np.ndarray, obj_mm: np.ndarray,
                         camera_theta: np.ndarray, camera_std: np.ndarray, *,
-                        q_sigma: np.ndarray | None = None,
+                        solve_poses: PoseSolver, q_sigma: np.ndarray | None = None,
                         pose_covariance: np.ndarray | None = None,
                         target_scale_std_ppm: float = 0.0, truth: np.ndarray | None = None,
                         true_theta: np.ndarray | None = None) -> tuple[dict[str, Any], Any]:
@@ -195,12 +198,15 @@ def refined_calibration(geometry: PlatformGeometry, two_step: Calibration, Q: np
 
     Returns the ``calibration`` document (as :meth:`Calibration.to_dict`, the intrinsics
     appended to ``parameters``, plus ``camera_refinement``) and the
-    :class:`~seeprobe.kinematics.camera_refine.CameraRefinement`.
+    :class:`~seeprobe.kinematics.camera_refine.CameraRefinement`; ``solve_poses`` is the
+    :data:`~seeprobe.kinematics.camera_refine.PoseSolver` :func:`refine_camera` re-solves
+    the poses with.
     """
     from seeprobe.kinematics.camera_refine import refine_camera
 
     ref = refine_camera(Q, corners_px, sigma_px, obj_mm, geometry, camera_theta, camera_std,
-                        two_step.result, q_sigma=q_sigma, pose_covariance=pose_covariance,
+                        two_step.result, solve_poses=solve_poses, q_sigma=q_sigma,
+                        pose_covariance=pose_covariance,
                         target_scale_std_ppm=target_scale_std_ppm)
     table = (parameter_table(ref.result, geometry, status=two_step.status, truth=truth)
              + ref.camera_rows(true_theta))  # the geometric rows, then the camera's

@@ -19,6 +19,7 @@ is ``σ²·I + J_q Σ_q J_qᵀ`` (a rank-5 update), whitened exactly by its low-
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +44,10 @@ _UNITS = ("px",) * 4 + ("1",) * 5 + ("ppm",)
 _THETA_STEP = np.array([1e-2, 1e-2, 1e-2, 1e-2, 1e-5, 1e-5, 1e-6, 1e-6, 1e-5, 0.1])
 #: a-priori ratio data-only std / prior std above which an intrinsic counts as not separable
 SEPARABLE_RATIO = 1.0
+#: PnP of each pose's corners ``(N, M, 2)`` of the board ``(M, 3)`` mm with the camera ``θ``
+#: (the target scale, ppm, as a 10th entry when given) from ``T_init (N, 4, 4)``: the poses
+#: ``(N, 4, 4)``; the kinds layer supplies the project's one least-squares PnP (vision's)
+PoseSolver = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 def camera_vector(camera_matrix: np.ndarray, dist_coeffs: np.ndarray) -> np.ndarray:
@@ -287,8 +292,8 @@ def _fit(p: _Problem, phi: np.ndarray, theta: np.ndarray, max_iterations: int = 
 def refine_camera(Q: np.ndarray, corners_px: np.ndarray, sigma_px: np.ndarray, obj_mm: np.ndarray,
                   geometry: PlatformGeometry, theta0: np.ndarray, theta_std: np.ndarray,
                   start: IdentificationResult, *, target_scale_std_ppm: float = 0.0,
-                  q_sigma: np.ndarray | None = None, pose_covariance: np.ndarray | None = None,
-                  ) -> CameraRefinement:
+                  solve_poses: PoseSolver, q_sigma: np.ndarray | None = None,
+                  pose_covariance: np.ndarray | None = None) -> CameraRefinement:
     """Identify Φ and the camera from corners ``(N, M, 2)`` through the chain.
 
     Parameters
@@ -300,6 +305,8 @@ def refine_camera(Q: np.ndarray, corners_px: np.ndarray, sigma_px: np.ndarray, o
     theta0, theta_std : the camera file's intrinsics (9,) and their std (0: held fixed).
     target_scale_std_ppm : declared std of the target's print scale (0: held at nominal).
     start : the two-step identification (its Φ is the start, its mask the free set).
+    solve_poses : the project's PnP (:data:`PoseSolver`, from the kinds layer: kinematics
+        imports no vision) that re-solves the poses with the fitted camera.
     q_sigma : standard uncertainty of the motor values (mm, deg).
     pose_covariance : (N, 6, 6) the PnP covariance of each pose; when given, a second pass
         weights the pose scatter the fitted model leaves beyond it
@@ -397,26 +404,3 @@ def _separability(J_data: np.ndarray, nf: int, est: np.ndarray, prior_std: np.nd
 def _label(k: int) -> str:
     """``camera.fx_px`` … ``camera.k1_1``, ``target.scale_ppm``."""
     return "target.scale_ppm" if k == 9 else f"camera.{SENSOR_PARAMS[k]}_{_UNITS[k]}"
-
-
-def solve_poses(corners_px: np.ndarray, obj_mm: np.ndarray, theta: np.ndarray,
-                T_init: np.ndarray) -> np.ndarray:
-    """PnP of each pose's corners ``(N, M, 2)`` with the camera ``θ`` (and target scale,
-    ppm, as its 10th entry when given), from ``T_init``
-    (Levenberg–Marquardt on the reprojection error, as the sensor does)."""
-    import cv2
-
-    theta = np.asarray(theta, float)
-    K, dist = camera_matrices(theta[:9])
-    out = np.zeros((len(corners_px), 4, 4))
-    scale = 1.0 + 1e-6 * (theta[9] if theta.size > 9 else 0.0)
-    obj = np.ascontiguousarray(np.asarray(obj_mm, float) * scale, np.float64)
-    for i, (px, T0) in enumerate(zip(corners_px, T_init, strict=True)):
-        rvec = cv2.Rodrigues(T0[:3, :3])[0]
-        tvec = T0[:3, 3].reshape(3, 1).copy()
-        img = np.ascontiguousarray(px, np.float64).reshape(-1, 1, 2)
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec)
-        out[i] = np.eye(4)
-        out[i, :3, :3] = cv2.Rodrigues(rvec)[0]
-        out[i, :3, 3] = tvec.ravel()
-    return out

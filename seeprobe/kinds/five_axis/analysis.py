@@ -257,7 +257,7 @@ def refined_document(platform: Platform, camera, cal, Q: np.ndarray, corners: np
     """The calibration document of the camera refined with the geometry (runs and DATA_DIR);
     ``(None, reason)`` when the camera file gives no prior. Validation poses with corners are
     re-solved with the refined camera."""
-    from seeprobe.kinematics.camera_refine import INTRINSICS, camera_vector, solve_poses
+    from seeprobe.kinematics.camera_refine import INTRINSICS, camera_vector
 
     std = np.array([float((camera.std or {}).get(k, 0.0) or 0.0) for k in INTRINSICS])
     if not np.any(std > 0):
@@ -265,8 +265,8 @@ def refined_document(platform: Platform, camera, cal, Q: np.ndarray, corners: np
     obj = board_of(platform).object_points()
     theta0 = camera_vector(camera.camera_matrix, camera.dist_coeffs)
     doc, ref = refined_calibration(
-        platform.geometry, cal, Q, corners, sigma_px, obj, theta0, std, q_sigma=q_sigma,
-        pose_covariance=cov, truth=truth, true_theta=true_theta,
+        platform.geometry, cal, Q, corners, sigma_px, obj, theta0, std, solve_poses=solve_poses,
+        q_sigma=q_sigma, pose_covariance=cov, truth=truth, true_theta=true_theta,
         target_scale_std_ppm=float(platform.raw.get("target_scale_std_ppm", 0.0) or 0.0))
     doc["camera"] = ref.camera_doc(camera.image_size)
     if Qv is not None and len(Qv):
@@ -277,6 +277,29 @@ def refined_document(platform: Platform, camera, cal, Q: np.ndarray, corners: np
             doc["validation"]["poses_from"] = ("the validation corners re-solved with the "
                                                "refined camera")
     return doc, ref
+
+
+def solve_poses(corners_px: np.ndarray, obj_mm: np.ndarray, theta: np.ndarray,
+                T_init: np.ndarray) -> np.ndarray:
+    """The refinement's :data:`~seeprobe.kinematics.camera_refine.PoseSolver`: each pose's
+    corners ``(N, M, 2)`` solved from ``T_init`` by vision's least-squares PnP with the camera
+    ``θ`` (the target scale, ppm, as a 10th entry when given): the project's one PnP
+    (``cv2.solvePnPRefineLM``'s absolute stopping rule can end early, and early-stopped poses
+    would inflate the unexplained pose scatter of the refinement's second pass)."""
+    from scipy.spatial.transform import Rotation
+
+    from seeprobe.kinematics.camera_refine import camera_matrices
+    from seeprobe.kinematics.se3 import make_T
+    from seeprobe.vision.camera_model import CameraModel
+    from seeprobe.vision.target_pose import refine_pose_lm
+
+    theta = np.asarray(theta, float)
+    camera = CameraModel(*camera_matrices(theta[:9]), image_size=None)
+    obj = np.asarray(obj_mm, float) * (1.0 + 1e-6 * (theta[9] if theta.size > 9 else 0.0))
+    fits = [refine_pose_lm(obj, px, camera, T0[:3, :3], T0[:3, 3])
+            for px, T0 in zip(corners_px, T_init, strict=True)]
+    return make_T(Rotation.from_rotvec([f[0] for f in fits]).as_matrix(),
+                  np.array([f[1] for f in fits]))
 
 
 def _analyze_distance(ok: list, encoder_noise_um: float = 0.5) -> dict:
