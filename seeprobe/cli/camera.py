@@ -73,8 +73,13 @@ def track(
                         scheduler=scheduler, progress=image_progress, warn=warn)
     if as_json:
         emit_json([r.to_dict() for r in results])
-        finish_batch(sum(r.ok for r in results), len(results), strict=strict)
-        return
+    else:
+        _print_track_table(results)
+    finish_batch(sum(r.ok for r in results), len(results), strict=strict)
+
+
+def _print_track_table(results) -> None:
+    """One row per image; the uncertainties too where the terminal has room."""
     out = Console()
     wide = out.width >= 120  # the uncertainties where there is room (always in --json)
     cols = ("x_mm", "y_mm", "theta_deg") + (("u_x_mm", "u_y_mm", "u_theta_deg") if wide else ())
@@ -92,4 +97,3 @@ def track(
         table.add_row(str(r.image), "yes" if r.ok else "no", *(cell(r, c) for c in cols),
                       r.error or "")
     out.print(table)
-    finish_batch(sum(r.ok for r in results), len(results), strict=strict)
