@@ -403,12 +403,18 @@ class _PoseContext:
     analysis: dict
     table: pd.DataFrame
     frames: pd.DataFrame | None
-    conditions: dict[str, dict]
     groups: dict[str, pd.DataFrame]
     columns: list[str]
-    alpha: float
     pgroups: list
     map_sheet_mm: tuple[float, float, float, float] | None
+
+    @property
+    def conditions(self) -> dict[str, dict]:
+        return self.analysis.get("conditions") or {}
+
+    @property
+    def alpha(self) -> float:
+        return self.analysis.get("alpha", 0.05)
 
 
 def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFrame,
@@ -420,8 +426,7 @@ def add_pose_sections(doc: ReportDocument, *, analysis: dict, table: pd.DataFram
     columns = [c for c in value_columns(table)
                if any(c in (d.get("mean") or {}) for d in conditions.values())] or \
         value_columns(table)
-    c = _PoseContext(analysis, table, frames, conditions, groups, columns,
-                     analysis.get("alpha", 0.05), pose_groups(groups, analysis),
+    c = _PoseContext(analysis, table, frames, groups, columns, pose_groups(groups, analysis),
                      map_sheet_mm)
     _summary_section(doc, c)
     _overview_section(doc, c)
