@@ -205,12 +205,19 @@ def _shadow_blur_noise(grey, sigma, seed, occlude=None):
     return np.clip(np.rint(x), 0, 255).astype(np.uint8)
 
 
-def test_holes_in_the_candidates_are_filled_by_completion_with_the_right_pose():
+@pytest.fixture(scope="module")
+def tilted_board():
+    """The pose and clean render the heavy-noise completion tests degrade (rendered once)."""
+    T = board_pose([-0.28, -0.34, -2.74])
+    return T, render_board(T)
+
+
+def test_holes_in_the_candidates_are_filled_by_completion_with_the_right_pose(tilted_board):
     """Shadow + blur + noise sigma 90: a few corners never become candidates, the grower stops
     at them (13x12 here) and the old completion, extrapolating each row from its own three
     noisy corners and refusing a row with more than one weak corner, stopped there too."""
-    T = board_pose([-0.28, -0.34, -2.74])
-    img = _shadow_blur_noise(render_board(T), 90.0, seed=1)
+    T, clean = tilted_board
+    img = _shadow_blur_noise(clean, 90.0, seed=1)
     det = detect_checkerboard(img, (14, 14))
     assert det.ok, det.error
     assert all(sorted(b) != [14, 14] for b in det.boards_found)  # completion did it
@@ -226,17 +233,17 @@ def test_holes_in_the_candidates_are_filled_by_completion_with_the_right_pose():
 
 
 @pytest.mark.parametrize("line", [0, 1])
-def test_a_hidden_border_row_is_not_completed_under_heavy_noise(line):
+def test_a_hidden_border_row_is_not_completed_under_heavy_noise(line, tilted_board):
     """The last row (or column) of corners under white paper: the grid has 13 lines, and the
     completion must not take the board's border (T-junctions) or the paper for the 14th."""
-    T = board_pose([-0.28, -0.34, -2.74])
+    T, clean = tilted_board
     truth = CAM.project(BOARD.object_points(), T).reshape(14, 14, 2)
     mid = 0.5 * (np.take(truth, -1, axis=line) + np.take(truth, -2, axis=line))
     normal = np.array([-(mid[-1] - mid[0])[1], (mid[-1] - mid[0])[0]])
     normal *= np.sign(np.dot(np.take(truth, -1, axis=line).mean(0) - mid[0], normal))
     yy, xx = np.mgrid[0:CAM.image_size[1], 0:CAM.image_size[0]]
     hidden = (xx - mid[0, 0]) * normal[0] + (yy - mid[0, 1]) * normal[1] > 0
-    det = detect_checkerboard(_shadow_blur_noise(render_board(T), 90.0, 1, hidden), (14, 14))
+    det = detect_checkerboard(_shadow_blur_noise(clean, 90.0, 1, hidden), (14, 14))
     assert not det.ok and "partial" in det.error
 
 
