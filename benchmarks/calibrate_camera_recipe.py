@@ -18,21 +18,20 @@ Run: ``python benchmarks/calibrate_camera_recipe.py``.
 
 from __future__ import annotations
 
+import argparse
 import json
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from seeprobe.vision.boards import parse_board
+# benchmarks/ is on sys.path when a benchmark runs as a script
+from charuco_refinement import CHARUCO_VIEWS, TUTORIAL_BOARD
+from detector_real_like import real_sets, rendered
+
 from seeprobe.vision.calibration import line_reach_px
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
-CHARUCO_VIEWS = Path(os.environ.get("SEEPROBE_CHARUCO_VIEWS", Path.home() / ".cache/seeprobe/"
-                                    "opencv-contrib-4.6.0/aruco_calibration"))
-BOARD9 = parse_board("checkerboard:9x6:25")
 
 
 def _crit(iterations: int, eps: float) -> tuple:
@@ -41,14 +40,6 @@ def _crit(iterations: int, eps: float) -> tuple:
 
 def _plain_rms(obj: list, img: list, size) -> float:
     return float(cv2.calibrateCamera(obj, img, size, None, None)[0])
-
-
-def _sets() -> dict:
-    out = {"webcam-checkerboard-7x7": (sorted((REPO.parent / "shared/data/webcam-checkerboard-7x7")
-                                              .glob("*.jpg")), parse_board("checkerboard:7x7:25")),
-           "opencv-doc left*.jpg": (sorted(SAMPLES.glob("left[0-9][0-9].jpg")), BOARD9),
-           "opencv-doc right*.jpg": (sorted(SAMPLES.glob("right[0-9][0-9].jpg")), BOARD9)}
-    return {k: v for k, v in out.items() if v[0]}
 
 
 def _prepared(grays, board) -> list:
@@ -108,7 +99,9 @@ def checkerboard_sweep() -> dict:
     best = {k: v["best_opencv_rms_px"] for k, v in json.loads(
         (REPO / "benchmarks/results/detector_real_like.json").read_text())["real"].items()}
     out = {}
-    for name, (images, board) in _sets().items():
+    for name, (images, board) in real_sets().items():
+        if not images:
+            continue
         prepared = _prepared([cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images], board)
         size = (prepared[0][0].shape[1], prepared[0][0].shape[0])
         obj = [board.object_points().astype(np.float32)] * len(prepared)
@@ -132,10 +125,6 @@ def _finder(*variant):
 def rendered_blur() -> dict:
     """The pre-blur variants on detector_real_like's rendered 9x6 sets (known truth): a fixed
     blur that helps the real sets' RMS may spoil small squares that are already blurred."""
-    import argparse
-
-    from detector_real_like import rendered
-
     keep = ("default: blur max(0.7, 0.1 w), 0.4 reach, window 4..11, 50 it / 1e-3",
             "before: blur 0.7 fixed, window 2..11", "blur 0.7 fixed", "blur 1.0 fixed",
             "blur 1.5 fixed", "window floor 2", "window floor 3", "window floor 5")
@@ -149,17 +138,16 @@ def charuco_termination() -> dict | None:
     images = [CHARUCO_VIEWS / f"img_{k:02d}.jpg" for k in range(4)]
     if not all(p.exists() for p in images):
         return None
-    board = parse_board("charuco:5x7:40:20:DICT_6X6_250")
     grays = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images]
     out = {}
     for accuracy, iterations in ((0.1, 30), (0.01, 100), (0.001, 100), (0.5, 30)):
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMinAccuracy, params.cornerRefinementMaxIterations = accuracy, iterations
-        det = cv2.aruco.CharucoDetector(board.cv_board(), cv2.aruco.CharucoParameters(), params)
+        det = cv2.aruco.CharucoDetector(TUTORIAL_BOARD.cv_board(), cv2.aruco.CharucoParameters(), params)
         obj, img = [], []
         for g in grays:
             c, ids, _, _ = det.detectBoard(g)
-            obj.append(board.object_points()[ids.ravel()].astype(np.float32))
+            obj.append(TUTORIAL_BOARD.object_points()[ids.ravel()].astype(np.float32))
             img.append(c.astype(np.float32))
         rms, K = cv2.calibrateCamera(obj, img, (640, 480), None, None)[:2]
         out[f"min_accuracy {accuracy} px, {iterations} it"] = {"rms_px": float(rms),

@@ -280,13 +280,22 @@ def real(images: list[Path], board) -> dict:
 
 
 OPENCV_SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
+WEBCAM = REPO.parent / "shared/data/webcam-checkerboard-7x7"
+
+
+def real_sets(webcam: Path = WEBCAM) -> dict:
+    """The three real sets: name -> (sorted image paths, board); an absent set has no paths."""
+    return {"webcam-checkerboard-7x7": (sorted(webcam.glob("*.jpg")),
+                                        parse_board("checkerboard:7x7:25")),
+            "opencv-doc left*.jpg": (sorted(OPENCV_SAMPLES.glob("left[0-9][0-9].jpg")), BOARD9),
+            "opencv-doc right*.jpg": (sorted(OPENCV_SAMPLES.glob("right[0-9][0-9].jpg")), BOARD9)}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--skip-rendered", action="store_true")
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared/data/webcam-checkerboard-7x7")
+    ap.add_argument("--data", type=Path, default=WEBCAM)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/detector_real_like.json")
     args = ap.parse_args()
     doc = {"benchmark": "detector_real_like",
@@ -299,12 +308,8 @@ def main() -> None:
         doc["rendered"] = rendered(args)
     elif args.out.exists():  # keep the last rendered part
         doc["rendered"] = json.loads(args.out.read_text()).get("rendered")
-    sets = {"webcam-checkerboard-7x7": (sorted(args.data.glob("*.jpg")),
-                                        parse_board("checkerboard:7x7:25")),
-            "opencv-doc left*.jpg": (sorted(OPENCV_SAMPLES.glob("left[0-9][0-9].jpg")), BOARD9),
-            "opencv-doc right*.jpg": (sorted(OPENCV_SAMPLES.glob("right[0-9][0-9].jpg")), BOARD9)}
     doc["real"] = {}
-    for name, (images, board) in sets.items():
+    for name, (images, board) in real_sets(args.data).items():
         if not images:
             print(f"{name}: absent, skipped", flush=True)
             continue
