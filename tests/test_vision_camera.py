@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from seeprobe.kinematics.se3 import trans
 from seeprobe.vision.boards import CharucoSpec, CheckerboardSpec, parse_board
 from seeprobe.vision.camera_model import CameraModel, load_camera, save_camera
 
@@ -53,9 +54,7 @@ def test_missing_camera_file_is_value_error(tmp_path):
 
 def test_project_matches_pinhole_without_distortion():
     cam = CameraModel.from_focal(1000, (641, 481))
-    T = np.eye(4)
-    T[:3, 3] = [10, -20, 500]
-    px = cam.project(np.array([[0.0, 0, 0], [50, 0, 0]]), T)
+    px = cam.project(np.array([[0.0, 0, 0], [50, 0, 0]]), trans([10, -20, 500]))
     assert np.allclose(px, [[320 + 20, 240 - 40], [320 + 120, 240 - 40]])
 
 

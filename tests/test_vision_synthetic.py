@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from seeprobe.kinematics.se3 import make_T
 from seeprobe.vision.boards import parse_board
 from seeprobe.vision.camera_model import CameraModel
 from seeprobe.vision.synthetic import (
@@ -32,10 +33,7 @@ def camera() -> CameraModel:
 
 def pose_matrix(rvec, tvec) -> np.ndarray:
     """4x4 pose from an OpenCV rotation vector (rad) and a translation (mm)."""
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, np.float64))[0]
-    T[:3, 3] = tvec
-    return T
+    return make_T(cv2.Rodrigues(np.asarray(rvec, np.float64))[0], tvec)
 
 
 def _subpix(img, corners):
