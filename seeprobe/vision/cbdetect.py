@@ -620,9 +620,6 @@ def refine_corners_subpixel(
         weights.append(w)
     offs = np.concatenate(parts, 1)
     weight = np.concatenate(weights, 1)
-    keep = weight.max(0) > 0
-    if not keep.all():
-        offs, weight = offs[:, keep], weight[:, keep]
     offs, weight = offs.astype(np.float32), weight.astype(np.float32)
     pts = pts0.copy()
     ok = np.ones(K, bool)
