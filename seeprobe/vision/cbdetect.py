@@ -938,7 +938,6 @@ def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int]) -> Che
     if len(cand) > n_keep:
         strength = L[cand[:, 1].astype(int), cand[:, 0].astype(int)]
         cand = cand[np.argsort(-strength)[:n_keep]]
-    noise_full = estimate_noise_sigma(full)
     if len(cand) == 0:
         return CheckerboardDetection(False, None, "no board: no corner-like points")
     gx, gy = _gradients(small_s)
@@ -985,6 +984,8 @@ def detect_checkerboard(image: np.ndarray, pattern_size: tuple[int, int]) -> Che
         grid_pts = pts[grid]
     # to full resolution, then Eq. 3-5 with a window fitted to the local grid spacing
     P = (grid_pts + 0.5) / scale - 0.5
+    # the detection level is the full image when scale is 1: its noise is already known
+    noise_full = noise if scale == 1.0 else estimate_noise_sigma(full)
     corners, ok = _refine_grid(full, P, noise_full)
     if not np.all(ok):
         return CheckerboardDetection(
