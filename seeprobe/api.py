@@ -28,7 +28,6 @@ from seeprobe.kinds.analysis import (
     add_conformity,
     analyze_table,
     protocol_doc,
-    protocol_section,
     resolve_settings,
 )
 from seeprobe.kinds.export_images import ExportImagesError
@@ -143,8 +142,10 @@ def analyze_run(store: RunStore, run_id: str, *, metrics: Sequence[str] | None =
     protocol = protocol_doc(run.protocol_yaml)
     warnings = [] if protocol is not None else [
         f"run {run_id}: stored protocol cannot be read; analysis defaults used"]
-    acceptance = acceptance_of(protocol or {})
-    settings = resolve_settings(protocol_section(run.protocol_yaml, "analysis"), metrics,
+    protocol = protocol or {}
+    acceptance = acceptance_of(protocol)
+    section = protocol.get("analysis")  # the stored YAML, parsed once above
+    settings = resolve_settings(section if isinstance(section, dict) else {}, metrics,
                                 outliers, alpha, pairs)
     # refused for every kind, also those whose analysis does not use them (not ignored)
     from seeprobe.stats.analysis import check_settings
