@@ -153,8 +153,8 @@ def _analyze_calibration(run, ok: list) -> dict:
     if valid:
         out.update(_validation_parts(platform, Qv, Tv, cal.result.phi,
                                      _true_poses(valid) if truth is not None else None))
-    refined, why = _refine_run(run, platform, cal, ident, valid, q_sigma, truth, sim,
-                               proto.get("refine_camera", True))
+    refined, why = _refine_run(run, platform, cal, ident, valid, (Q, cov, Qv, Tv), q_sigma,
+                               truth, sim, proto.get("refine_camera", True))
     if refined is not None and truth is not None:
         refined.update(coverage=coverage(refined["parameters"]), truth_note=out["truth_note"],
                        simulated_conditions=out["simulated_conditions"])
@@ -222,9 +222,11 @@ def _true_poses(valid: list) -> np.ndarray | None:
     return None
 
 
-def _refine_run(run, platform: Platform, cal, ident: list, valid: list, q_sigma: np.ndarray,
-                truth: np.ndarray | None, sim: dict, wanted: bool) -> tuple[dict | None, Any]:
-    """The camera refined with the geometry from the run's stored corners, or why not."""
+def _refine_run(run, platform: Platform, cal, ident: list, valid: list,
+                arrays: tuple[np.ndarray, ...], q_sigma: np.ndarray, truth: np.ndarray | None,
+                sim: dict, wanted: bool) -> tuple[dict | None, Any]:
+    """The camera refined with the geometry from the run's stored corners, or why not;
+    ``arrays``: ``(Q, cov)`` of ``ident`` and ``(Qv, Tv)`` of ``valid`` (:func:`_arrays`)."""
     from seeprobe.kinematics.camera_refine import camera_vector
 
     if not wanted:
@@ -238,7 +240,7 @@ def _refine_run(run, platform: Platform, cal, ident: list, valid: list, q_sigma:
             camera_vector(np.array(tc["camera_matrix"]), np.array(tc["dist_coeffs"])),
             float((sim.get("unmodelled") or {}).get("target_scale_ppm", 0.0)))
     vc = valid and all((r.extra or {}).get("corners_px") for r in valid)
-    (Q, _, cov), (Qv, Tv, _) = _arrays(ident), _arrays(valid)
+    Q, cov, Qv, Tv = arrays
     return refined_document(
         platform, camera_of(platform), cal, Q,
         np.array([r.extra["corners_px"] for r in ident], float),
