@@ -97,7 +97,7 @@ def kinds() -> Mapping[str, Kind]:
     package is skipped with one line on stderr (the same kind met again is no clash)."""
     from seeprobe.conventions.plugins import collect
 
-    return collect(ENTRY_POINT_GROUP, Kind, lambda: list(builtin_kinds()), key=lambda k: k.name,
+    return collect(ENTRY_POINT_GROUP, Kind, builtin_kinds, key=lambda k: k.name,
                    same=lambda a, b: a.schema is b.schema or a.experiment == b.experiment,
                    what=lambda k: f"kind {k.name!r}")
 
