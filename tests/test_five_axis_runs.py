@@ -87,7 +87,8 @@ def test_camera_file_off_by_one_std_refined_with_the_geometry(capsys, tmp_path):
 
 def test_hidden_platforms_identified_within_their_std(capsys, tmp_path):
     """Over 4 seeds (10 in benchmarks/five_axis_coverage.py): >= 90 % of the identified
-    parameters within 2 std (a std half the true error would give ~68 %), all within 4 std."""
+    parameters within 2 std (a std half the true error would give ~68 %), all within 4 std,
+    and the RMS of error/std near 1 (0.97 here; a std twice too large gives 0.48)."""
     z = []
     for seed in range(4):
         doc = run_and_analyze(capsys, tmp_path / "cov.sqlite", CAL, *FAST, "--seed", str(seed),
@@ -101,6 +102,7 @@ def test_hidden_platforms_identified_within_their_std(capsys, tmp_path):
     assert z.size == 4 * (20 + 5)
     assert np.mean(z <= 2.0) >= 0.90, np.sort(z)[-10:]
     assert np.all(z <= 4.0), z.max()
+    assert 0.6 <= np.sqrt(np.mean(z**2)) <= 1.5, np.sqrt(np.mean(z**2))  # a 2x overstated std fails
 
 
 def test_other_seeds_draw_other_platforms(capsys, tmp_path):
