@@ -122,12 +122,10 @@ def resolve(scope_doc: dict, statistic: str) -> tuple[bool, float | None, float 
     path = statistic.split(".")
     candidates = [path] if len(path) > 1 else [path, ["iso9283", *path]]
     for p in candidates:
-        node = at_path(scope_doc, p)
-        if node is None and at_path(scope_doc, p[:-1]) is None:
-            continue
-        parent = at_path(scope_doc, p[:-1]) if len(p) > 1 else scope_doc
+        parent = at_path(scope_doc, p[:-1])  # the group itself for a plain name
         if not isinstance(parent, dict) or p[-1] not in parent:
             continue
+        node = parent[p[-1]]
         if isinstance(node, dict):
             return True, _finite(node.get("value")), _finite(node.get("U"))
         U = None  # noqa: N806
