@@ -211,11 +211,12 @@ def refined_calibration(geometry: PlatformGeometry, two_step: Calibration, Q: np
     table = (parameter_table(ref.result, geometry, status=two_step.status, truth=truth)
              + ref.camera_rows(true_theta))  # the geometric rows, then the camera's
     ident = ref.identifiability
+    two = two_step.to_dict()
     doc = {
         "method": "refined-camera",
-        **two_step.to_dict(),
+        **two,
         "parameters": table,
-        "identification": {**two_step.result.to_dict(), "method": "refined-camera",
+        "identification": {**two["identification"], "method": "refined-camera",
                            "sigma0_squared": ref.result.sigma0_squared,
                            "iterations": ref.result.iterations,
                            "converged": ref.result.converged},
