@@ -151,9 +151,9 @@ def free_mask(status: dict[str, str] | None = None, fixed: tuple[str, ...] = ())
     return np.array([st[n] == "identified" and n not in fixed for n in NAMES])
 
 
-def check_pose_set(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray, *,
-                   phi: np.ndarray | None = None) -> Identifiability:
-    """Identifiability of a planned pose set; raises before any motion when it cannot work.
+def check_pose_set(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray) -> Identifiability:
+    """Identifiability of a planned pose set (at the nominal geometry, Φ = 0); raises before
+    any motion when it cannot work.
 
     Raises
     ------
@@ -168,8 +168,7 @@ def check_pose_set(Q: np.ndarray, geometry: PlatformGeometry, free: np.ndarray, 
             f"too few poses: {Q.shape[0]} poses give {6 * Q.shape[0]} equations for {n_free} "
             f"parameters; at least {min_poses} poses are needed"
         )
-    p = np.zeros(N_PARAMS) if phi is None else phi
-    J = jacobian(Q, geometry, p, free)
+    J = jacobian(Q, geometry, np.zeros(N_PARAMS), free)
     W = whitening(None, None, Q.shape[0])
     ident = identifiability(np.einsum("nij,njk->nik", W, J), tuple(np.array(NAMES)[free]))
     if ident.rank < n_free:
@@ -252,7 +251,7 @@ def identify(Q: np.ndarray, T_measured: np.ndarray, geometry: PlatformGeometry, 
     phi = np.zeros(N_PARAMS)  # Φ_0 = Φ_d (Eq. 20)
     if method not in ("gauss-newton", "lm"):
         raise ValueError(f"method must be 'gauss-newton' or 'lm', got {method!r}")
-    check_pose_set(Q, geometry, free, phi=phi)
+    check_pose_set(Q, geometry, free)
     E0 = residuals(Q, T_measured, geometry, phi)
 
     if covariance is None:
